@@ -1,0 +1,79 @@
+"""`efm`: the project's command line (stages, ingestion, export, dataset inspection).
+
+    efm stage metaworld_demos                       # one DVC stage, as dvc repro runs it
+    efm ingest d4rl kitchen.hdf5 datasets/kitchen    # a user's data into a LeRobot dataset
+    efm inspect info datasets/metaworld_demos        # what a person checks first
+Each subcommand has --help.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import os
+import sys
+
+# Offline by construction: nothing downloads at run time.
+for _var in ("HF_HUB_OFFLINE", "HF_DATASETS_OFFLINE", "TRANSFORMERS_OFFLINE"):
+    os.environ.setdefault(_var, "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+STAGES = {
+    "metaworld_demos": "pipelines.metaworld_demos",
+}
+
+
+class UserError(Exception):
+    """An error caused by the user's input: printed as one line, exit status 2."""
+
+
+def _stage(args: argparse.Namespace) -> None:
+    from pipelines.config import load_stage_config, stage_output
+
+    module = importlib.import_module(STAGES[args.name])
+    cfg = load_stage_config(args.name, profile=args.profile)
+    output = args.output or stage_output(args.name)
+    module.run(cfg, output)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from pipelines.ingest import cli as ingest_cli
+    from pipelines.inspect import cli as inspect_cli
+
+    parser = argparse.ArgumentParser(prog="efm", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("stage", help="run one pipeline stage (what dvc repro calls)")
+    p.add_argument("name", choices=sorted(STAGES))
+    p.add_argument("--profile", choices=["default", "smoke", "paper"], help="override conf/profile.yaml")
+    p.add_argument("--output", help="write here instead of the path in conf/paths.yaml")
+    p.set_defaults(func=_stage)
+
+    ingest_cli.add_parsers(sub)
+    inspect_cli.add_parsers(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from pipelines.config import ConfigError
+    from pipelines.ingest.common import IngestError
+    from pipelines.inspect.v3_layout import LayoutError
+    from pipelines.lerobot_writer import EpisodeError
+
+    try:
+        result = args.func(args)
+    except (UserError, ConfigError, EpisodeError, IngestError, LayoutError, FileNotFoundError, KeyError) as e:
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"efm: error: {msg}", file=sys.stderr)
+        return 2
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

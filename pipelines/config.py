@@ -1,0 +1,100 @@
+"""Stage configuration: `conf/<stage>.yaml` overlaid by the active profile's overrides.
+
+One setting lives in one place: the default is in `conf/<stage>.yaml`; a profile file
+(`conf/profiles/<name>.yaml`) holds only what that profile changes, keyed by stage. The active
+profile is `conf/profile.yaml:profile` (so DVC tracks it as a param), unless a caller names one.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+
+def project_root() -> Path:
+    """The project folder: $EFM_ROOT, else the nearest folder at or above the working directory
+    holding dvc.yaml and conf/ (DVC runs stage commands there), else this checkout."""
+    if os.environ.get("EFM_ROOT"):
+        return Path(os.environ["EFM_ROOT"]).resolve()
+    here = Path.cwd().resolve()
+    for d in (here, *here.parents):
+        if (d / "dvc.yaml").exists() and (d / "conf").is_dir():
+            return d
+    return Path(__file__).resolve().parent.parent
+
+
+REPO_ROOT = project_root()
+CONF_DIR = REPO_ROOT / "conf"
+PROFILES = ("default", "smoke", "paper")
+
+
+class ConfigError(ValueError):
+    """A configuration file or override is invalid; the message names the file and key."""
+
+
+def read_yaml(path: Path) -> dict[str, Any]:
+    """Parse a YAML mapping, raising ConfigError naming the file (and line) when it is not one."""
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f)
+    except FileNotFoundError as e:
+        raise ConfigError(f"{path}: no such config file") from e
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: invalid YAML: {e}") from e
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at top level, got {type(data).__name__}")
+    return data
+
+
+def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    """Return base with override applied recursively (mappings merge, everything else replaces)."""
+    out = copy.deepcopy(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def active_profile(conf_dir: Path = CONF_DIR) -> str:
+    """The profile named in conf/profile.yaml."""
+    name = read_yaml(conf_dir / "profile.yaml").get("profile", "default")
+    if name not in PROFILES:
+        raise ConfigError(f"{conf_dir / 'profile.yaml'}: profile {name!r} is not one of {PROFILES}")
+    return name
+
+
+def load_stage_config(stage: str, profile: str | None = None, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
+    """The merged config of one stage under a profile (the active one when None).
+
+    Unknown keys in a profile override are rejected, so a typo cannot silently do nothing.
+    """
+    profile = profile or active_profile(conf_dir)
+    if profile not in PROFILES:
+        raise ConfigError(f"profile {profile!r} is not one of {PROFILES}")
+    cfg = read_yaml(conf_dir / f"{stage}.yaml")
+    if profile != "default":
+        path = conf_dir / "profiles" / f"{profile}.yaml"
+        override = read_yaml(path).get(stage, {}) or {}
+        unknown = sorted(set(override) - set(cfg))
+        if unknown:
+            raise ConfigError(f"{path}: {stage}: unknown keys {unknown} (known: {sorted(cfg)})")
+        cfg = deep_merge(cfg, override)
+    cfg["profile"] = profile
+    return cfg
+
+
+def stage_output(name: str, conf_dir: Path = CONF_DIR, root: Path = REPO_ROOT) -> Path:
+    """The output path of a stage as declared in conf/paths.yaml (the same value dvc.yaml uses)."""
+    paths = read_yaml(conf_dir / "paths.yaml").get("paths", {})
+    if name not in paths:
+        raise ConfigError(f"{conf_dir / 'paths.yaml'}: no path for {name!r}")
+    return root / paths[name]

@@ -1,0 +1,1 @@
+"""Ingesters: users' robot and video formats into LeRobot v3.0 datasets (`efm ingest <format>`)."""

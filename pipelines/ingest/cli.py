@@ -1,0 +1,65 @@
+"""`efm ingest <format> INPUT OUTPUT_DIR [options]`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("output", help="the LeRobot dataset folder to write (replaced whole, atomically)")
+    p.add_argument("--skip-bad-episodes", action="store_true", help="drop bad episodes, reporting each, instead of failing")
+    p.add_argument("--vcodec", default="h264", choices=["h264", "libsvtav1", "hevc"], help="video codec for cameras")
+
+
+def _run_d4rl(args):
+    from pipelines.ingest.d4rl import ingest_d4rl
+
+    return _report(ingest_d4rl(args.input, args.output, fps=args.fps, task=args.task,
+                               skip_bad=args.skip_bad_episodes, vcodec=args.vcodec))
+
+
+def _run_minari(args):
+    from pipelines.ingest.minari_dir import ingest_minari
+
+    return _report(ingest_minari(args.input, args.output, fps=args.fps, task=args.task,
+                                 skip_bad=args.skip_bad_episodes, vcodec=args.vcodec))
+
+
+def _run_mcap(args):
+    from pipelines.ingest.mcap_logs import ingest_mcap
+
+    return _report(ingest_mcap(args.input, args.output, args.mapping, skip_bad=args.skip_bad_episodes,
+                               vcodec=args.vcodec))
+
+
+def _report(summary: dict) -> int:
+    for s in summary["skipped"]:
+        print(f"skipped: {s}")
+    print(json.dumps({k: v for k, v in summary.items() if k != "skipped"} | {"skipped": len(summary["skipped"])}))
+    return 0
+
+
+def add_parsers(sub) -> None:
+    ingest = sub.add_parser("ingest", help="convert a dataset on disk into a LeRobot v3.0 dataset")
+    fmt = ingest.add_subparsers(dest="format", required=True)
+
+    p = fmt.add_parser("d4rl", help="a D4RL HDF5 file (observations, actions, rewards, terminals, timeouts)")
+    p.add_argument("input", help="the .hdf5 file")
+    _common(p)
+    p.add_argument("--fps", type=int, default=30, help="frame rate to record (D4RL files carry none)")
+    p.add_argument("--task", help="instruction for every frame (default: the file's env_name attribute or name)")
+    p.set_defaults(func=_run_d4rl)
+
+    p = fmt.add_parser("minari", help="a local Minari dataset folder")
+    p.add_argument("input", help="the dataset folder (holding data/) or its data/ folder")
+    _common(p)
+    p.add_argument("--fps", type=int, default=30)
+    p.add_argument("--task", help="instruction for every frame (default: the dataset id)")
+    p.set_defaults(func=_run_minari)
+
+    p = fmt.add_parser("mcap", help="MCAP robot logs (JSON or ROS 2 CDR), one episode per file")
+    p.add_argument("input", help="a .mcap file or a folder of them")
+    _common(p)
+    p.add_argument("--mapping", required=True, help="YAML: fps, tolerance_s, state/action/cameras topics+fields, task")
+    p.set_defaults(func=_run_mcap)

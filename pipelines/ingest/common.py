@@ -1,0 +1,81 @@
+"""What every ingester shares: output safety, bad-episode policy, and the write loop."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from pipelines.lerobot_writer import EpisodeError, EpisodeWriter
+
+log = logging.getLogger(__name__)
+
+
+class IngestError(ValueError):
+    """Bad input: the message names the file, the key/topic and the record."""
+
+
+@dataclass
+class Episode:
+    """One episode read from a source, before writing: arrays of shape (T, ...) per feature."""
+
+    record: str  # e.g. "kitchen.hdf5: episode 3 (rows 560-839)"
+    frames: dict[str, np.ndarray]
+    task: str | list[str]
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+
+def check_output_dir(output: Path) -> None:
+    """Refuse to replace a non-empty folder that is not a LeRobot dataset."""
+    if output.exists() and any(output.iterdir()) and not (output / "meta" / "info.json").exists():
+        raise IngestError(f"{output}: exists, is not empty and is not a LeRobot dataset; refusing to replace it")
+
+
+def write_episodes(
+    episodes: Iterable[Episode | IngestError],
+    output: str | Path,
+    fps: int,
+    features: dict[str, dict],
+    card: dict[str, Any],
+    skip_bad: bool = False,
+    robot_type: str | None = None,
+    vcodec: str = "h264",
+    total: int | None = None,
+) -> dict[str, Any]:
+    """Write `episodes` into a new dataset at `output` (atomically); returns a summary.
+
+    Readers yield an IngestError in place of an episode they could not read, so that reading
+    can go on. A bad episode (unreadable, or failing validation) aborts the
+    whole conversion, leaving nothing at `output`, unless `skip_bad`: then it is reported and
+    dropped. The summary lists skipped records.
+    """
+    output = Path(output)
+    check_output_dir(output)
+    skipped: list[str] = []
+    frames = 0
+    with EpisodeWriter(output, fps, features, robot_type=robot_type, vcodec=vcodec, card=card) as writer:
+        bar = tqdm(total=total, desc=f"ingest {output.name}", unit="ep")
+        for ep in episodes:
+            try:
+                if isinstance(ep, Exception):
+                    raise ep
+                writer.add_episode(ep.frames, ep.task, ep.record, ep.metadata)
+                frames += len(next(iter(ep.frames.values())))
+            except (EpisodeError, IngestError) as e:
+                if not skip_bad:
+                    raise
+                skipped.append(str(e))
+                log.warning("skipped bad episode: %s", e)
+            bar.update(1)
+            bar.set_postfix(frames=frames)
+        bar.close()
+        if not writer.episodes:
+            raise IngestError(f"{output}: no episodes to write (skipped {len(skipped)})")
+        summary = {"episodes": len(writer.episodes), "frames": frames, "skipped": skipped}
+        writer.card["ingest"] = summary
+    return summary

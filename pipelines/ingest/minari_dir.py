@@ -1,0 +1,120 @@
+"""`efm ingest minari DATASET_DIR OUTPUT_DIR`: a local Minari dataset into a LeRobot dataset.
+
+DATASET_DIR is a Minari dataset folder (holding `data/`) or its `data/` folder. Minari stores
+N+1 observations per episode of N steps: frame t gets observation t and action t; the final
+observation is kept in the metadata only as `final_observation` length (it has no action).
+Dict observations are flattened into named features: Box leaves become `observation.<path>`,
+image-like uint8 (H, W, 3) leaves become `observation.images.<path>`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipelines.ingest.common import Episode, IngestError, write_episodes
+from pipelines.lerobot_writer import vector_feature, video_feature
+
+
+def _data_dir(path: Path) -> Path:
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such Minari dataset folder")
+    for cand in (path, path / "data"):
+        if (cand / "metadata.json").exists():
+            return cand
+    raise IngestError(f"{path}: not a Minari dataset (no metadata.json here or in data/)")
+
+
+def _leaves(space, prefix: str = "") -> list[tuple[str, Any]]:
+    """(dotted path, Box space) for every leaf of a (possibly nested) Dict space."""
+    import gymnasium as gym
+
+    if isinstance(space, gym.spaces.Dict):
+        return [leaf for k, sub in space.spaces.items() for leaf in _leaves(sub, f"{prefix}{k}.")]
+    if isinstance(space, gym.spaces.Box):
+        return [(prefix[:-1], space)]
+    if isinstance(space, gym.spaces.Discrete):
+        return [(prefix[:-1], space)]
+    raise IngestError(f"unsupported observation/action space {type(space).__name__} at {prefix[:-1] or 'root'!r}")
+
+
+def _pick(value, dotted: str):
+    for part in filter(None, dotted.split(".")):
+        value = value[part]
+    return np.asarray(value)
+
+
+def _is_image(space) -> bool:
+    return getattr(space, "dtype", None) == np.uint8 and len(space.shape) == 3 and space.shape[-1] == 3
+
+
+def _feature_name(kind: str, dotted: str, image: bool) -> str:
+    if image:
+        return f"observation.images.{dotted or 'image'}"
+    return f"{kind}.{dotted}" if dotted else ("observation.state" if kind == "observation" else "action")
+
+
+def ingest_minari(
+    input_path: str | Path,
+    output: str | Path,
+    fps: int = 30,
+    task: str | None = None,
+    skip_bad: bool = False,
+    vcodec: str = "h264",
+) -> dict[str, Any]:
+    """Convert a local Minari dataset; returns the write summary."""
+    from minari import MinariDataset
+
+    data_dir = _data_dir(Path(input_path))
+    try:
+        ds = MinariDataset(data_dir)
+    except (OSError, ValueError, KeyError) as e:
+        raise IngestError(f"{data_dir}: cannot open Minari dataset: {e}") from e
+    obs_leaves = _leaves(ds.observation_space)
+    act_leaves = _leaves(ds.action_space)
+    feats: dict[str, dict] = {}
+    mapping: list[tuple[str, str, str]] = []  # (feature, kind, dotted)
+    for kind, leaves in (("observation", obs_leaves), ("action", act_leaves)):
+        for dotted, space in leaves:
+            image = kind == "observation" and _is_image(space)
+            name = _feature_name(kind, dotted, image)
+            if image:
+                feats[name] = video_feature(*space.shape[:2])
+            else:
+                dim = int(np.prod(space.shape, dtype=int)) if space.shape else 1
+                feats[name] = vector_feature(dim)
+            mapping.append((name, kind, dotted))
+    feats["next.reward"] = vector_feature(1, ["reward"])
+    feats["next.done"] = vector_feature(1, ["done"], dtype="bool")
+    task = task or ds.spec.dataset_id
+
+    def episodes():
+        for ep in ds.iterate_episodes():
+            record = f"{data_dir}: episode {ep.id}"
+            n = len(ep.rewards)
+            frames: dict[str, np.ndarray] = {}
+            try:
+                for name, kind, dotted in mapping:
+                    arr = _pick(ep.observations if kind == "observation" else ep.actions, dotted)
+                    if kind == "observation":
+                        if len(arr) != n + 1:
+                            raise IngestError(f"{record}: observation {dotted or 'root'!r} has {len(arr)} entries, expected {n + 1} (N+1)")
+                        arr = arr[:n]
+                    frames[name] = arr if feats[name]["dtype"] == "video" else arr.reshape(len(arr), -1)
+            except (KeyError, IndexError) as e:
+                yield IngestError(f"{record}: cannot read {e}")
+                continue
+            except IngestError as e:
+                yield e
+                continue
+            frames["next.reward"] = np.asarray(ep.rewards).reshape(-1, 1)
+            done = np.logical_or(ep.terminations, ep.truncations).reshape(-1, 1)
+            frames["next.done"] = done
+            yield Episode(record, frames, task, {"source_episode": int(ep.id),
+                                                 "terminated": bool(np.asarray(ep.terminations)[-1]) if n else False})
+
+    card = {"source": f"Minari dataset {ds.spec.dataset_id}", "format": "minari", "generated": False}
+    return write_episodes(episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec,
+                          total=ds.total_episodes)

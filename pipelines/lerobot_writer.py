@@ -1,0 +1,213 @@
+"""The one place that writes LeRobot v3.0 datasets.
+
+`EpisodeWriter` wraps LeRobot's own `LeRobotDataset.create -> add_frame -> save_episode ->
+finalize` and adds what conversions need:
+  * atomic output: everything is written into a hidden sibling folder and moved into place
+    only after `finalize()`; an exception or interrupt removes it, so the output path holds
+    either the previous complete dataset or the new complete one, never a half-written one;
+  * reruns start clean: a stale partial folder from a crashed run is removed first, and an
+    existing output is replaced whole (never appended to), so episodes are never duplicated;
+  * validation of every episode before any frame reaches LeRobot (lengths, NaN/Inf, empty);
+  * project metadata beside LeRobot's (`meta/efm/`): per-episode records, named demo subsets,
+    and a provenance card.
+Video frames are encoded while they arrive (LeRobot's streaming encoder), so memory does not
+grow with the number of episodes.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+EFM_META = Path("meta") / "efm"
+
+
+class EpisodeError(ValueError):
+    """An episode's data is invalid; the message names the record and what is wrong."""
+
+
+def _quiet_libraries() -> None:
+    import av
+    import datasets
+
+    datasets.disable_progress_bars()  # one bar per save_episode otherwise; ours shows episodes
+
+    # LeRobot restores FFmpeg's own terminal logger after each encode; its level is libav's.
+    av.logging.set_libav_level(av.logging.ERROR)
+
+
+def vector_feature(dim: int, names: Sequence[str] | None = None, dtype: str = "float32") -> dict:
+    if names is not None and len(names) != dim:
+        raise ValueError(f"{len(names)} names for a feature of size {dim}")
+    return {"dtype": dtype, "shape": (dim,), "names": list(names) if names is not None else None}
+
+
+def video_feature(height: int, width: int) -> dict:
+    return {"dtype": "video", "shape": (height, width, 3), "names": ["height", "width", "channels"]}
+
+
+def check_episode(frames: Mapping[str, np.ndarray], features: Mapping[str, dict], record: str) -> int:
+    """Validate one episode's arrays against `features`; returns its length.
+
+    Raises EpisodeError naming `record` and the key for: a missing or unexpected key, an empty
+    episode, lengths that differ between keys, a wrong per-frame shape, NaN/Inf in numbers.
+    """
+    missing = sorted(set(features) - set(frames))
+    extra = sorted(set(frames) - set(features))
+    if missing or extra:
+        raise EpisodeError(f"{record}: missing keys {missing}, unexpected keys {extra}")
+    lengths = {k: len(v) for k, v in frames.items()}
+    if set(lengths.values()) == {0}:
+        raise EpisodeError(f"{record}: empty episode (0 frames)")
+    if len(set(lengths.values())) != 1:
+        raise EpisodeError(f"{record}: keys have different numbers of frames: {lengths}")
+    n = next(iter(lengths.values()))
+    for key, spec in features.items():
+        arr = frames[key]
+        want = tuple(spec["shape"])
+        if tuple(arr.shape[1:]) != want:
+            raise EpisodeError(f"{record}: {key}: per-frame shape {tuple(arr.shape[1:])}, expected {want}")
+        if spec["dtype"] in ("float32", "float64") and not np.isfinite(arr).all():
+            bad = np.argwhere(~np.isfinite(arr.reshape(n, -1)))[0]
+            raise EpisodeError(f"{record}: {key}: non-finite value {arr.reshape(n, -1)[tuple(bad)]} at frame {bad[0]}")
+    return n
+
+
+class EpisodeWriter:
+    """Write episodes into a new LeRobot dataset at `output_dir`, atomically.
+
+    Use as a context manager; the dataset appears at `output_dir` when the block exits
+    without an exception.
+    """
+
+    def __init__(
+        self,
+        output_dir: str | Path,
+        fps: int,
+        features: dict[str, dict],
+        repo_id: str | None = None,
+        robot_type: str | None = None,
+        vcodec: str = "h264",
+        crf: int = 18,
+        card: dict[str, Any] | None = None,
+    ):
+        self.output_dir = Path(output_dir).absolute()
+        self.stage_dir = self.output_dir.parent / f".{self.output_dir.name}.partial"
+        self.fps, self.features = int(fps), features
+        self.repo_id = repo_id or f"efm/{self.output_dir.name}"
+        self.robot_type, self.vcodec, self.crf = robot_type, vcodec, crf
+        self.card = dict(card or {})
+        self.episodes: list[dict[str, Any]] = []
+        self.subsets: dict[str, Any] = {}
+        self._ds = None
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def __enter__(self) -> EpisodeWriter:
+        from lerobot.configs.video import RGBEncoderConfig
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        _quiet_libraries()
+        if self.stage_dir.exists():
+            log.info("removing partial output of an earlier, interrupted run: %s", self.stage_dir)
+            shutil.rmtree(self.stage_dir)
+        self.output_dir.parent.mkdir(parents=True, exist_ok=True)
+        has_video = any(f["dtype"] == "video" for f in self.features.values())
+        self._ds = LeRobotDataset.create(
+            repo_id=self.repo_id,
+            fps=self.fps,
+            features=self.features,
+            root=self.stage_dir,
+            robot_type=self.robot_type,
+            use_videos=True,
+            rgb_encoder=RGBEncoderConfig(vcodec=self.vcodec, crf=self.crf),
+            streaming_encoding=has_video,
+        )
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            self._abort()
+            return
+        try:
+            self._ds.finalize()
+            self._write_efm_meta()
+        except BaseException:
+            self._abort()
+            raise
+        self._move_into_place()
+
+    def _abort(self) -> None:
+        try:
+            if self._ds is not None:
+                self._ds.writer.cancel_pending_videos()
+        finally:
+            shutil.rmtree(self.stage_dir, ignore_errors=True)
+
+    def _move_into_place(self) -> None:
+        old = self.output_dir.parent / f".{self.output_dir.name}.old"
+        shutil.rmtree(old, ignore_errors=True)
+        if self.output_dir.exists():
+            os.replace(self.output_dir, old)
+        os.replace(self.stage_dir, self.output_dir)
+        shutil.rmtree(old, ignore_errors=True)
+        log.info("wrote %d episodes to %s", len(self.episodes), self.output_dir)
+
+    # -- writing ---------------------------------------------------------------------------
+    def add_episode(
+        self,
+        frames: Mapping[str, np.ndarray],
+        task: str | Sequence[str],
+        record: str,
+        metadata: Mapping[str, Any] | None = None,
+    ) -> int:
+        """Validate and write one episode; returns its episode index.
+
+        `frames` maps every feature to an array of shape (T, *feature_shape); `task` is one
+        instruction for the whole episode or one per frame. Invalid data raises EpisodeError
+        before anything is written.
+        """
+        n = check_episode(frames, self.features, record)
+        tasks = [task] * n if isinstance(task, str) else list(task)
+        if len(tasks) != n or not all(isinstance(t, str) and t for t in tasks):
+            raise EpisodeError(f"{record}: need one non-empty task string per frame ({n}), got {len(tasks)}")
+        casted = {k: np.asarray(v, dtype=np.uint8 if self.features[k]["dtype"] == "video" else self.features[k]["dtype"])
+                  for k, v in frames.items()}
+        for i in range(n):
+            self._ds.add_frame({**{k: v[i] for k, v in casted.items()}, "task": tasks[i]})
+        self._ds.save_episode()
+        index = len(self.episodes)
+        self.episodes.append({"episode_index": index, "record": record, "length": n, **(metadata or {})})
+        return index
+
+    def set_subsets(self, subsets: dict[str, Any]) -> None:
+        self.subsets = subsets
+
+    def _write_efm_meta(self) -> None:
+        import pandas as pd
+
+        meta = self.stage_dir / EFM_META
+        meta.mkdir(parents=True, exist_ok=True)
+        pd.DataFrame(self.episodes).to_parquet(meta / "episodes.parquet", index=False)
+        (meta / "subsets.json").write_text(json.dumps(self.subsets, indent=2, sort_keys=True))
+        (meta / "card.json").write_text(json.dumps(self.card, indent=2, sort_keys=True, default=str))
+
+
+def read_efm_episodes(root: str | Path):
+    """The per-episode records written beside a dataset (a DataFrame), or None for foreign datasets."""
+    import pandas as pd
+
+    path = Path(root) / EFM_META / "episodes.parquet"
+    return pd.read_parquet(path) if path.exists() else None
+
+
+def read_card(root: str | Path) -> dict[str, Any]:
+    path = Path(root) / EFM_META / "card.json"
+    return json.loads(path.read_text()) if path.exists() else {}
