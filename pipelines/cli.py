@@ -37,6 +37,16 @@ def _stage(args: argparse.Namespace) -> None:
     module.run(cfg, output)
 
 
+def _export(args: argparse.Namespace) -> None:
+    from pipelines import export_formats
+
+    if args.format == "d4rl":
+        print(f"wrote {export_formats.export_d4rl(args.dataset, args.out)}")
+    else:
+        paths = export_formats.export_mcap(args.dataset, args.out, encoding=args.encoding)
+        print(f"wrote {len(paths)} MCAP files to {args.out}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from pipelines.ingest import cli as ingest_cli
     from pipelines.inspect import cli as inspect_cli
@@ -50,6 +60,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", choices=["default", "smoke", "paper"], help="override conf/profile.yaml")
     p.add_argument("--output", help="write here instead of the path in conf/paths.yaml")
     p.set_defaults(func=_stage)
+
+    p = sub.add_parser("export", help="write a LeRobot dataset out as D4RL HDF5 or MCAP logs")
+    p.add_argument("format", choices=["d4rl", "mcap"])
+    p.add_argument("dataset", help="a LeRobot v3.0 dataset folder")
+    p.add_argument("out", help="the .hdf5 file (d4rl) or a folder for one .mcap per episode (mcap)")
+    p.add_argument("--encoding", choices=["json", "ros2"], default="json", help="MCAP message encoding")
+    p.set_defaults(func=_export)
 
     ingest_cli.add_parsers(sub)
     inspect_cli.add_parsers(sub)

@@ -16,6 +16,7 @@ grow with the number of episodes.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -145,9 +146,13 @@ class EpisodeWriter:
         self._move_into_place()
 
     def _abort(self) -> None:
+        # LeRobot's writer finalizes itself on garbage collection, which would write metadata into
+        # (and so recreate) the removed folder later; finalize it now, then remove everything.
         try:
             if self._ds is not None:
                 self._ds.writer.cancel_pending_videos()
+                with contextlib.suppress(Exception):
+                    self._ds.finalize()
         finally:
             shutil.rmtree(self.stage_dir, ignore_errors=True)
 

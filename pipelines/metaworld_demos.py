@@ -50,7 +50,7 @@ def features(cameras: list[str], image_size: tuple[int, int]) -> dict[str, dict]
     return feats
 
 
-_WORKER_ENV: MetaworldEnv | None = None
+_WORKER_ENVS: dict[str, MetaworldEnv] = {}  # one env per task, kept for the worker's lifetime
 
 
 def _worker_init() -> None:
@@ -63,13 +63,10 @@ def record_episode(job: dict[str, Any]) -> dict[str, Any]:
     Frame t holds o_t, the camera images of o_t, a_t, and the reward/success after a_t.
     Recording stops `steps_after_success` steps after the first success, or at `max_steps`.
     """
-    global _WORKER_ENV
     task, placement = job["task"], job["placement"]
-    if _WORKER_ENV is None or _WORKER_ENV.task != task:
-        if _WORKER_ENV is not None:
-            _WORKER_ENV.close()
-        _WORKER_ENV = MetaworldEnv(task, job["env_seed"], job["cameras"], tuple(job["image_size"]))
-    env = _WORKER_ENV
+    if task not in _WORKER_ENVS:
+        _WORKER_ENVS[task] = MetaworldEnv(task, job["env_seed"], job["cameras"], tuple(job["image_size"]))
+    env = _WORKER_ENVS[task]
     policy = expert_policy(task)
     max_steps = min(int(job["max_steps"]), env.max_steps)
     obs = env.reset(placement)

@@ -1,8 +1,8 @@
 """Metaworld 3.1.1 environments with deterministic placements and fast, upright CPU rendering.
 
-One rendering env per process: two EGL-rendering envs in one process silently render each
-other's scene (see ../shared/ENVIRONMENT.md), so `MetaworldEnv.render` makes its own GL context
-current before every frame, and workers each own one env.
+Two EGL pitfalls are handled here: two rendering envs in one process silently render each
+other's scene (so `render` makes its own GL context current before every frame), and freeing
+one env's GL context makes envs created later render black (so `close` never frees it).
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 CAMERAS = ("topview", "corner", "corner2", "corner3", "corner4", "behindGripper", "gripperPOV")
 # These cameras render upside down in Metaworld 3.1.1 (rotated 180 degrees).
 ROTATED_CAMERAS = frozenset({"corner", "corner2", "corner3"})
-N_PLACEMENTS = 50  # MT1 builds this many object/goal placements per seed
+N_PLACEMENTS = 50
+_KEEP_ALIVE: list = []  # closed rendering envs, never freed (see MetaworldEnv.close)  # MT1 builds this many object/goal placements per seed
 
 
 def task_sentences() -> dict[str, str]:
@@ -105,6 +106,8 @@ class MetaworldEnv:
 
     def render(self) -> dict[str, np.ndarray]:
         """camera -> (H, W, 3) uint8 upright image of the current state."""
+        if not self.cameras:
+            return {}
         renderer = self.env.mujoco_renderer
         self._viewer.make_context_current()
         frames = {}
@@ -117,7 +120,13 @@ class MetaworldEnv:
         return frames
 
     def close(self) -> None:
-        self.env.close()
+        """Release the env. A rendering env is kept alive until the process exits: freeing one
+        EGL context makes every env created afterwards in the process render black (measured
+        here with Mesa llvmpipe; see tests/test_metaworld_demos.py)."""
+        if self.cameras:
+            _KEEP_ALIVE.append(self.env)
+        else:
+            self.env.close()
 
 
 def expert_policy(task: str):

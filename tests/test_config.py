@@ -1,0 +1,33 @@
+import pytest
+
+from pipelines.config import ConfigError, deep_merge, load_stage_config
+
+
+def test_profiles_override_only_what_they_name():
+    default = load_stage_config("metaworld_demos", profile="default")
+    smoke = load_stage_config("metaworld_demos", profile="smoke")
+    paper = load_stage_config("metaworld_demos", profile="paper")
+    assert len(default["tasks"]) >= 10
+    assert smoke["tasks"] == ["reach-v3", "drawer-open-v3"]
+    assert smoke["fps"] == default["fps"]  # not overridden -> inherited
+    assert paper["image_size"] == [224, 224]
+    assert len(paper["tasks"]) == 31
+
+
+def test_unknown_override_key_is_rejected(tmp_path):
+    (tmp_path / "profiles").mkdir()
+    (tmp_path / "s.yaml").write_text("a: 1\n")
+    (tmp_path / "profile.yaml").write_text("profile: smoke\n")
+    (tmp_path / "profiles" / "smoke.yaml").write_text("s:\n  b: 2\n")
+    with pytest.raises(ConfigError, match="unknown keys \\['b'\\]"):
+        load_stage_config("s", conf_dir=tmp_path)
+
+
+def test_bad_yaml_names_the_file(tmp_path):
+    (tmp_path / "s.yaml").write_text("a: [1,\n")
+    with pytest.raises(ConfigError, match="s.yaml"):
+        load_stage_config("s", profile="default", conf_dir=tmp_path)
+
+
+def test_deep_merge():
+    assert deep_merge({"a": {"b": 1, "c": 2}, "d": [1]}, {"a": {"b": 3}, "d": [2]}) == {"a": {"b": 3, "c": 2}, "d": [2]}

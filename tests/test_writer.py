@@ -1,0 +1,74 @@
+"""Dataset writing is atomic, starts clean on rerun, and never duplicates episodes."""
+
+import numpy as np
+import pytest
+
+from pipelines.inspect.v3_layout import V3Dataset
+from pipelines.lerobot_writer import EpisodeError, EpisodeWriter, vector_feature, video_feature
+
+FEATS = {"observation.state": vector_feature(3), "action": vector_feature(2),
+         "observation.images.cam": video_feature(16, 16)}
+
+
+def episode(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return {"observation.state": rng.normal(size=(n, 3)).astype(np.float32),
+            "action": rng.normal(size=(n, 2)).astype(np.float32),
+            "observation.images.cam": rng.integers(0, 255, (n, 16, 16, 3), dtype=np.uint8)}
+
+
+def write(out, n_eps, fail_at=None):
+    with EpisodeWriter(out, 10, FEATS) as w:
+        for e in range(n_eps):
+            if e == fail_at:
+                raise KeyboardInterrupt  # an interrupt mid-conversion
+            w.add_episode(episode(5 + e, e), "task", f"ep{e}")
+
+
+def test_interrupt_leaves_nothing(tmp_path):
+    with pytest.raises(KeyboardInterrupt):
+        write(tmp_path / "out", 3, fail_at=2)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupt_keeps_previous_complete_dataset(tmp_path):
+    write(tmp_path / "out", 2)
+    with pytest.raises(KeyboardInterrupt):
+        write(tmp_path / "out", 3, fail_at=2)
+    assert V3Dataset(tmp_path / "out").info["total_episodes"] == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_rerun_replaces_never_appends(tmp_path):
+    write(tmp_path / "out", 3)
+    first = V3Dataset(tmp_path / "out").column("observation.state")
+    write(tmp_path / "out", 3)
+    ds = V3Dataset(tmp_path / "out")
+    assert ds.info["total_episodes"] == 3
+    np.testing.assert_array_equal(ds.column("observation.state"), first)
+
+
+def test_stale_partial_from_a_crash_is_removed(tmp_path):
+    stale = tmp_path / ".out.partial"
+    stale.mkdir()
+    (stale / "junk").write_text("x")
+    write(tmp_path / "out", 1)
+    assert not stale.exists() and V3Dataset(tmp_path / "out").info["total_episodes"] == 1
+
+
+@pytest.mark.parametrize("bad, match", [
+    ({"action": np.full((5, 2), np.nan, np.float32)}, "action: non-finite value nan at frame 0"),
+    ({"action": np.zeros((4, 2), np.float32)}, "different numbers of frames"),
+    ({"action": np.zeros((5, 3), np.float32)}, "per-frame shape"),
+])
+def test_bad_episode_is_rejected_with_record_and_key(tmp_path, bad, match):
+    with pytest.raises(EpisodeError, match=match):
+        with EpisodeWriter(tmp_path / "out", 10, FEATS) as w:
+            w.add_episode({**episode(5), **bad}, "task", "my-record")
+    assert not (tmp_path / "out").exists()
+
+
+def test_empty_episode_rejected(tmp_path):
+    with pytest.raises(EpisodeError, match="rec: empty episode"):
+        with EpisodeWriter(tmp_path / "out", 10, FEATS) as w:
+            w.add_episode({k: v[:0] for k, v in episode(3).items()}, "task", "rec")
