@@ -90,6 +90,8 @@ def ingest_d4rl(
             raise IngestError(f"{path}: missing required key(s) {missing}; found {sorted(f.keys())}")
         data = {k: _read(f, path, k) for k in REQUIRED}
         n = len(data["observations"])
+        if n == 0:
+            raise IngestError(f"{path}: 'observations' is empty: no episodes to write")
         data["timeouts"] = _read(f, path, "timeouts") if "timeouts" in f else np.zeros(n, dtype=bool)
         infos = {}
         if "infos" in f:
@@ -104,7 +106,8 @@ def ingest_d4rl(
         for cam, key in cameras.items():
             if len(f[key]) != n:
                 raise IngestError(f"{path}: image key {key!r} has {len(f[key])} rows but 'observations' has {n}")
-        obs, act = data["observations"].reshape(n, -1), data["actions"].reshape(n, -1)
+        obs = data["observations"].reshape(n, -1)
+        act = data["actions"].reshape(n, -1)
         kitchen = obs.shape[1] == 60 and act.shape[1] == 9
         feats = {
             "observation.state": vector_feature(obs.shape[1], KITCHEN_STATE_NAMES if kitchen else None),

@@ -11,9 +11,9 @@ or ROS 2 (CDR, decoded with mcap-ros2-support). The mapping says where things ar
       front: {topic: /camera/front}   # in JSON: {width, height, encoding, data: base64} or {format, data}
     task: "pick up the block"         # a literal, or {topic: /task, field: data} (latest at each frame)
 
-Resampling: the grid runs from the latest first message over the mapped streams to the earliest
-last message, in steps of 1/fps; each stream contributes its nearest *earlier* (or same-time)
-sample. A sample older than `tolerance_s` at some grid time is an error naming the topic and time.
+Resampling: the grid runs in steps of 1/fps from the latest first message over the mapped streams
+to the earliest last message plus the tolerance; each stream contributes its nearest *earlier*
+(or same-time) sample. A sample older than `tolerance_s` at some grid time is an error naming the topic and time.
 """
 
 from __future__ import annotations
@@ -183,7 +183,7 @@ def read_episode(path: Path, mapping: dict[str, Any]) -> tuple[dict[str, np.ndar
     streams = read_streams(path, wanted)
     fps, tol = float(mapping["fps"]), float(mapping["tolerance_s"])
     start = max(s.times[0] for s in streams.values() if s is not streams.get("task"))
-    end = min(s.times[-1] for name, s in streams.items() if name != "task")
+    end = min(s.times[-1] for name, s in streams.items() if name != "task") + int(tol * 1e9)
     if end < start:
         raise IngestError(f"{path}: the mapped streams do not overlap in time")
     step_ns = 1e9 / fps

@@ -1,0 +1,43 @@
+"""`dvc repro` on the smoke profile runs every stage end to end; a second repro does nothing."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_dvc_repro_smoke_profile(tmp_path):
+    proj = tmp_path / "proj"
+    proj.mkdir()
+    for name in ("dvc.yaml", "conf", "pipelines", "models", ".dvc/config", ".dvcignore"):
+        src = ROOT / name
+        dst = proj / name
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_dir():
+            shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy(src, dst)
+    (proj / "conf" / "profile.yaml").write_text("profile: smoke\n")
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+           "DVC_NO_ANALYTICS": "1", "EFM_ROOT": str(proj)}
+    bindir = Path(sys.executable).parent
+
+    def dvc(*args):
+        return subprocess.run([str(bindir / "dvc"), *args], cwd=proj, env=env, capture_output=True, text=True)
+
+    assert dvc("config", "core.no_scm", "true").returncode == 0
+    first = dvc("repro")
+    assert first.returncode == 0, first.stdout + first.stderr
+    paths = yaml.safe_load((proj / "conf" / "paths.yaml").read_text())["paths"]
+    for stage_out in paths.values():
+        assert (proj / stage_out / "meta" / "info.json").exists(), stage_out
+    second = dvc("repro")
+    assert second.returncode == 0, second.stderr
+    assert "Data and pipelines are up to date" in second.stdout, second.stdout
+    status = dvc("status")
+    assert "up to date" in status.stdout, status.stdout
