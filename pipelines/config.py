@@ -15,7 +15,6 @@ from typing import Any
 import yaml
 
 
-
 def project_root() -> Path:
     """The project folder: $EFM_ROOT, else the nearest folder at or above the working directory
     holding dvc.yaml and conf/ (DVC runs stage commands there), else this checkout."""

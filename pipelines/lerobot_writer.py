@@ -21,6 +21,7 @@ import json
 import logging
 import os
 import shutil
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,7 @@ class EpisodeError(ValueError):
 
 def _quiet_libraries() -> None:
     import av
+
     import datasets
 
     datasets.disable_progress_bars()  # one bar per save_episode otherwise; ours shows episodes
@@ -186,11 +188,27 @@ class EpisodeWriter:
         casted = {k: np.asarray(v, dtype=np.uint8 if self.features[k]["dtype"] == "video" else self.features[k]["dtype"])
                   for k, v in frames.items()}
         for i in range(n):
+            self._wait_for_encoder()
             self._ds.add_frame({**{k: v[i] for k, v in casted.items()}, "task": tasks[i]})
+        dropped = dict(getattr(self._encoder, "_dropped_frames", {}) or {})
+        if dropped:
+            raise EpisodeError(f"{record}: the video encoder dropped frames {dropped}; nothing was written")
         self._ds.save_episode()
         index = len(self.episodes)
         self.episodes.append({"episode_index": index, "record": record, "length": n, **(metadata or {})})
         return index
+
+    @property
+    def _encoder(self):
+        return getattr(self._ds.writer, "_streaming_encoder", None)
+
+    def _wait_for_encoder(self) -> None:
+        """Backpressure: LeRobot's streaming encoder drops a frame when its queue is full (made
+        for live recording); offline conversion instead waits until the encoder has room."""
+        enc = self._encoder
+        queues = getattr(enc, "_frame_queues", None) or {}
+        while any(q.full() for q in queues.values()):
+            time.sleep(0.002)
 
     def set_subsets(self, subsets: dict[str, Any]) -> None:
         self.subsets = subsets

@@ -103,7 +103,7 @@ def ingest_d4rl(
         for key, arr in [*data.items(), *((f"infos/{k}", v) for k, v in infos.items())]:
             if len(arr) != n:
                 raise IngestError(f"{path}: key {key!r} has {len(arr)} rows but 'observations' has {n}")
-        for cam, key in cameras.items():
+        for key in cameras.values():
             if len(f[key]) != n:
                 raise IngestError(f"{path}: image key {key!r} has {len(f[key])} rows but 'observations' has {n}")
         obs = data["observations"].reshape(n, -1)
