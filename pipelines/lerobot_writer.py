@@ -22,7 +22,7 @@ import logging
 import os
 import shutil
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -110,6 +110,7 @@ class EpisodeWriter:
         self.card = dict(card or {})
         self.episodes: list[dict[str, Any]] = []
         self.subsets: dict[str, Any] = {}
+        self.segments: list[dict[str, Any]] = []
         self._ds = None
 
     # -- lifecycle -------------------------------------------------------------------------
@@ -174,29 +175,72 @@ class EpisodeWriter:
         task: str | Sequence[str],
         record: str,
         metadata: Mapping[str, Any] | None = None,
+        segments: Sequence[Mapping[str, Any]] = (),
     ) -> int:
-        """Validate and write one episode; returns its episode index.
+        """Validate and write one episode held in memory; returns its episode index.
 
         `frames` maps every feature to an array of shape (T, *feature_shape); `task` is one
         instruction for the whole episode or one per frame. Invalid data raises EpisodeError
-        before anything is written.
+        before anything is written. `segments` are rows of the episode's segment table
+        (e.g. {"level": 0, "start_s": ..., "end_s": ..., "sentence": ...}).
         """
         n = check_episode(frames, self.features, record)
         tasks = [task] * n if isinstance(task, str) else list(task)
-        if len(tasks) != n or not all(isinstance(t, str) and t for t in tasks):
-            raise EpisodeError(f"{record}: need one non-empty task string per frame ({n}), got {len(tasks)}")
+        if len(tasks) != n:
+            raise EpisodeError(f"{record}: need one task string per frame ({n}), got {len(tasks)}")
         casted = {k: np.asarray(v, dtype=np.uint8 if self.features[k]["dtype"] == "video" else self.features[k]["dtype"])
                   for k, v in frames.items()}
-        for i in range(n):
-            self._wait_for_encoder()
-            self._ds.add_frame({**{k: v[i] for k, v in casted.items()}, "task": tasks[i]})
-        dropped = dict(getattr(self._encoder, "_dropped_frames", {}) or {})
-        if dropped:
-            raise EpisodeError(f"{record}: the video encoder dropped frames {dropped}; nothing was written")
-        self._ds.save_episode()
+        stream = ({**{k: v[i] for k, v in casted.items()}, "task": tasks[i]} for i in range(n))
+        return self.add_episode_stream(stream, record, metadata, segments)
+
+    def add_episode_stream(
+        self,
+        frames: Iterable[Mapping[str, Any]],
+        record: str,
+        metadata: Mapping[str, Any] | None = None,
+        segments: Sequence[Mapping[str, Any]] = (),
+    ) -> int:
+        """Write one episode from an iterator of per-frame dicts (every feature plus "task").
+
+        Memory stays at one frame (videos are encoded as frames arrive), so an episode may be
+        longer than memory. A frame that fails validation, or an exception raised by the
+        iterator, discards the whole episode (nothing of it is written) and propagates.
+        """
         index = len(self.episodes)
+        n = 0
+        try:
+            for n, frame in enumerate(frames, start=1):
+                self._check_frame(frame, record, n - 1)
+                self._wait_for_encoder()
+                self._ds.add_frame(dict(frame))
+            if n == 0:
+                raise EpisodeError(f"{record}: empty episode (0 frames)")
+            dropped = dict(getattr(self._encoder, "_dropped_frames", {}) or {})
+            if dropped:
+                raise EpisodeError(f"{record}: the video encoder dropped frames {dropped}; nothing was written")
+        except BaseException:
+            if n:
+                self._ds.writer.clear_episode_buffer()
+            raise
+        self._ds.save_episode()
         self.episodes.append({"episode_index": index, "record": record, "length": n, **(metadata or {})})
+        self.segments.extend({"episode_index": index, **seg} for seg in segments)
         return index
+
+    def _check_frame(self, frame: Mapping[str, Any], record: str, i: int) -> None:
+        task = frame.get("task")
+        if not isinstance(task, str) or not task:
+            raise EpisodeError(f"{record}: frame {i}: needs a non-empty 'task' string, got {task!r}")
+        for key, spec in self.features.items():
+            if key not in frame:
+                raise EpisodeError(f"{record}: frame {i}: missing key {key!r}")
+            v = frame[key]
+            if spec["dtype"] == "video":
+                if getattr(v, "shape", None) != tuple(spec["shape"]):
+                    raise EpisodeError(f"{record}: frame {i}: {key}: image shape {getattr(v, 'shape', None)}, "
+                                       f"expected {tuple(spec['shape'])}")
+            elif spec["dtype"] in ("float32", "float64") and not np.isfinite(v).all():
+                raise EpisodeError(f"{record}: {key}: non-finite value at frame {i}")
 
     @property
     def _encoder(self):
@@ -219,6 +263,8 @@ class EpisodeWriter:
         meta = self.stage_dir / EFM_META
         meta.mkdir(parents=True, exist_ok=True)
         pd.DataFrame(self.episodes).to_parquet(meta / "episodes.parquet", index=False)
+        if self.segments:
+            pd.DataFrame(self.segments).to_parquet(meta / "segments.parquet", index=False)
         (meta / "subsets.json").write_text(json.dumps(self.subsets, indent=2, sort_keys=True))
         (meta / "card.json").write_text(json.dumps(self.card, indent=2, sort_keys=True, default=str))
 
@@ -228,6 +274,14 @@ def read_efm_episodes(root: str | Path):
     import pandas as pd
 
     path = Path(root) / EFM_META / "episodes.parquet"
+    return pd.read_parquet(path) if path.exists() else None
+
+
+def read_segments(root: str | Path):
+    """The segment table beside a dataset (episode_index, level, start_s, end_s, sentence, ...) or None."""
+    import pandas as pd
+
+    path = Path(root) / EFM_META / "segments.parquet"
     return pd.read_parquet(path) if path.exists() else None
 
 

@@ -72,3 +72,26 @@ def test_empty_episode_rejected(tmp_path):
     with pytest.raises(EpisodeError, match="rec: empty episode"):
         with EpisodeWriter(tmp_path / "out", 10, FEATS) as w:
             w.add_episode({k: v[:0] for k, v in episode(3).items()}, "task", "rec")
+
+
+def test_bad_frame_mid_stream_discards_only_that_episode(tmp_path):
+    def frames(n, bad_at=None):
+        ep = episode(n)
+        for i in range(n):
+            f = {k: v[i] for k, v in ep.items()} | {"task": "t"}
+            if i == bad_at:
+                f["action"] = np.array([np.inf, 0], np.float32)
+            yield f
+
+    with EpisodeWriter(tmp_path / "out", 10, FEATS) as w:
+        w.add_episode_stream(frames(6), "ep0", segments=[{"level": 0, "start_s": 0.0, "end_s": 0.6, "sentence": "a"}])
+        with pytest.raises(EpisodeError, match="ep1: action: non-finite value at frame 3"):
+            w.add_episode_stream(frames(7, bad_at=3), "ep1")
+        w.add_episode_stream(frames(8), "ep2")
+    ds = V3Dataset(tmp_path / "out")
+    assert ds.info["total_episodes"] == 2 and ds.info["total_frames"] == 14
+    from pipelines.inspect.validate import validate
+    from pipelines.lerobot_writer import read_segments
+
+    assert all(c.ok for c in validate(tmp_path / "out"))
+    assert read_segments(tmp_path / "out")["sentence"].tolist() == ["a"]

@@ -8,7 +8,8 @@ import json
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("output", help="the LeRobot dataset folder to write (replaced whole, atomically)")
-    p.add_argument("--skip-bad-episodes", action="store_true", help="drop bad episodes, reporting each, instead of failing")
+    p.add_argument("--skip-bad-episodes", "--skip-bad", dest="skip_bad_episodes", action="store_true",
+                   help="drop bad episodes/records, reporting each, instead of failing")
     p.add_argument("--vcodec", default="h264", choices=["h264", "libsvtav1", "hevc"], help="video codec for cameras")
 
 
@@ -31,6 +32,22 @@ def _run_mcap(args):
 
     return _report(ingest_mcap(args.input, args.output, args.mapping, skip_bad=args.skip_bad_episodes,
                                vcodec=args.vcodec))
+
+
+def _run_youcook2(args):
+    from pipelines.ingest.youcook2 import ingest_youcook2
+
+    return _report(ingest_youcook2(args.annotations, args.video_dir, args.output,
+                                   n_frames=None if args.fps else args.frames, fps=args.fps,
+                                   image_size=tuple(args.image_size), subset=args.subset,
+                                   skip_bad=args.skip_bad_episodes, vcodec=args.vcodec))
+
+
+def _run_ssv2(args):
+    from pipelines.ingest.ssv2 import ingest_ssv2
+
+    return _report(ingest_ssv2(args.labels, args.video_dir, args.output, fps=args.fps,
+                               image_size=tuple(args.image_size), skip_bad=args.skip_bad_episodes, vcodec=args.vcodec))
 
 
 def _report(summary: dict) -> int:
@@ -57,6 +74,24 @@ def add_parsers(sub) -> None:
     p.add_argument("--fps", type=int, default=30)
     p.add_argument("--task", help="instruction for every frame (default: the dataset id)")
     p.set_defaults(func=_run_minari)
+
+    p = fmt.add_parser("youcook2", help="YouCook2-format annotations + a folder of videos")
+    p.add_argument("annotations", help="youcookii_annotations_trainval.json or a file in its format")
+    p.add_argument("video_dir", help="folder holding <id>.<ext> videos (searched recursively)")
+    _common(p)
+    p.add_argument("--frames", type=int, default=200, help="frames per video, evenly spread (the paper: 200)")
+    p.add_argument("--fps", type=float, help="resample to this fps instead of a fixed frame count")
+    p.add_argument("--image-size", type=int, nargs=2, default=[128, 128], metavar=("H", "W"))
+    p.add_argument("--subset", choices=["training", "validation", "testing"], help="only this subset")
+    p.set_defaults(func=_run_youcook2)
+
+    p = fmt.add_parser("ssv2", help="Something-Something-v2 labels JSON + a folder of <id>.webm clips")
+    p.add_argument("labels", help="something-something-v2-{train,validation}.json")
+    p.add_argument("video_dir")
+    _common(p)
+    p.add_argument("--fps", type=int, default=12)
+    p.add_argument("--image-size", type=int, nargs=2, default=[96, 96], metavar=("H", "W"))
+    p.set_defaults(func=_run_ssv2)
 
     p = fmt.add_parser("mcap", help="MCAP robot logs (JSON or ROS 2 CDR), one episode per file")
     p.add_argument("input", help="a .mcap file or a folder of them")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,9 +25,11 @@ class Episode:
     """One episode read from a source, before writing: arrays of shape (T, ...) per feature."""
 
     record: str  # e.g. "kitchen.hdf5: episode 3 (rows 560-839)"
-    frames: dict[str, np.ndarray]
-    task: str | list[str]
+    frames: dict[str, np.ndarray] | None  # None when `stream` carries the frames
+    task: str | list[str] | None
     metadata: dict[str, Any] = field(default_factory=dict)
+    segments: list[dict[str, Any]] = field(default_factory=list)
+    stream: Iterator[dict[str, Any]] | None = None  # per-frame dicts (features + "task"), for long videos
 
 
 def check_output_dir(output: Path) -> None:
@@ -64,8 +66,11 @@ def write_episodes(
             try:
                 if isinstance(ep, Exception):
                     raise ep
-                writer.add_episode(ep.frames, ep.task, ep.record, ep.metadata)
-                frames += len(next(iter(ep.frames.values())))
+                if ep.stream is not None:
+                    writer.add_episode_stream(ep.stream, ep.record, ep.metadata, ep.segments)
+                else:
+                    writer.add_episode(ep.frames, ep.task, ep.record, ep.metadata, ep.segments)
+                frames += writer.episodes[-1]["length"]
             except (EpisodeError, IngestError) as e:
                 if not skip_bad:
                     raise
