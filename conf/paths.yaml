@@ -1,3 +1,6 @@
-# Where each stage writes. dvc.yaml reads this file through `vars`, the stages through pipelines.config.
+# Where stages write. dvc.yaml reads this file through `vars`, the stages through pipelines.config.
+# Every LeRobot dataset a stage writes is <datasets>/<stage name>; other outputs are named here.
 paths:
-  metaworld_demos: datasets/metaworld_demos
+  datasets: datasets
+  procedural_corpus: datasets/procedural_raw   # generated mp4s + YouCook2-format annotations
+  embeddings: datasets/embeddings              # <embeddings>/<dataset name>/

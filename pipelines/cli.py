@@ -21,6 +21,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 STAGES = {
     "metaworld_demos": "pipelines.metaworld_demos",
+    "procedural_corpus": "pipelines.procedural_corpus",
+    "human_corpus": "pipelines.human_corpus",
+    "chess_openings": "pipelines.ingest.chess_openings",
+    "embeddings": "pipelines.embeddings",
 }
 
 
@@ -33,8 +37,11 @@ def _stage(args: argparse.Namespace) -> None:
 
     module = importlib.import_module(STAGES[args.name])
     cfg = load_stage_config(args.name, profile=args.profile)
-    output = args.output or stage_output(args.name)
-    module.run(cfg, output)
+    if args.item:  # a per-dataset stage (e.g. embeddings): its output is a folder per item
+        output = args.output or stage_output(args.name) / args.item
+        module.run(cfg, output, item=args.item)
+    else:
+        module.run(cfg, args.output or stage_output(args.name))
 
 
 def _export(args: argparse.Namespace) -> None:
@@ -59,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name", choices=sorted(STAGES))
     p.add_argument("--profile", choices=["default", "smoke", "paper"], help="override conf/profile.yaml")
     p.add_argument("--output", help="write here instead of the path in conf/paths.yaml")
+    p.add_argument("--item", help="for per-dataset stages (embeddings): the dataset name in conf/paths.yaml")
     p.set_defaults(func=_stage)
 
     p = sub.add_parser("export", help="write a LeRobot dataset out as D4RL HDF5 or MCAP logs")

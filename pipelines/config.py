@@ -92,8 +92,11 @@ def load_stage_config(stage: str, profile: str | None = None, conf_dir: Path = C
 
 
 def stage_output(name: str, conf_dir: Path = CONF_DIR, root: Path = REPO_ROOT) -> Path:
-    """The output path of a stage as declared in conf/paths.yaml (the same value dvc.yaml uses)."""
+    """The output path of stage/dataset `name` as conf/paths.yaml declares it (as dvc.yaml does):
+    its own entry, else <paths.datasets>/<name>."""
     paths = read_yaml(conf_dir / "paths.yaml").get("paths", {})
-    if name not in paths:
-        raise ConfigError(f"{conf_dir / 'paths.yaml'}: no path for {name!r}")
-    return root / paths[name]
+    if name in paths:
+        return root / paths[name]
+    if "datasets" not in paths:
+        raise ConfigError(f"{conf_dir / 'paths.yaml'}: no path for {name!r} and no 'datasets' folder")
+    return root / paths["datasets"] / name

@@ -33,9 +33,12 @@ def test_dvc_repro_smoke_profile(tmp_path):
     assert dvc("config", "core.no_scm", "true").returncode == 0
     first = dvc("repro")
     assert first.returncode == 0, first.stdout + first.stderr
-    paths = yaml.safe_load((proj / "conf" / "paths.yaml").read_text())["paths"]
-    for stage_out in paths.values():
-        assert (proj / stage_out / "meta" / "info.json").exists(), stage_out
+    stages = yaml.safe_load((proj / "dvc.yaml").read_text())["stages"]
+    for name in ("metaworld_demos", "human_corpus", "chess_openings"):
+        assert name in stages and (proj / "datasets" / name / "meta" / "info.json").exists(), name
+    assert (proj / "datasets" / "procedural_raw" / "annotations.json").exists()
+    for name in yaml.safe_load((proj / "conf" / "embeddings.yaml").read_text())["datasets"]:
+        assert (proj / "datasets" / "embeddings" / name / "manifest.json").exists(), name
     second = dvc("repro")
     assert second.returncode == 0, second.stderr
     assert "Data and pipelines are up to date" in second.stdout, second.stdout

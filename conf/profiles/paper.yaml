@@ -9,3 +9,11 @@ metaworld_demos:
   episodes_per_task: 25
   image_size: [224, 224]
   cameras: [corner, gripperPOV]
+embeddings:
+  image_encoder:
+    input_size: 224
+    batch_size: 256
+    device: cuda
+  text_encoder:
+    max_length: 64
+    device: cuda

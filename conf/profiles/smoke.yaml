@@ -6,3 +6,9 @@ metaworld_demos:
   image_size: [48, 48]
   max_steps: 150
   workers: 2
+embeddings:
+  image_encoder:
+    input_size: 64
+    batch_size: 32
+  text_encoder:
+    max_length: 16
