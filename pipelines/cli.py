@@ -93,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         result = args.func(args)
-    except (UserError, ConfigError, EpisodeError, IngestError, LayoutError, FileNotFoundError, KeyError) as e:
+    except (UserError, ConfigError, EpisodeError, IngestError, LayoutError, FileNotFoundError, KeyError,
+            ImportError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"efm: error: {msg}", file=sys.stderr)
         return 2

@@ -215,6 +215,9 @@ class EpisodeWriter:
                 self._ds.add_frame(dict(frame))
             if n == 0:
                 raise EpisodeError(f"{record}: empty episode (0 frames)")
+            if n == 1 and any(f["dtype"] == "video" for f in self.features.values()):
+                # LeRobot 0.6.1 fails at finalize (stats shapes / video concatenation) on these.
+                raise EpisodeError(f"{record}: a 1-frame episode with video is not supported by LeRobot 0.6.1")
             dropped = dict(getattr(self._encoder, "_dropped_frames", {}) or {})
             if dropped:
                 raise EpisodeError(f"{record}: the video encoder dropped frames {dropped}; nothing was written")

@@ -30,7 +30,8 @@ def test_cli_help_on_every_subcommand():
 
     parser = build_parser()
     for argv in (["--help"], ["stage", "--help"], ["ingest", "--help"], ["ingest", "d4rl", "--help"],
-                 ["ingest", "minari", "--help"], ["ingest", "mcap", "--help"], ["inspect", "--help"],
+                 ["ingest", "minari", "--help"], ["ingest", "mcap", "--help"], ["ingest", "youcook2", "--help"], ["ingest", "ssv2", "--help"],
+                 ["ingest", "chess-openings", "--help"], ["inspect", "--help"],
                  ["inspect", "info", "--help"], ["inspect", "validate", "--help"], ["inspect", "show", "--help"],
                  ["inspect", "stats", "--help"], ["export", "--help"]):
         try:

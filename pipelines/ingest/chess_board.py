@@ -93,7 +93,8 @@ def render_board(board: chess.Board, size: int, last_move: chess.Move | None = N
         raise ValueError(f"image size {size} is too small for an 8x8 board")
     cell = max(16, 2 * -(-size // 8))  # drawn at >= 2x, then resized down: smooth edges at any size
     if cell not in _BACKGROUND:
-        _BACKGROUND[cell] = _paint(np.zeros((8 * cell, 8 * cell, 3), dtype=np.uint8), cell, chess.SQUARES, set())
+        empty = np.zeros((8 * cell, 8 * cell, 3), dtype=np.uint8)
+        _BACKGROUND[cell] = _paint(empty, cell, chess.SQUARES, set())
     img = _BACKGROUND[cell].copy()
     if last_move is not None:
         moved = {last_move.from_square, last_move.to_square}
