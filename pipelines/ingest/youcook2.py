@@ -26,7 +26,13 @@ from typing import Any
 import numpy as np
 
 from pipelines.ingest.common import Episode, IngestError, write_episodes
-from pipelines.ingest.video_frames import index_videos, probe_duration, resampled_frames, safe_id, target_times
+from pipelines.ingest.video_frames import (
+    index_videos,
+    probe_duration,
+    resampled_frames,
+    safe_id,
+    target_times,
+)
 from pipelines.lerobot_writer import vector_feature, video_feature
 
 LEVELS = (("annotations", "step"), ("low_level_annotations", "primitive"))
