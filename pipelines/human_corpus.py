@@ -33,7 +33,7 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
         summary = ingest_youcook2(_path(src["annotations"]), _path(src["video_dir"]), output,
                                   n_frames=None if cfg["fps"] else cfg["n_frames"], fps=cfg["fps"], image_size=size,
                                   subset=cfg["subset"], dataset_fps=cfg["dataset_fps"], skip_bad=cfg["skip_bad"],
-                                  vcodec=cfg["vcodec"])
+                                  vcodec=cfg["vcodec"], generated=src.get("generated", False))
     elif fmt == "ssv2":
         from pipelines.ingest.ssv2 import ingest_ssv2
 

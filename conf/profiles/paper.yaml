@@ -17,3 +17,12 @@ embeddings:
   text_encoder:
     max_length: 64
     device: cuda
+procedural_corpus:
+  n_videos: 2000
+  n_recipes: 89            # YouCook2 has 89 recipes
+  image_size: [224, 224]
+human_corpus:
+  image_size: [224, 224]
+chess_openings:
+  max_lines: null          # the full table: 3,535 lichess-named lines
+  image_size: 224

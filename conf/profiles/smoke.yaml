@@ -12,3 +12,15 @@ embeddings:
     batch_size: 32
   text_encoder:
     max_length: 16
+procedural_corpus:
+  n_videos: 6
+  n_recipes: 3
+  frames_per_video: [40, 60]
+  image_size: [64, 64]
+  workers: 2
+human_corpus:
+  n_frames: 40
+  image_size: [64, 64]
+chess_openings:
+  max_lines: 20
+  image_size: 32

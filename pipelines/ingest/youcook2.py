@@ -102,8 +102,10 @@ def ingest_youcook2(
     dataset_fps: int = 10,
     skip_bad: bool = False,
     vcodec: str = "h264",
+    generated: str | bool = False,
 ) -> dict[str, Any]:
-    """Convert a YouCook2-format corpus; returns the write summary (bad input raises IngestError)."""
+    """Convert a YouCook2-format corpus; returns the write summary (bad input raises IngestError).
+    `generated` is recorded in the dataset card (a description when the corpus is not human video)."""
     ann_path, video_dir = Path(annotations), Path(video_dir)
     data = load_json(ann_path)
     db = data.get("database") if isinstance(data, dict) else None
@@ -154,6 +156,6 @@ def ingest_youcook2(
             yield Episode(f"{where} ({path.name})", None, None, meta, rows, stream=stream())
 
     card = {"source": f"YouCook2-format annotations {ann_path.name} with videos from {video_dir}",
-            "format": "youcook2", "generated": data.get("generated", False),
+            "format": "youcook2", "generated": generated,
             "sampling": {"n_frames": None if fps else n_frames, "fps": fps, "image_size": [h, w]}}
     return write_episodes(episodes(), output, out_fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(ids))
