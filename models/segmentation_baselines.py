@@ -1,0 +1,322 @@
+"""Temporal segmentation baselines of SHERLock's Table 5.1 (section 5.3.2).
+
+Every baseline has `name`, `fit(train, val, level, seed) -> dict` (small training info) and
+`predict_ends(video) -> list[int]`: exclusive end frames, strictly increasing, all in 1..T, the last
+== T (= video.length). Ground truth at `level` is `video.gt_ends[level]`; videos without it are skipped.
+  uniform                  K equal parts (no learning).
+  kmeans_k{K} / kmeans_best  per-video k-means over [embedding, time]; runs merged to K segments.
+  gru_change_point         supervised BiGRU per-frame "an event ends here" probability + peak picking.
+  gru_supervised_segments  supervised BiGRU per-frame ordinal segment index, monotone Viterbi decode
+                           (the paper's upper reference: it sees the true segment structure).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from typing import Protocol
+
+import numpy as np
+import torch
+import torch.nn as nn
+from sklearn.cluster import KMeans
+
+from pipelines.event_data import EventVideo
+from pipelines.segmentation_metrics import tw_iou
+
+
+class SegmentationBaseline(Protocol):
+    name: str
+
+    def fit(self, train: list[EventVideo], val: list[EventVideo], level: int, seed: int) -> dict: ...
+
+    def predict_ends(self, video: EventVideo) -> list[int]: ...
+
+
+def _labelled(videos: list[EventVideo], level: int) -> list[EventVideo]:
+    return [v for v in videos if v.gt_ends.get(level) and v.length > 0]
+
+
+def _finish(ends, T: int) -> list[int]:
+    """Sorted unique ends clipped to 1..T with the last == T."""
+    if T < 1:
+        raise ValueError("a video needs at least one frame")
+    e = sorted({int(x) for x in ends if 0 < int(x) < T})
+    return e + [T]
+
+
+def _ends_from_labels(labels: np.ndarray) -> list[int]:
+    """Per-frame labels (T,) -> exclusive ends where the label changes, plus T."""
+    change = np.flatnonzero(labels[1:] != labels[:-1]) + 1
+    return _finish(change.tolist(), len(labels))
+
+
+class UniformSegmentation:
+    """K equal parts: ends floor(i * T / K) for i = 1..K (fewer parts when T < K)."""
+
+    def __init__(self, k: int = 4):
+        if k < 1:
+            raise ValueError("k must be >= 1")
+        self.k, self.name = k, "uniform"
+
+    def fit(self, train, val, level, seed) -> dict:
+        return {"k": self.k}
+
+    def predict_ends(self, video: EventVideo) -> list[int]:
+        T = video.length
+        return _finish([(i * T) // self.k for i in range(1, self.k + 1)], T)
+
+
+class KMeansSegmentation:
+    """Per-video k-means over frames: embedding standardised per dimension (PCA to `pca_dim` when
+    larger), plus the time feature time_weight * rms_norm * (t + 0.5) / T, where rms_norm is the
+    root-mean-square norm of the standardised frames (time_weight = 1: time spans one typical norm).
+    KMeans(k, n_init, random_state=seed); contiguous runs of equal labels are the candidate segments
+    and the shortest run is merged into the neighbour with the closer mean embedding until k remain.
+    k = None: fit picks K in `ks` by mean TW-IoU on the VALIDATION videos (name `kmeans_best`)."""
+
+    def __init__(self, k: int | None = 4, time_weight: float = 1.0, ks=(2, 3, 4, 5, 6, 8),
+                 pca_dim: int = 32, n_init: int = 4):
+        if k is not None and k < 1:
+            raise ValueError("k must be >= 1")
+        self.k, self.time_weight, self.ks, self.pca_dim, self.n_init = k, time_weight, tuple(ks), pca_dim, n_init
+        self.seed, self.select = 0, k is None
+        self.name = "kmeans_best" if k is None else f"kmeans_k{k}"
+
+    def fit(self, train, val, level, seed) -> dict:
+        self.seed = seed
+        if not self.select:
+            return {"k": self.k}
+        val = _labelled(val, level)
+        if not val:
+            raise ValueError(f"K selection needs validation videos with level-{level} ground truth")
+        scores = {}
+        for k in self.ks:
+            self.k = k
+            scores[k] = float(np.mean([tw_iou(self.predict_ends(v), v.gt_ends[level]) for v in val]))
+        self.k = max(scores, key=lambda k: (scores[k], -k))  # ties: the smaller K
+        return {"k": self.k, "val_tw_iou": scores}
+
+    def _features(self, frames: np.ndarray) -> np.ndarray:
+        x = frames.astype(np.float64)
+        x = (x - x.mean(0)) / np.where(x.std(0) > 1e-8, x.std(0), 1.0)  # (T, D)
+        if x.shape[1] > self.pca_dim:
+            vt = np.linalg.svd(x, full_matrices=False)[2]  # (min(T, D), D)
+            x = x @ vt[: self.pca_dim].T  # (T, pca_dim)
+        return x
+
+    def predict_ends(self, video: EventVideo) -> list[int]:
+        if self.k is None:
+            raise ValueError("kmeans_best must be fitted first")
+        T, k = video.length, min(self.k, video.length)
+        if k <= 1:
+            return _finish([], T)
+        x = self._features(video.frames)
+        rms = np.sqrt((x**2).sum(1).mean()) or 1.0
+        tfeat = self.time_weight * rms * (np.arange(T) + 0.5)[:, None] / T  # (T, 1)
+        km = KMeans(n_clusters=k, n_init=self.n_init, random_state=self.seed)
+        labels = km.fit_predict(np.concatenate([x, tfeat], 1))
+        bounds = [0] + _ends_from_labels(labels)  # run i = frames bounds[i]:bounds[i+1]
+        while len(bounds) - 1 > k:
+            lens = np.diff(bounds)
+            i = int(np.argmin(lens))
+            if i == 0 or i == len(lens) - 1:
+                drop = 1 if i == 0 else i  # the boundary shared with the only neighbour
+            else:
+                mean = x[bounds[i] : bounds[i + 1]].mean(0)
+                left = np.linalg.norm(mean - x[bounds[i - 1] : bounds[i]].mean(0))
+                right = np.linalg.norm(mean - x[bounds[i + 1] : bounds[i + 2]].mean(0))
+                drop = i if left <= right else i + 1
+            del bounds[drop]
+        return _finish(bounds[1:], T)
+
+
+def best_k_kmeans(val_videos: list[EventVideo], ks=(2, 3, 4, 5, 6, 8), level: int = 0, seed: int = 0,
+                  time_weight: float = 1.0) -> tuple[KMeansSegmentation, int]:
+    """(fitted `kmeans_best` baseline, chosen K): K maximising mean TW-IoU on the given VALIDATION videos."""
+    b = KMeansSegmentation(None, time_weight, ks)
+    info = b.fit([], val_videos, level, seed)
+    return b, info["k"]
+
+
+class _BiGRU(nn.Module):
+    """(B, T, D) frames + lengths (B,) -> (B, T, out) logits: Linear(D, 64), GELU, BiGRU, Linear."""
+
+    def __init__(self, in_dim: int, hidden: int, out: int, proj: int = 64):
+        super().__init__()
+        self.proj = nn.Sequential(nn.Linear(in_dim, proj), nn.GELU())
+        self.rnn = nn.GRU(proj, hidden, batch_first=True, bidirectional=True)
+        self.head = nn.Linear(2 * hidden, out)
+
+    def forward(self, x: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        h = self.proj(x)  # (B, T, proj)
+        packed = nn.utils.rnn.pack_padded_sequence(h, lengths.cpu(), batch_first=True, enforce_sorted=False)
+        h = nn.utils.rnn.pad_packed_sequence(self.rnn(packed)[0], batch_first=True, total_length=x.shape[1])[0]
+        return self.head(h)  # (B, T, out)
+
+
+class _GRUBaseline:
+    """Shared training: frames standardised with the training set's per-dimension mean / std,
+    Adam(lr), `epochs` passes over seeded shuffled batches of `batch_size` padded videos, the
+    weights of the epoch with the lowest validation loss kept (training loss without validation).
+    Deterministic on the CPU for a seed (torch.manual_seed + a seeded shuffling generator)."""
+
+    name = ""
+    out_dim = 1
+
+    def __init__(self, epochs: int = 30, hidden: int = 64, lr: float = 1e-3, device: str = "cpu",
+                 batch_size: int = 8):
+        if epochs < 1 or hidden < 1 or lr <= 0 or batch_size < 1:
+            raise ValueError("epochs, hidden, batch_size must be >= 1 and lr > 0")
+        self.epochs, self.hidden, self.lr, self.device, self.batch_size = epochs, hidden, lr, device, batch_size
+        self.model: _BiGRU | None = None
+
+    def _setup(self, train: list[EventVideo], level: int) -> dict: ...
+
+    def _targets(self, video: EventVideo, level: int) -> np.ndarray: ...
+
+    def _loss(self, logits: torch.Tensor, y: torch.Tensor, mask: torch.Tensor) -> torch.Tensor: ...
+
+    def _decode(self, logits: np.ndarray) -> list[int]: ...
+
+    def _batch(self, videos: list[EventVideo], level: int | None):
+        T = max(v.length for v in videos)
+        x = np.zeros((len(videos), T, videos[0].frames.shape[1]), np.float32)  # (B, T, D)
+        y = np.zeros((len(videos), T), np.float32)  # (B, T)
+        for b, v in enumerate(videos):
+            x[b, : v.length] = (v.frames - self.mu) / self.sd
+            if level is not None:
+                y[b, : v.length] = self._targets(v, level)
+        lengths = torch.tensor([v.length for v in videos])
+        mask = (torch.arange(T)[None] < lengths[:, None]).to(self.device)  # (B, T)
+        return torch.from_numpy(x).to(self.device), torch.from_numpy(y).to(self.device), lengths, mask
+
+    def _epoch_loss(self, videos, level, opt=None, gen=None) -> float:
+        order = torch.randperm(len(videos), generator=gen).tolist() if gen is not None else range(len(videos))
+        order, total = list(order), 0.0
+        for s in range(0, len(order), self.batch_size):
+            batch = [videos[i] for i in order[s : s + self.batch_size]]
+            x, y, lengths, mask = self._batch(batch, level)
+            with torch.set_grad_enabled(opt is not None):
+                loss = self._loss(self.model(x, lengths), y, mask)
+            if opt is not None:
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+            total += float(loss.detach()) * len(batch)
+        return total / len(videos)
+
+    def fit(self, train, val, level, seed) -> dict:
+        start = time.perf_counter()
+        train, val = _labelled(train, level), _labelled(val, level)
+        if not train:
+            raise ValueError(f"no training video has level-{level} ground truth")
+        info = self._setup(train, level)
+        allf = np.concatenate([v.frames for v in train]).astype(np.float64)  # (sum T, D)
+        self.mu, self.sd = allf.mean(0).astype(np.float32), (allf.std(0) + 1e-6).astype(np.float32)
+        torch.manual_seed(seed)
+        gen = torch.Generator().manual_seed(seed)
+        self.model = _BiGRU(train[0].frames.shape[1], self.hidden, self.out_dim).to(self.device)
+        opt = torch.optim.Adam(self.model.parameters(), lr=self.lr)
+        best, best_state, best_epoch, train_loss = float("inf"), None, 0, float("nan")
+        for epoch in range(self.epochs):
+            self.model.train()
+            train_loss = self._epoch_loss(train, level, opt, gen)
+            self.model.eval()
+            score = self._epoch_loss(val, level) if val else train_loss
+            if score < best:
+                best, best_state, best_epoch = score, copy.deepcopy(self.model.state_dict()), epoch
+        self.model.load_state_dict(best_state)
+        self.model.eval()
+        return {**info, "best_epoch": best_epoch, "best_val_loss": best, "final_train_loss": train_loss,
+                "fit_seconds": time.perf_counter() - start}
+
+    @torch.no_grad()
+    def predict_ends(self, video: EventVideo) -> list[int]:
+        if self.model is None:
+            raise ValueError(f"{self.name} must be fitted first")
+        x, _, lengths, _ = self._batch([video], None)
+        logits = self.model(x, lengths)[0].float().cpu().numpy()  # (T, out)
+        return _finish(self._decode(logits), video.length)
+
+
+class GRUChangePoint(_GRUBaseline):
+    """The paper's "GRU Time Stamp Prediction": per-frame logit that a true event ends at this frame.
+    Targets: 1 at frame e - 1 for every true end e except the last, `smooth` (default 0.5) at the
+    +-1 neighbours; BCE with pos_weight = negatives / positives over the training targets.
+    Inference: greedy non-maximum suppression (radius `nms` frames) over the per-frame logits keeps
+    the K - 1 highest, K = the median number of true segments at the level in the TRAINING set
+    (one K for all videos, as at test time the true count is unknown); end = peak frame + 1."""
+
+    name = "gru_change_point"
+
+    def __init__(self, epochs: int = 30, hidden: int = 64, lr: float = 1e-3, device: str = "cpu",
+                 batch_size: int = 8, nms: int = 3, smooth: float = 0.5):
+        super().__init__(epochs, hidden, lr, device, batch_size)
+        self.nms, self.smooth = nms, smooth
+
+    def _setup(self, train, level) -> dict:
+        self.k = max(1, int(round(np.median([len(v.gt_ends[level]) for v in train]))))
+        y = np.concatenate([self._targets(v, level) for v in train])
+        self.pos_weight = torch.tensor(float((1 - y).sum() / max(y.sum(), 1.0)), device=self.device)
+        return {"k": self.k, "pos_weight": float(self.pos_weight)}
+
+    def _targets(self, video, level) -> np.ndarray:
+        y = np.zeros(video.length, np.float32)  # (T,)
+        for e in video.gt_ends[level][:-1]:
+            if 0 < e < video.length:
+                y[max(e - 2, 0) : e + 1] = np.maximum(y[max(e - 2, 0) : e + 1], self.smooth)
+                y[e - 1] = 1.0
+        return y
+
+    def _loss(self, logits, y, mask):
+        bce = nn.functional.binary_cross_entropy_with_logits(logits[..., 0], y, pos_weight=self.pos_weight,
+                                                             reduction="none")  # (B, T)
+        return (bce * mask).sum() / mask.sum()
+
+    def _decode(self, logits) -> list[int]:
+        score = logits[:-1, 0].copy()  # (T - 1,) a boundary after frame t, t < T - 1
+        peaks = []
+        while len(peaks) < self.k - 1 and np.isfinite(score).any():
+            t = int(np.argmax(score))
+            peaks.append(t + 1)
+            score[max(t - self.nms, 0) : t + self.nms + 1] = -np.inf
+        return peaks
+
+
+class GRUSupervisedSegments(_GRUBaseline):
+    """The paper's upper reference "GRU Supervised Segment Prediction": per-frame ordinal index of
+    the true segment (0..K_max-1, K_max = the most true segments of a training video; frames after
+    the last true end get the last index), cross-entropy. Decoding: Viterbi over label paths that
+    step by 0 or +1 per frame (max sum of log-probabilities); ends where it steps."""
+
+    name = "gru_supervised_segments"
+
+    def _setup(self, train, level) -> dict:
+        self.out_dim = max(len(v.gt_ends[level]) for v in train)
+        return {"k_max": self.out_dim}
+
+    def _targets(self, video, level) -> np.ndarray:
+        ends = np.asarray(video.gt_ends[level])
+        idx = np.searchsorted(ends, np.arange(video.length), side="right")  # (T,)
+        return np.minimum(idx, min(len(ends), self.out_dim) - 1).astype(np.float32)
+
+    def _loss(self, logits, y, mask):
+        ce = nn.functional.cross_entropy(logits.transpose(1, 2), y.long(), reduction="none")  # (B, T)
+        return (ce * mask).sum() / mask.sum()
+
+    def _decode(self, logits) -> list[int]:
+        lp = torch.from_numpy(logits).log_softmax(-1).numpy()  # (T, K)
+        T, K = lp.shape
+        dp = lp[0].copy()  # (K,) any start label: only the steps become boundaries
+        step = np.zeros((T, K), bool)  # step[t, k]: frame t entered label k from k - 1
+        for t in range(1, T):
+            up = np.concatenate([[-np.inf], dp[:-1]])
+            step[t] = up > dp
+            dp = np.maximum(dp, up) + lp[t]
+        k, ends = int(np.argmax(dp)), []
+        for t in range(T - 1, 0, -1):
+            if step[t, k]:
+                ends.append(t)
+                k -= 1
+        return ends[::-1]

@@ -1,0 +1,71 @@
+"""SHERLock figures: predicted vs true segmentation timelines, and a t-SNE of low-level events."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from models.sherlock_training import make_batch
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def timelines(videos, preds: dict[int, dict], level: int, path: Path, title: str, n: int = 6) -> None:
+    """For a few test videos: true level-`level` segments above predicted high-level segments."""
+    plt = _plt()
+    by_ep = {v.episode_index: v for v in videos}
+    eps = sorted(preds)[:n]
+    fig, axes = plt.subplots(len(eps), 1, figsize=(10, 0.9 * len(eps) + 0.8), squeeze=False)
+    cmap = plt.get_cmap("tab10")
+    for ax, e in zip(axes[:, 0], eps, strict=True):
+        v = by_ep[e]
+        for row, ends in enumerate((v.gt_ends[level], preds[e]["high"])):
+            start = 0
+            for k, end in enumerate(ends):
+                ax.barh(1 - row, end - start, left=start, color=cmap(k % 10), edgecolor="white", height=0.8)
+                start = end
+        ax.set_yticks([1, 0], ["true", "pred"], fontsize=7)
+        ax.set_xlim(0, v.length)
+        ax.set_title(f"episode {e}: {v.label}", fontsize=8, loc="left")
+        ax.tick_params(axis="x", labelsize=7)
+    axes[-1, 0].set_xlabel("frame")
+    fig.suptitle(f"{title}: true vs predicted high-level events (test videos)", fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+@torch.no_grad()
+def tsne_low_events(model, space, videos, path: Path, title: str, max_videos: int = 60) -> None:
+    """t-SNE of the low-level events z^L of up to `max_videos` videos, coloured by the high-level
+    event they belong to (low-level slot k belongs to high-level event k // (n_low / n_high))."""
+    from sklearn.manifold import TSNE
+
+    plt = _plt()
+    vids = videos[:max_videos]
+    batch = make_batch(vids, space)
+    pad = torch.arange(batch["frames"].shape[1])[None] >= batch["frame_len"][:, None]
+    z_low, _ = model.video.encode(batch["frames"], pad)  # (V, n_low, d)
+    n_low, n_high = z_low.shape[1], model.cfg.n_high
+    X = z_low.reshape(-1, z_low.shape[-1]).numpy()
+    group = np.tile(np.arange(n_low) // max(1, n_low // n_high), len(vids))
+    emb = TSNE(n_components=2, perplexity=min(30, max(5, len(X) // 10)), random_state=0, init="pca").fit_transform(X)
+    fig, ax = plt.subplots(figsize=(6, 5))
+    sc = ax.scatter(emb[:, 0], emb[:, 1], c=group, cmap="tab10", s=8)
+    ax.legend(*sc.legend_elements(), title="high-level event", fontsize=7, title_fontsize=7)
+    ax.set_title(f"{title}: t-SNE of low-level events", fontsize=9)
+    ax.set_xticks([]), ax.set_yticks([])
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

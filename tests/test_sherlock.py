@@ -1,0 +1,88 @@
+"""SHERLock: losses fall on synthetic event data, boundaries are valid, checkpoints resume exactly."""
+
+import numpy as np
+import pytest
+import torch
+
+from models.sherlock import Sherlock, SherlockConfig
+from models.sherlock_training import FrameSpace, predict_ends, train_sherlock
+from pipelines.event_data import EventVideo
+
+torch.set_num_threads(1)
+
+
+def synthetic_videos(n=24, seed=0):
+    """Videos of 3-4 segments, each segment a distinct mean frame embedding; words follow the segments."""
+    rng = np.random.default_rng(seed)
+    means = rng.normal(size=(6, 16)) * 3
+    word_means = rng.normal(size=(6, 8)) * 3
+    videos = []
+    for i in range(n):
+        k = rng.integers(3, 5)
+        types = np.sort(rng.choice(6, size=k, replace=False))
+        lengths = rng.integers(8, 16, size=k)
+        frames = np.concatenate([means[t] + rng.normal(size=(L, 16)) * 0.3 for t, L in zip(types, lengths, strict=True)])
+        words = np.concatenate([word_means[t] + rng.normal(size=(3, 8)) * 0.3 for t in types])
+        videos.append(EventVideo(i, frames.astype(np.float32), words.astype(np.float32),
+                                 {0: np.cumsum(lengths).tolist()}, None))
+    return videos
+
+
+CFG = dict(frame_dim=8, word_dim=8, d_model=32, n_heads=2, n_layers=1, n_low=8, n_high=4, frames_per_event=4,
+           dropout=0.0)
+
+
+@pytest.mark.parametrize("overrides", [{}, {"with_comment": False}, {"n_levels": 1}, {"n_mid": 6, "n_levels": 3},
+                                       {"single_level_decoding": True}, {"backbone": "gru"},
+                                       {"cross_decoding": False, "use_l2": False, "use_low_align": False}])
+def test_every_variant_trains_and_segments(tmp_path, overrides):
+    videos = synthetic_videos()
+    space = FrameSpace(videos[:16], 8)
+    cfg = SherlockConfig(**{**CFG, **overrides})
+    model, hist = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path, epochs=6, batch_size=8, lr=3e-3, seed=0)
+    assert hist["train_loss"][-1] < hist["train_loss"][0]
+    assert np.isfinite(hist["val_loss"]).all()
+    for v in videos[20:]:
+        ends = predict_ends(model, v, space)
+        for level_ends in ends.values():
+            assert level_ends == sorted(set(level_ends)) and level_ends[-1] == v.length and level_ends[0] >= 1
+
+
+def test_resume_after_interrupt_gives_the_same_model(tmp_path):
+    videos = synthetic_videos()
+    space = FrameSpace(videos[:16], 8)
+    cfg = SherlockConfig(**CFG)
+    full, h_full = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "a", 4, 8, 3e-3, seed=1)
+    train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", 2, 8, 3e-3, seed=1)  # "interrupted" at 2
+    # same run key needs the same epoch budget: rewrite the budget in the saved key, as a crash would leave it
+    import json
+
+    meta_path = tmp_path / "b" / "last.json"
+    meta = json.loads(meta_path.read_text())
+    meta["run_key"]["epochs"] = 4
+    meta_path.write_text(json.dumps(meta))
+    resumed, h_res = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", 4, 8, 3e-3, seed=1)
+    assert len(h_res["val_loss"]) == 4
+    np.testing.assert_allclose(h_res["val_loss"], h_full["val_loss"], rtol=1e-6)
+    for (k, a), b in zip(full.state_dict().items(), resumed.state_dict().values(), strict=True):
+        torch.testing.assert_close(a, b, msg=k)
+
+
+def test_same_seed_same_history(tmp_path):
+    videos = synthetic_videos()
+    space = FrameSpace(videos[:16], 8)
+    cfg = SherlockConfig(**CFG)
+    _, h1 = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "a", 2, 8, 3e-3, seed=3)
+    _, h2 = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", 2, 8, 3e-3, seed=3)
+    assert h1 == h2
+
+
+def test_no_nan_at_small_gamma():
+    videos = synthetic_videos(4)
+    space = FrameSpace(videos, 8)
+    from models.sherlock_training import make_batch
+
+    model = Sherlock(SherlockConfig(**{**CFG, "gamma": 1e-3}))
+    loss, terms = model(make_batch(videos, space))
+    loss.backward()
+    assert torch.isfinite(loss) and all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
