@@ -99,3 +99,57 @@ stages:
             - embeddings
       outs:
         - ${paths.embeddings}/${item}
+
+  soft_dtw_bench:
+    cmd: efm stage soft_dtw_bench
+    deps:
+      - pipelines/soft_dtw_bench.py
+      - models/soft_dtw.py
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/soft_dtw_bench.yaml:
+      - conf/profiles/smoke.yaml:
+          - soft_dtw_bench
+    metrics:
+      - ${paths.soft_dtw_bench}:
+          cache: false
+
+  sherlock:
+    cmd: efm stage sherlock
+    deps:
+      - pipelines/sherlock.py
+      - pipelines/sherlock_figures.py
+      - pipelines/event_data.py
+      - pipelines/segmentation_metrics.py
+      - models/sherlock.py
+      - models/sherlock_training.py
+      - models/segmentation_baselines.py
+      - models/soft_dtw.py
+      - ${paths.datasets}/human_corpus
+      - ${paths.datasets}/chess_openings
+      - ${paths.embeddings}/human_corpus
+      - ${paths.embeddings}/chess_openings
+      - ${paths.soft_dtw_bench}
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/sherlock.yaml:
+      - conf/profiles/smoke.yaml:
+          - sherlock
+      - conf/profiles/paper.yaml:
+          - sherlock
+    outs:
+      - ${paths.checkpoints}/sherlock
+    metrics:
+      - ${paths.sherlock}/metrics.json:
+          cache: false
+    plots:
+      - ${paths.sherlock}/timelines_human_corpus.png:
+          cache: false
+      - ${paths.sherlock}/timelines_chess_openings.png:
+          cache: false
+      - ${paths.sherlock}/tsne_low_events_human_corpus.png:
+          cache: false
+      - ${paths.sherlock}/tsne_low_events_chess_openings.png:
+          cache: false

@@ -4,3 +4,7 @@ paths:
   datasets: datasets
   procedural_corpus: datasets/procedural_raw   # generated mp4s + YouCook2-format annotations
   embeddings: datasets/embeddings              # <embeddings>/<dataset name>/
+  checkpoints: checkpoints                     # <checkpoints>/<stage>/...
+  reports: reports                             # benchmark figures
+  soft_dtw_bench: reports/soft_dtw_bench.json
+  sherlock: reports/sherlock                   # SHERLock metrics and figures

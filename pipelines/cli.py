@@ -25,6 +25,8 @@ STAGES = {
     "human_corpus": "pipelines.human_corpus",
     "chess_openings": "pipelines.ingest.chess_openings",
     "embeddings": "pipelines.embeddings",
+    "soft_dtw_bench": "pipelines.soft_dtw_bench",
+    "sherlock": "pipelines.sherlock",
 }
 
 

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_dvc_repro_smoke_profile(tmp_path):
     proj = tmp_path / "proj"
     proj.mkdir()
-    for name in ("dvc.yaml", "conf", "pipelines", "models", ".dvc/config", ".dvcignore"):
+    for name in ("dvc.yaml", "conf", "pipelines", "models", "benchmarks", ".dvc/config", ".dvcignore"):
         src = ROOT / name
         dst = proj / name
         dst.parent.mkdir(parents=True, exist_ok=True)
@@ -39,6 +39,19 @@ def test_dvc_repro_smoke_profile(tmp_path):
     assert (proj / "datasets" / "procedural_raw" / "annotations.json").exists()
     for name in yaml.safe_load((proj / "conf" / "embeddings.yaml").read_text())["datasets"]:
         assert (proj / "datasets" / "embeddings" / name / "manifest.json").exists(), name
+    import json
+
+    metrics = json.loads((proj / "reports" / "sherlock" / "metrics.json").read_text())
+    for corpus in ("human_corpus", "chess_openings"):
+        for method in ("sherlock_with_comment", "sherlock_without_comment", "uniform", "kmeans_k4", "kmeans_best",
+                       "gru_change_point", "gru_supervised_segments"):
+            entry = metrics["tw_iou"][corpus][method]
+            assert 0 <= entry["mean"] <= 100 and entry["n_seeds"] == 1, (corpus, method, entry)
+    assert "sherlock_without_l2" in metrics["tw_iou"]["human_corpus"]
+    assert json.loads((proj / "reports" / "soft_dtw_bench.json").read_text())["cases"][0]["seconds"]["efm"] > 0
+    assert (proj / "reports" / "sherlock" / "timelines_human_corpus.png").stat().st_size > 5000
+    shown = dvc("metrics", "show", "--json")
+    assert shown.returncode == 0 and "sherlock_with_comment" in shown.stdout, shown.stderr
     second = dvc("repro")
     assert second.returncode == 0, second.stderr
     assert "Data and pipelines are up to date" in second.stdout, second.stdout

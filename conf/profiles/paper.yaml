@@ -26,3 +26,13 @@ human_corpus:
 chess_openings:
   max_lines: null          # the full table: 3,535 lichess-named lines
   image_size: 224
+sherlock:
+  epochs: 100
+  batch_size: 200
+  lr: 0.00001             # the public code: Adam 1e-5, batch 200, 100 epochs
+  pca_dim: 512
+  model:
+    d_model: 768
+    n_heads: 8
+    n_layers: 3
+    frames_per_event: 25

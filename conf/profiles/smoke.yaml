@@ -24,3 +24,16 @@ human_corpus:
 chess_openings:
   max_lines: 20
   image_size: 32
+sherlock:
+  seeds: 1
+  epochs: 2
+  gru_epochs: 2
+  methods: [sherlock_with_comment, sherlock_without_comment]
+  frame_ablation: [32]
+  model:
+    n_low: 8
+    n_high: 4
+    frames_per_event: 4
+soft_dtw_bench:
+  cases: [[4, 50, 40, 8]]
+  repeat: 1
