@@ -14,9 +14,9 @@ methods:                      # SHERLock variants of Table 5.1 (baselines always
   - non_hierarchical
   - non_hierarchical_with_comment
 seeds: 3                      # training seeds (mean +- std reported)
-epochs: 25
-batch_size: 16
-lr: 0.001
+epochs: 10
+batch_size: 8
+lr: 0.003
 pca_dim: 64                   # frames are PCA-reduced (fitted on training frames) and standardised
 n_events: 4                   # high-level events of SHERLock = K of uniform / k-means (the paper's K = 4)
 kmeans_time_weight: 1.0

@@ -31,6 +31,7 @@ import torch
 from tqdm import tqdm
 
 from models.encoders import ImageEncoder, ImageEncoderConfig, TextEncoder, TextEncoderConfig
+from pipelines.atomic_dir import partial_dir, replace_dir
 from pipelines.inspect.v3_layout import V3Dataset
 from pipelines.lerobot_writer import read_segments
 
@@ -83,7 +84,7 @@ def run(cfg: dict[str, Any], output: str | Path, item: str | None = None,
     job = {"dataset": str(root), "fingerprint": fingerprint, "camera": camera,
            "image_encoder": cfg["image_encoder"], "text_encoder": cfg["text_encoder"],
            "chunk_episodes": cfg["chunk_episodes"]}
-    partial = out.parent / f".{out.name}.partial"
+    partial = partial_dir(out)
     job_file = partial / "job.json"
     if partial.exists() and (not job_file.exists() or json.loads(job_file.read_text()) != job):
         log.info("discarding a partial embedding run made with other inputs: %s", partial)
@@ -139,12 +140,7 @@ def run(cfg: dict[str, Any], output: str | Path, item: str | None = None,
                 "image_encoder": vars(img_enc.card), "text_encoder": vars(txt_enc.card),
                 "frame_dtype": "float16", "summary": summary}
     (final / "manifest.json").write_text(json.dumps(manifest, indent=2))
-    old = out.parent / f".{out.name}.old"
-    shutil.rmtree(old, ignore_errors=True)
-    if out.exists():
-        os.replace(out, old)
-    os.replace(final, out)
-    shutil.rmtree(old, ignore_errors=True)
+    replace_dir(final, out)
     shutil.rmtree(partial, ignore_errors=True)
     log.info("embeddings %s: %s", item, summary)
     return summary

@@ -19,7 +19,6 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
-import os
 import shutil
 import time
 from collections.abc import Iterable, Mapping, Sequence
@@ -27,6 +26,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from pipelines.atomic_dir import partial_dir, replace_dir
 
 log = logging.getLogger(__name__)
 EFM_META = Path("meta") / "efm"
@@ -103,7 +104,7 @@ class EpisodeWriter:
         card: dict[str, Any] | None = None,
     ):
         self.output_dir = Path(output_dir).absolute()
-        self.stage_dir = self.output_dir.parent / f".{self.output_dir.name}.partial"
+        self.stage_dir = partial_dir(self.output_dir)
         self.fps, self.features = int(fps), features
         self.repo_id = repo_id or f"efm/{self.output_dir.name}"
         self.robot_type, self.vcodec, self.crf = robot_type, vcodec, crf
@@ -160,12 +161,7 @@ class EpisodeWriter:
             shutil.rmtree(self.stage_dir, ignore_errors=True)
 
     def _move_into_place(self) -> None:
-        old = self.output_dir.parent / f".{self.output_dir.name}.old"
-        shutil.rmtree(old, ignore_errors=True)
-        if self.output_dir.exists():
-            os.replace(self.output_dir, old)
-        os.replace(self.stage_dir, self.output_dir)
-        shutil.rmtree(old, ignore_errors=True)
+        replace_dir(self.stage_dir, self.output_dir)
         log.info("wrote %d episodes to %s", len(self.episodes), self.output_dir)
 
     # -- writing ---------------------------------------------------------------------------

@@ -30,6 +30,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pipelines import procedural_scenes as scenes
+from pipelines.atomic_dir import partial_dir, replace_dir
 from pipelines.config import ConfigError
 
 log = logging.getLogger(__name__)
@@ -299,23 +300,13 @@ def dataset_card(settings: dict, book: list, db: dict, n_frames: int, n_bytes: i
     return "\n".join(lines) + "\n"
 
 
-def _swap_in(partial: Path, output: Path) -> None:
-    """Replace output (whole) with partial by renames."""
-    old = output.parent / f".{output.name}.old"
-    shutil.rmtree(old, ignore_errors=True)
-    if output.exists():
-        os.replace(output, old)
-    os.replace(partial, output)
-    shutil.rmtree(old, ignore_errors=True)
-
-
 def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     """Generate the corpus at `output` (atomically, replacing it whole); returns a summary."""
     c = check_config(cfg)
     output = Path(output)
     if output.exists() and (not output.is_dir() or (any(output.iterdir()) and not (output / "annotations.json").exists())):
         raise ValueError(f"{output}: exists and is not a procedural corpus; refusing to replace it")
-    partial = output.parent / f".{output.name}.partial"
+    partial = partial_dir(output)
     shutil.rmtree(partial, ignore_errors=True)
     (partial / "videos").mkdir(parents=True)
     book = recipe_book(c["n_recipes"])
@@ -336,7 +327,7 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
             entry["subset"] = subset
         (partial / "annotations.json").write_text(json.dumps({"database": db}, indent=1) + "\n")
         (partial / "dataset_card.md").write_text(dataset_card({k: cfg[k] for k in CONFIG_KEYS}, book, db, n_frames, n_bytes))
-        _swap_in(partial, output)
+        replace_dir(partial, output)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
