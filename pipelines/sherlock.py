@@ -119,8 +119,9 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
         methods = dict(SHERLOCK_METHODS)
         if ccfg.get("ablations"):
             methods.update(ABLATIONS)
-        for name in cfg["methods"] + (list(ABLATIONS) if ccfg.get("ablations") else []):
-            for seed in range(cfg["seeds"]):
+        ablations = list(ABLATIONS) if ccfg.get("ablations") else []
+        for name in cfg["methods"] + ablations:
+            for seed in range(cfg["ablation_seeds"] if name in ablations else cfg["seeds"]):
                 mean, preds, model, space, _ = evaluate_sherlock(cfg, corpus, videos, seed, name, methods[name],
                                                                  ckpt_root, None, level)
                 results.setdefault(name, []).append(mean)
@@ -129,7 +130,7 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
         if ccfg.get("ablations"):
             for n_frames in cfg["frame_ablation"]:
                 name = f"sherlock_with_comment_{n_frames}_frames"
-                for seed in range(cfg["seeds"]):
+                for seed in range(cfg["ablation_seeds"]):
                     mean, *_ = evaluate_sherlock(cfg, corpus, videos, seed, name, {}, ckpt_root, n_frames, level)
                     results.setdefault(name, []).append(mean)
         for name, make in baselines_for(cfg).items():
