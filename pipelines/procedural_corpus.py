@@ -257,13 +257,22 @@ def assign_subsets(recipe_of: list[int], fraction: float, seed: int) -> list[str
 def _worker_init() -> None:
     import cv2
 
+    # One OpenCV thread wherever frames are drawn: with its thread pool, drawing gave frames that
+    # differed slightly between runs under load (seen in CI), breaking byte-for-byte determinism.
     cv2.setNumThreads(1)
 
 
 def _generate(jobs: list[dict], workers: int):
     """render_video over jobs in order (in this process, or in `workers` spawned processes)."""
     if workers <= 1:
-        yield from map(render_video, jobs)
+        import cv2
+
+        before = cv2.getNumThreads()
+        _worker_init()
+        try:
+            yield from map(render_video, jobs)
+        finally:
+            cv2.setNumThreads(before)
         return
     with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
         yield from pool.imap(render_video, jobs)
