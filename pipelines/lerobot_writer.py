@@ -182,12 +182,12 @@ class EpisodeWriter:
         """
         n = check_episode(frames, self.features, record)
         tasks = [task] * n if isinstance(task, str) else list(task)
-        if len(tasks) != n:
-            raise EpisodeError(f"{record}: need one task string per frame ({n}), got {len(tasks)}")
+        if len(tasks) != n or not all(isinstance(t, str) and t for t in tasks):
+            raise EpisodeError(f"{record}: need one non-empty task string per frame ({n}), got {len(tasks)}")
         casted = {k: np.asarray(v, dtype=np.uint8 if self.features[k]["dtype"] == "video" else self.features[k]["dtype"])
                   for k, v in frames.items()}
         stream = ({**{k: v[i] for k, v in casted.items()}, "task": tasks[i]} for i in range(n))
-        return self.add_episode_stream(stream, record, metadata, segments)
+        return self.add_episode_stream(stream, record, metadata, segments, validated=True)
 
     def add_episode_stream(
         self,
@@ -195,8 +195,10 @@ class EpisodeWriter:
         record: str,
         metadata: Mapping[str, Any] | None = None,
         segments: Sequence[Mapping[str, Any]] = (),
+        validated: bool = False,
     ) -> int:
         """Write one episode from an iterator of per-frame dicts (every feature plus "task").
+        (`validated`: the frames were already checked whole, by add_episode.)
 
         Memory stays at one frame (videos are encoded as frames arrive), so an episode may be
         longer than memory. A frame that fails validation, or an exception raised by the
@@ -206,7 +208,8 @@ class EpisodeWriter:
         n = 0
         try:
             for n, frame in enumerate(frames, start=1):
-                self._check_frame(frame, record, n - 1)
+                if not validated:
+                    self._check_frame(frame, record, n - 1)
                 self._wait_for_encoder()
                 self._ds.add_frame(dict(frame))
             if n == 0:
