@@ -119,7 +119,7 @@ def train_sherlock(cfg: SherlockConfig, train: list[EventVideo], val: list[Event
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
             opt.step()
-            losses.append(float(loss))
+            losses.append(loss.item())
         model.eval()
         with torch.no_grad():
             val_loss = float(model(val_batch)[0])

@@ -110,10 +110,10 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     examples: dict[str, Any] = {}
     for corpus, ccfg in cfg["corpora"].items():
         t0 = time.time()
-        videos = load_event_videos(stage_output(corpus), stage_output("embeddings") / corpus,
+        loaded = load_event_videos(stage_output(corpus), stage_output("embeddings") / corpus,
                                    frame_key=ccfg.get("frame_key"))
         level = ccfg["level"]
-        videos = [v for v in videos if level in v.gt_ends and v.length >= 8]
+        videos = [v for v in loaded if level in v.gt_ends and v.length >= 8]
         log.info("%s: %d videos with level-%d events", corpus, len(videos), level)
         results: dict[str, list[dict]] = {}
         methods = dict(SHERLOCK_METHODS)
@@ -126,7 +126,7 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
                                                                  ckpt_root, None, level)
                 results.setdefault(name, []).append(mean)
                 if seed == 0 and name == "sherlock_with_comment":
-                    examples[corpus] = {"preds": preds, "model": model, "space": space}
+                    examples[corpus] = {"preds": preds, "model": model, "space": space, "videos": loaded}
         if ccfg.get("ablations"):
             for n_frames in cfg["frame_ablation"]:
                 name = f"sherlock_with_comment_{n_frames}_frames"
@@ -154,8 +154,7 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     from pipelines.sherlock_figures import timelines, tsne_low_events
 
     for corpus, ex in examples.items():
-        videos = load_event_videos(stage_output(corpus), stage_output("embeddings") / corpus,
-                                   frame_key=cfg["corpora"][corpus].get("frame_key"))
+        videos = ex["videos"]
         timelines(videos, ex["preds"], cfg["corpora"][corpus]["level"], out / f"timelines_{corpus}.png", corpus)
         tsne_low_events(ex["model"], ex["space"], videos, out / f"tsne_low_events_{corpus}.png", corpus)
     log.info("sherlock: %s", json.dumps(metrics["tw_iou"]))
