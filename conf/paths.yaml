@@ -8,3 +8,9 @@ paths:
   reports: reports                             # benchmark figures
   soft_dtw_bench: reports/soft_dtw_bench.json
   sherlock: reports/sherlock                   # SHERLock metrics and figures
+  robogpt: reports/robogpt                     # RoboGPT pretraining metrics and curves
+  bc: reports/bc                               # behaviour-cloning training summaries
+  bc_eval: reports/bc_eval                     # Metaworld evaluation metrics, plots, rollout videos
+  eval_bench: reports/eval_bench.json          # evaluation-harness throughput
+  video2skill: reports/video2skill             # Video2Skill metrics and figures
+  report: reports/report                       # the offline HTML report and Markdown summary

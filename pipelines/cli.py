@@ -27,6 +27,13 @@ STAGES = {
     "embeddings": "pipelines.embeddings",
     "soft_dtw_bench": "pipelines.soft_dtw_bench",
     "sherlock": "pipelines.sherlock",
+    "metaworld_videos": "pipelines.metaworld_videos",
+    "robogpt": "pipelines.robogpt",
+    "bc": "pipelines.bc",
+    "bc_eval": "pipelines.bc_eval",
+    "eval_bench": "pipelines.eval_bench",
+    "video2skill": "pipelines.video2skill",
+    "report": "pipelines.report",
 }
 
 
