@@ -153,3 +153,151 @@ stages:
           cache: false
       - ${paths.sherlock}/tsne_low_events_chess_openings.png:
           cache: false
+
+  metaworld_videos:
+    cmd: efm stage metaworld_videos
+    deps:
+      - pipelines/metaworld_videos.py
+      - pipelines/metaworld_demos.py
+      - pipelines/metaworld_env.py
+      - pipelines/lerobot_writer.py
+      - conf/metaworld_tasks.yaml
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/metaworld_videos.yaml:
+      - conf/bc.yaml:
+          - tasks_1_demo
+          - tasks_3_demos
+      - conf/profiles/smoke.yaml:
+          - metaworld_videos
+      - conf/profiles/paper.yaml:
+          - metaworld_videos
+    outs:
+      - ${paths.datasets}/metaworld_videos
+
+  robogpt:
+    cmd: efm stage robogpt
+    deps:
+      - pipelines/robogpt.py
+      - pipelines/episode_arrays.py
+      - models/robogpt.py
+      - models/robogpt_training.py
+      - models/checkpoint_io.py
+      - models/encoders.py
+      - ${paths.datasets}/metaworld_videos
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/robogpt.yaml:
+      - conf/profiles/smoke.yaml:
+          - robogpt
+      - conf/profiles/paper.yaml:
+          - robogpt
+    outs:
+      - ${paths.checkpoints}/robogpt
+    metrics:
+      - ${paths.robogpt}/metrics.json:
+          cache: false
+    plots:
+      - ${paths.robogpt}/curve_robogpt_2to1.csv:
+          cache: false
+          x: epoch
+          y: val_mse
+          title: RoboGPT 2 in 1 out, pixel MSE
+      - ${paths.robogpt}/curve_robogpt_2to18.csv:
+          cache: false
+          x: epoch
+          y: val_mse
+          title: RoboGPT 2 in 18 out, pixel MSE
+      - ${paths.robogpt}/samples_robogpt_2to1.png:
+          cache: false
+      - ${paths.robogpt}/samples_robogpt_2to18.png:
+          cache: false
+
+  bc:
+    cmd: efm stage bc
+    deps:
+      - pipelines/bc.py
+      - pipelines/episode_arrays.py
+      - pipelines/demo_subsets.py
+      - models/bc_policy.py
+      - models/bc_training.py
+      - models/robogpt.py
+      - models/policy_runner.py
+      - models/checkpoint_io.py
+      - ${paths.datasets}/metaworld_demos
+      - ${paths.checkpoints}/robogpt
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/bc.yaml:
+      - conf/robogpt.yaml:
+          - model
+      - conf/profiles/smoke.yaml:
+          - bc
+      - conf/profiles/paper.yaml:
+          - bc
+    outs:
+      - ${paths.checkpoints}/bc
+    metrics:
+      - ${paths.bc}/train.json:
+          cache: false
+
+  bc_eval:
+    cmd: efm stage bc_eval
+    deps:
+      - pipelines/bc_eval.py
+      - pipelines/bc_figures.py
+      - pipelines/metaworld_eval.py
+      - pipelines/metaworld_env.py
+      - models/policy_runner.py
+      - ${paths.checkpoints}/bc
+      - ${paths.datasets}/metaworld_demos
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/bc_eval.yaml:
+      - conf/bc.yaml:
+      - conf/profiles/smoke.yaml:
+          - bc_eval
+      - conf/profiles/paper.yaml:
+          - bc_eval
+    outs:
+      - ${paths.bc_eval}/runs:
+          cache: false
+      - ${paths.bc_eval}/videos:
+          cache: false
+      - ${paths.bc_eval}/per_episode.csv:
+          cache: false
+    metrics:
+      - ${paths.bc_eval}/metrics.json:
+          cache: false
+    plots:
+      - ${paths.bc_eval}/per_task.csv:
+          cache: false
+          template: bar_horizontal
+          x: success
+          y: task
+      - ${paths.bc_eval}/success.png:
+          cache: false
+      - ${paths.bc_eval}/per_task.png:
+          cache: false
+
+  eval_bench:
+    cmd: efm stage eval_bench
+    deps:
+      - pipelines/eval_bench.py
+      - pipelines/metaworld_eval.py
+      - pipelines/metaworld_env.py
+      - models/policy_runner.py
+      - ${paths.checkpoints}/bc
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/eval_bench.yaml:
+      - conf/profiles/smoke.yaml:
+          - eval_bench
+    metrics:
+      - ${paths.eval_bench}:
+          cache: false

@@ -64,6 +64,7 @@ def _export(args: argparse.Namespace) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from pipelines import report_compare
     from pipelines.ingest import cli as ingest_cli
     from pipelines.inspect import cli as inspect_cli
 
@@ -86,6 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_export)
 
     ingest_cli.add_parsers(sub)
+    report_compare.add_parsers(sub)
     inspect_cli.add_parsers(sub)
     return parser
 

@@ -37,8 +37,12 @@ ACTION_NAMES = ["delta_x", "delta_y", "delta_z", "gripper_effort"]
 assert len(STATE_NAMES) == 39
 
 
-def features(cameras: list[str], image_size: tuple[int, int]) -> dict[str, dict]:
-    feats = {
+ROBOT_KEYS = ("observation.state", "action", "next.reward", "next.success", "next.done")
+
+
+def features(cameras: list[str], image_size: tuple[int, int], action_free: bool = False) -> dict[str, dict]:
+    """The dataset's features; `action_free` keeps only the camera videos (and the task text)."""
+    feats = {} if action_free else {
         "observation.state": vector_feature(39, STATE_NAMES),
         "action": vector_feature(4, ACTION_NAMES),
         "next.reward": vector_feature(1, ["reward"]),
@@ -112,8 +116,11 @@ def n_workers(requested: int) -> int:
     return max(1, requested if requested > 0 else available)
 
 
-def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
-    """Record the configured tasks x episodes into a LeRobot dataset at `output`; returns a summary."""
+def run(cfg: dict[str, Any], output: str | Path, action_free: bool = False) -> dict[str, Any]:
+    """Record the configured tasks x episodes into a LeRobot dataset at `output`; returns a summary.
+
+    `action_free`: write only the videos and instructions (no states, actions or rewards), as
+    human-like video for pretraining (stage metaworld_videos)."""
     tasks = list(cfg["tasks"])
     check_task_names(tasks)
     sentences = task_sentences()
@@ -127,8 +134,9 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     ]
     workers = min(n_workers(cfg["workers"]), len(jobs))
     card = {
-        "source": "Metaworld 3.1.1 scripted experts (metaworld.policies)",
-        "generated": "simulated robot demonstrations, not human",
+        "source": "Metaworld 3.1.1 scripted experts (metaworld.policies)"
+                  + (", videos only (states and actions not written)" if action_free else ""),
+        "generated": "simulated robot " + ("videos" if action_free else "demonstrations") + ", not human",
         "profile": cfg.get("profile"),
         "config": {k: v for k, v in cfg.items() if k != "profile"},
     }
@@ -138,7 +146,8 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     t0 = time.time()
     n_frames = 0
     ctx = mp.get_context("spawn")
-    with EpisodeWriter(output, cfg["fps"], features(cameras, image_size), robot_type="sawyer",
+    with EpisodeWriter(output, cfg["fps"], features(cameras, image_size, action_free),
+                       robot_type="sawyer",
                        vcodec=cfg["vcodec"], crf=cfg["crf"], card=card) as writer:
         with ctx.Pool(workers, initializer=_worker_init) as pool:
             bar = tqdm(pool.imap(record_episode, jobs), total=len(jobs), desc="metaworld episodes", unit="ep")
@@ -149,13 +158,16 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
                     log.warning("dropped failed expert episode: %s placement %d", meta["task"], meta["placement"])
                     continue
                 record = f"{meta['task']}/placement_{meta['placement']}"
+                if action_free:
+                    result["frames"] = {k: v for k, v in result["frames"].items() if k not in ROBOT_KEYS}
                 idx = writer.add_episode(result["frames"], sentences[meta["task"]], record, meta)
                 if meta["success"]:
                     kept_by_task[meta["task"]].append(idx)
-                n_frames += len(result["frames"]["action"])
+                n_frames += len(next(iter(result["frames"].values())))
                 bar.set_postfix(frames=n_frames)
-        subsets = make_demo_subsets(kept_by_task, cfg["subsets"]["demos"], cfg["subsets"]["seed"])
-        writer.set_subsets(subsets)
+        if cfg.get("subsets"):
+            subsets = make_demo_subsets(kept_by_task, cfg["subsets"]["demos"], cfg["subsets"]["seed"])
+            writer.set_subsets(subsets)
         summary = {
             "episodes_attempted": len(jobs),
             "episodes_written": len(writer.episodes),

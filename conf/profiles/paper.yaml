@@ -36,3 +36,42 @@ sherlock:
     n_heads: 8
     n_layers: 3
     frames_per_event: 25
+metaworld_videos:             # RoboGPT pretraining video: the 19 tasks that are not BC tasks
+  tasks: [button-press-topdown-wall-v3, button-press-wall-v3, disassemble-v3, hand-insert-v3,
+          handle-pull-side-v3, peg-insert-side-v3, peg-unplug-side-v3, pick-out-of-hole-v3,
+          pick-place-wall-v3, plate-slide-back-side-v3, plate-slide-back-v3, push-back-v3,
+          push-wall-v3, reach-wall-v3, shelf-place-v3, soccer-v3, stick-pull-v3, sweep-into-v3, sweep-v3]
+  episodes_per_task: 50
+  image_size: [224, 224]
+robogpt:                      # the paper pretrains on Something-Something-v2: set dataset to an ingested ssv2
+  model:
+    image_size: 128
+    emb_dim: 512
+    width: 64
+    d_model: 512
+    n_heads: 8
+    n_layers: 4
+  epochs: 200
+  steps_per_epoch: 200
+  batch_size: 64
+  max_decoded_frames: null
+  threads: 0
+bc:                           # 1 demo on 31 tasks, 3 demos on 6 tasks, 3 training seeds
+  tasks_1_demo: [assembly-v3, basketball-v3, bin-picking-v3, box-close-v3, button-press-topdown-v3,
+                 button-press-v3, coffee-button-v3, coffee-pull-v3, coffee-push-v3, dial-turn-v3,
+                 door-close-v3, door-lock-v3, door-open-v3, door-unlock-v3, drawer-close-v3,
+                 drawer-open-v3, faucet-close-v3, faucet-open-v3, hammer-v3, handle-press-side-v3,
+                 handle-press-v3, handle-pull-v3, lever-pull-v3, pick-place-v3, plate-slide-v3,
+                 plate-slide-side-v3, push-v3, reach-v3, stick-push-v3, window-close-v3, window-open-v3]
+  tasks_3_demos: [assembly-v3, bin-picking-v3, button-press-topdown-v3, drawer-open-v3, hammer-v3, door-open-v3]
+  seeds: [0, 1, 2]
+  image_size: 128
+  efficientnet_input: 224
+  methods:
+    imagenet_finetuned: {backbone: efficientnet, finetune_from_block: 0}
+  steps: 20000
+  aug_copies: 1
+bc_eval:                      # 5 evaluation episodes (placements 25-29; the demos use 0-24), 500 steps
+  first_placement: 25
+  episodes: 5
+  time_limit_factor: null

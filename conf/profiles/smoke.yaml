@@ -37,3 +37,43 @@ sherlock:
 soft_dtw_bench:
   cases: [[4, 50, 40, 8]]
   repeat: 1
+metaworld_videos:
+  tasks: [drawer-close-v3, button-press-v3]
+  episodes_per_task: 2
+  image_size: [48, 48]
+  max_steps: 150
+  workers: 2
+robogpt:
+  model:
+    image_size: 32
+    emb_dim: 32
+    width: 8
+    d_model: 32
+    n_layers: 1
+  epochs: 2
+  steps_per_epoch: 3
+  batch_size: 4
+  val_windows: 4
+  threads: 1
+bc:
+  tasks_1_demo: [drawer-open-v3]
+  tasks_3_demos: [drawer-open-v3]
+  image_size: 32
+  efficientnet_input: 32
+  head_hidden: 32
+  steps: 4
+  batch_size: 4
+  aug_copies: 2
+  workers: 2
+bc_eval:
+  episodes: 2
+  lockstep: 2
+  max_steps: 20
+  time_limit_factor: null
+  bootstrap: 50
+eval_bench:
+  demos: 1
+  lockstep: 2
+  max_steps: 10
+  bare_steps: 20
+  grid_jobs: 2

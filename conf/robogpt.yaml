@@ -1,0 +1,28 @@
+# RoboGPT pretraining (pipelines/robogpt.py): language-conditioned future prediction on video.
+dataset: metaworld_videos   # any video dataset in conf/paths.yaml (e.g. an ingested ssv2 dataset)
+camera: null                # video feature; null = the dataset's first camera
+text_encoder: minilm        # instruction embeddings (models/encoders.py)
+variants:                   # name -> RoboGPTConfig overrides; names are the BC backbones' init
+  robogpt_2to1: {n_future: 1}
+  robogpt_2to18: {n_future: 18}
+model:                      # RoboGPTConfig (models/robogpt.py)
+  image_size: 64            # frames are resized to this square (the BC policies use the same)
+  emb_dim: 256              # h(x): the representation behaviour cloning starts from
+  width: 32
+  n_past: 2                 # K = 2 input frames
+  d_model: 256
+  n_heads: 4
+  n_layers: 2
+  dropout: 0.0
+  loss: pixel               # pixel (the experiments) | embedding (eq. 7.1)
+epochs: 10
+steps_per_epoch: 40         # windows are drawn at random, uniformly over all valid starts
+batch_size: 32
+lr: 0.0005
+weight_decay: 0.01
+max_decoded_frames: 4       # future frames decoded per window and step (a random subset of the H;
+                            # unbiased for the H-frame loss; null = all H)
+val_fraction: 0.1           # episodes held out for validation MSE (best checkpoint kept)
+val_windows: 96             # fixed, seeded validation windows (all H frames decoded)
+seed: 0
+threads: 2                  # torch threads; 0 = torch's default

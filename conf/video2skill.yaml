@@ -1,0 +1,62 @@
+# Video2Skill (pipelines/video2skill.py, chapter 6): backbone on the human corpus, cyclic MDP
+# homomorphism adapters on robot windows, Table 6.1's dynamics evaluation, analogies, zero-shot skills.
+human:
+  dataset: human_corpus       # a LeRobot dataset (conf/paths.yaml name or a path) with its embeddings
+  pca_dim: 64                 # frames: PCA (fitted on the training videos) + standardisation
+  split_seed: 0               # split_videos seed: training videos pretrain, validation picks the epoch
+robot:
+  dataset: metaworld_demos    # any robot LeRobot dataset (conf/paths.yaml name or a path)
+  state_key: observation.state
+  action_key: action
+  window: 32                  # T states (and T-1 actions) per window; "full" horizon = T-1 steps
+  stride: 4                   # frames between window starts (overlapping windows)
+  test_fraction: 0.1          # share of EPISODES held out (seeded per training seed); 90/10 as the paper
+backbone:                     # models/video2skill.py BackboneConfig
+  d_model: 64                 # event size (paper: 768; 2 CPU cores here)
+  n_heads: 4
+  n_layers: 1
+  n_events: 8                 # K events per sequence (paper: 17)
+  frames_per_event: 6         # steps each event decodes (K * F = 48, resampled to each target length)
+  gamma: 1.0                  # soft-DTW smoothing of L_pretrain
+pretrain:
+  epochs: 10                  # L_pretrain epochs (best by validation loss: it overfits after ~3 here),
+  batch_size: 8               #   one backbone for all seeds
+  lr: 0.003
+  seed: 0
+adapters:                     # AdapterConfig + training of f_s, f_a, g_s, g_a (backbone frozen)
+  hidden: 64                  # adapter MLP / GRU width
+  gamma: 0.1                  # soft-DTW smoothing of L_distil
+  band: 0.05                  # Sakoe-Chiba half-width (fraction of T); 0 = unconstrained soft-DTW
+  batch_size: 16
+  lr: 0.006
+epochs: 10                    # training epochs of every dynamics model (adapters and baselines)
+eval_epochs: [1, 5, 10]       # evaluate after these epochs (Table 6.1)
+horizons: {step_2: 2, step_5: 5, full: 0}   # RMSE over the first h predicted states; 0 = whole window
+seeds: 3                      # training seeds (episode split, init, batches); mean +- standard error
+baselines:                    # models/dynamics_baselines.py (PETS-style, autoregressive rollouts)
+  methods: [pnn, dnn, de, pe]
+  hidden: 200
+  n_layers: 3
+  batch_size: 256
+  lr: 0.001
+analogies:
+  center: true                # subtract each domain's mean event before nearest neighbours (hubness)
+  per_task: 5                 # rows of analogies.csv per robot task (closest pairs)
+  tsne_points: 1200           # points in the t-SNE (half human events, half robot skills)
+zero_shot:
+  enabled: true               # needs a Metaworld robot dataset (tasks are Metaworld env names)
+  n_samples: 24               # sampled human event sequences -> skills (tasks in rotation)
+  env_seed: 0
+  placement: 10               # first placement used (the demonstrations use 0-5)
+  videos: 3                   # rendered mp4s (corner camera)
+  image_size: [128, 128]
+# The paper's settings (for conf/profiles/paper.yaml; D4RL Franka Kitchen first ingested with
+#   efm ingest d4rl kitchen-partial-v0.hdf5 datasets/kitchen --fps 12 --task "complete the kitchen tasks"):
+# paper:
+#   video2skill:
+#     robot: {dataset: kitchen, window: 180, stride: 10, test_fraction: 0.1}   # states 180x60, actions 179x9
+#     backbone: {d_model: 768, n_heads: 8, n_layers: 2, n_events: 17, frames_per_event: 12}
+#     pretrain: {epochs: 50}
+#     adapters: {hidden: 256}
+#     seeds: 10
+#     zero_shot: {enabled: false}   # Franka Kitchen is not a Metaworld env (no simulator here)

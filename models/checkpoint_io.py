@@ -1,0 +1,60 @@
+"""Self-contained checkpoints: a folder with `weights.safetensors` and `meta.json`, written aside
+and renamed into place, loaded without unpickling code. Optimiser state for resuming goes in
+`optimizer.pt`, read back with `torch.load(weights_only=True)`."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import torch
+
+
+def save_checkpoint(folder: str | Path, tensors: dict[str, torch.Tensor], meta: dict[str, Any],
+                    optimizer: dict | None = None) -> Path:
+    """Write the checkpoint folder atomically (a reader sees the old one or the new one, whole)."""
+    from safetensors.torch import save_file
+
+    folder = Path(folder)
+    tmp = folder.parent / f".{folder.name}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp / "weights.safetensors"))
+    (tmp / "meta.json").write_text(json.dumps(meta, indent=2, sort_keys=True))
+    if optimizer is not None:
+        torch.save(optimizer, tmp / "optimizer.pt")
+    old = folder.parent / f".{folder.name}.old"
+    shutil.rmtree(old, ignore_errors=True)
+    if folder.exists():
+        os.replace(folder, old)
+    os.replace(tmp, folder)
+    shutil.rmtree(old, ignore_errors=True)
+    return folder
+
+
+def load_checkpoint(folder: str | Path, with_optimizer: bool = False) -> tuple[dict[str, torch.Tensor], dict, dict | None]:
+    """(tensors, meta, optimizer state or None). Raises FileNotFoundError naming what is missing."""
+    from safetensors.torch import load_file
+
+    folder = Path(folder)
+    for name in ("weights.safetensors", "meta.json"):
+        if not (folder / name).exists():
+            raise FileNotFoundError(f"{folder}: not a checkpoint (no {name})")
+    tensors = load_file(str(folder / "weights.safetensors"))
+    meta = json.loads((folder / "meta.json").read_text())
+    opt = None
+    if with_optimizer and (folder / "optimizer.pt").exists():
+        opt = torch.load(folder / "optimizer.pt", weights_only=True)
+    return tensors, meta, opt
+
+
+def prefixed(prefix: str, state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    return {f"{prefix}.{k}": v for k, v in state.items()}
+
+
+def unprefixed(prefix: str, tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    p = prefix + "."
+    return {k[len(p):]: v for k, v in tensors.items() if k.startswith(p)}

@@ -1,0 +1,141 @@
+"""RoboGPT (chapter 7): a language-conditioned future predictor over an image backbone.
+
+    {h(x_{t+j})}_{j=1..H} = Phi({h(x_{t-k})}_{k=0..K-1}, i)
+
+`FrameEncoder` is the backbone h (the representation behaviour cloning reuses); `RoboGPT` is Phi
+with a pixel decoder, trained with a pixel-space loss (the experiments) or an embedding-space loss
+(eq. 7.1); `InverseDynamics` is Omega: (h(x_t), h(x_{t+1})) -> a_t.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+@dataclass
+class RoboGPTConfig:
+    image_size: int = 64          # square frames in, square frames out
+    emb_dim: int = 256            # size of h(x)
+    width: int = 32               # channels of the first conv (doubled at each of the 4 stages)
+    text_dim: int = 384           # instruction embedding size (MiniLM)
+    n_past: int = 2               # K: input frames
+    n_future: int = 1             # H: predicted frames (1: "2 in 1 out", 18: "2 in 18 out")
+    d_model: int = 256            # transformer width of Phi
+    n_heads: int = 4
+    n_layers: int = 2
+    dropout: float = 0.0
+    loss: str = "pixel"           # pixel (the experiments) | embedding (eq. 7.1, stop-gradient targets)
+
+
+class FrameEncoder(nn.Module):
+    """h: (B, 3, S, S) float in [0, 1] -> (B, emb_dim). Four stride-2 conv stages, GroupNorm."""
+
+    def __init__(self, cfg: RoboGPTConfig):
+        super().__init__()
+        w, layers, c_in = cfg.width, [], 3
+        for i in range(4):
+            c_out = w * 2**i
+            layers += [nn.Conv2d(c_in, c_out, 3, 2, 1), nn.GroupNorm(8, c_out), nn.GELU(),
+                       nn.Conv2d(c_out, c_out, 3, 1, 1), nn.GroupNorm(8, c_out), nn.GELU()]
+            c_in = c_out
+        self.convs = nn.Sequential(*layers)
+        side = cfg.image_size // 16
+        self.proj = nn.Linear(c_in * side * side, cfg.emb_dim)
+        self.register_buffer("mean", torch.tensor([0.5, 0.5, 0.5]).view(1, 3, 1, 1), persistent=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.proj(self.convs((x - self.mean) * 2.0).flatten(1))  # (B, C, s, s) -> (B, emb)
+
+
+class FrameDecoder(nn.Module):
+    """(B, emb_dim) -> (B, 3, S, S) in [0, 1]: the mirror image of FrameEncoder."""
+
+    def __init__(self, cfg: RoboGPTConfig):
+        super().__init__()
+        w = cfg.width
+        self.side, self.c0 = cfg.image_size // 16, w * 8
+        self.proj = nn.Linear(cfg.emb_dim, self.c0 * self.side * self.side)
+        layers, c_in = [], self.c0
+        for i in (2, 1, 0):
+            c_out = w * 2**i
+            layers += [nn.ConvTranspose2d(c_in, c_out, 4, 2, 1), nn.GroupNorm(8, c_out), nn.GELU()]
+            c_in = c_out
+        layers += [nn.ConvTranspose2d(c_in, 3, 4, 2, 1)]
+        self.deconvs = nn.Sequential(*layers)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        x = self.proj(z).view(-1, self.c0, self.side, self.side)  # (B, C, s, s)
+        return torch.sigmoid(self.deconvs(x))  # (B, 3, S, S)
+
+
+class RoboGPT(nn.Module):
+    """Phi over h: past frames + instruction -> H future embeddings (and their decoded frames)."""
+
+    def __init__(self, cfg: RoboGPTConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = FrameEncoder(cfg)
+        self.decoder = FrameDecoder(cfg)
+        self.frame_in = nn.Linear(cfg.emb_dim, cfg.d_model)
+        self.text_in = nn.Linear(cfg.text_dim, cfg.d_model)
+        n_tokens = cfg.n_past + 1 + cfg.n_future
+        self.pos = nn.Parameter(torch.randn(n_tokens, cfg.d_model) * 0.02)  # past, text, queries
+        layer = nn.TransformerEncoderLayer(cfg.d_model, cfg.n_heads, 4 * cfg.d_model, cfg.dropout,
+                                           batch_first=True, norm_first=True, activation="gelu")
+        self.transformer = nn.TransformerEncoder(layer, cfg.n_layers, enable_nested_tensor=False)
+        self.out = nn.Sequential(nn.LayerNorm(cfg.d_model), nn.Linear(cfg.d_model, cfg.emb_dim))
+
+    def predict(self, past: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+        """past (B, K, 3, S, S), text (B, text_dim) -> predicted future embeddings (B, H, emb_dim)."""
+        b, k = past.shape[:2]
+        z = self.encoder(past.flatten(0, 1)).view(b, k, -1)  # (B, K, emb)
+        queries = torch.zeros(b, self.cfg.n_future, self.cfg.d_model, device=past.device)
+        tokens = torch.cat([self.frame_in(z), self.text_in(text)[:, None], queries], 1) + self.pos  # (B, K+1+H, d)
+        return self.out(self.transformer(tokens)[:, k + 1:])  # (B, H, emb)
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        """batch: past (B, K, 3, S, S), future (B, H', 3, S, S), future_index (B, H') long in 0..H-1
+        (which of the H predicted frames each target is), text (B, text_dim)."""
+        pred = self.predict(batch["past"], batch["text"])  # (B, H, emb)
+        idx = batch["future_index"]  # (B, H')
+        z_hat = torch.gather(pred, 1, idx[..., None].expand(-1, -1, pred.shape[-1]))  # (B, H', emb)
+        future = batch["future"]
+        if self.cfg.loss == "pixel":
+            frames = self.decoder(z_hat.flatten(0, 1)).view_as(future)  # (B, H', 3, S, S)
+            loss = F.mse_loss(frames, future)
+            return loss, {"mse": float(loss.detach())}
+        if self.cfg.loss == "embedding":
+            with torch.no_grad():
+                target = self.encoder(future.flatten(0, 1)).view_as(z_hat)  # (B, H', emb)
+            loss = F.mse_loss(z_hat, target)
+            frames = self.decoder(z_hat.detach().flatten(0, 1)).view_as(future)
+            rec = F.mse_loss(frames, future)  # trains the decoder only (for monitoring/inference)
+            return loss + rec, {"mse": float(rec.detach()), "embedding_mse": float(loss.detach())}
+        raise ValueError(f"unknown RoboGPT loss {self.cfg.loss!r} (pixel | embedding)")
+
+    @torch.no_grad()
+    def next_embedding(self, past: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+        """The predicted h(x_{t+1}) (B, emb): the encoding of the decoded frame under the pixel loss,
+        the predicted embedding itself under the embedding loss."""
+        z = self.predict(past, text)[:, 0]  # (B, emb)
+        return self.encoder(self.decoder(z)) if self.cfg.loss == "pixel" else z
+
+
+class InverseDynamics(nn.Module):
+    """Omega: (h(x_t), h(x_{t+1})) (B, emb) x 2 [+ proprio (B, P)] -> normalised action (B, A)."""
+
+    def __init__(self, emb_dim: int, action_dim: int = 4, proprio_dim: int = 0, hidden: int = 512):
+        super().__init__()
+        self.norm = nn.LayerNorm(2 * emb_dim)
+        self.mlp = nn.Sequential(nn.Linear(2 * emb_dim + proprio_dim, hidden), nn.GELU(),
+                                 nn.Linear(hidden, hidden), nn.GELU(), nn.Linear(hidden, action_dim))
+
+    def forward(self, z_t: torch.Tensor, z_next: torch.Tensor, proprio: torch.Tensor | None = None) -> torch.Tensor:
+        x = self.norm(torch.cat([z_t, z_next], -1))  # (B, 2 emb)
+        if proprio is not None:
+            x = torch.cat([x, proprio], -1)
+        return self.mlp(x)

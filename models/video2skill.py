@@ -1,0 +1,200 @@
+"""Video2Skill (chapter 6): a multimodal temporal autoencoder and cyclic MDP homomorphisms.
+
+Backbone (section 6.2.1), pretrained on human video + commentary, then frozen:
+    Z_v = q(z|V) (video encoder), Z_w = q(z|W) (text encoder): K ordered events of size d each
+    V' = p(v|Z_w) (video decoder), W' = p(w|Z_v) (text decoder): cross-modal decoding
+    L_pretrain = sdtw(V, V') + sdtw(Z_v, Z_w) + sdtw(W, W')                       (eq. 6.3)
+Built from SHERLock's blocks (models/sherlock.py): SequenceEncoder -> EventPooler (one level of K
+events) and SequenceDecoder (each event unrolls F steps, K * F steps in all). A decoded sequence is
+resampled linearly in time to the length it is compared with (a robot window of T steps).
+
+Cyclic homomorphism (section 6.2.2), adapters trained with the backbone frozen:
+    f_s: state -> frame-embedding space, f_a: action -> word-embedding space,
+    g_s, g_a: the inverses, both conditioned on the window's start state s_0 (eq. 6.4 conditions
+    the model and the policy on the state; here the state enters once, at the start).
+    S' = g_s(p(v | q(z | f_a(A))), s_0)   the latent-conditioned dynamics model (actions -> states)
+    A' = g_a(p(w | q(z | f_s(S))), s_0)   the latent-conditioned policy (states -> actions)
+    L_distil = sdtw(S, S') + sdtw(A, A')                                            (eq. 6.8)
+All sdtw terms are soft-DTW divergences on costs divided by the feature size (as SHERLock's),
+optionally inside a Sakoe-Chiba band (`band`) so that a window cannot be matched far off in time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from models.sherlock import EventPooler, SequenceDecoder, SequenceEncoder, SherlockConfig
+from models.soft_dtw import soft_dtw, soft_dtw_divergence
+
+
+@dataclass
+class BackboneConfig:
+    frame_dim: int = 64           # input frame embedding size (after PCA + standardisation)
+    word_dim: int = 384           # input word embedding size (MiniLM tokens)
+    d_model: int = 64             # event / hidden size (paper: 768)
+    n_heads: int = 4
+    n_layers: int = 1             # transformer layers per encoder / event pooler
+    n_events: int = 8             # K events per sequence (paper: 17)
+    frames_per_event: int = 12    # F steps each event decodes (K * F decoded steps)
+    gamma: float = 1.0            # soft-DTW smoothing
+    dropout: float = 0.0
+
+
+@dataclass
+class AdapterConfig:
+    state_dim: int = 39
+    action_dim: int = 4
+    hidden: int = 128             # adapter MLP / GRU width
+    gamma: float = 0.1            # soft-DTW smoothing of L_distil
+    band: float = 0.1             # Sakoe-Chiba half-width (fraction of the length); 0 = none
+
+
+def _blocks_cfg(cfg: BackboneConfig) -> SherlockConfig:
+    return SherlockConfig(frame_dim=cfg.frame_dim, word_dim=cfg.word_dim, d_model=cfg.d_model, n_heads=cfg.n_heads,
+                          n_layers=cfg.n_layers, n_low=cfg.n_events, n_high=cfg.n_events,
+                          frames_per_event=cfg.frames_per_event, dropout=cfg.dropout)
+
+
+def resample(x: torch.Tensor, length: int) -> torch.Tensor:
+    """(B, N, D) -> (B, length, D), linear in time, end points kept."""
+    if x.shape[1] == length:
+        return x
+    return F.interpolate(x.transpose(1, 2), size=length, mode="linear", align_corners=True).transpose(1, 2)
+
+
+def sdtw_div(a: torch.Tensor, b: torch.Tensor, gamma: float, la=None, lb=None, band: float = 0.0) -> torch.Tensor:
+    """Soft-DTW divergence (mean over the batch) on costs scaled by 1/dim. The self-term of a
+    constant input (the data) carries no gradient and is computed without autograd."""
+    s = 1.0 / math.sqrt(a.shape[-1])
+    a, b = a * s, b * s
+    if a.requires_grad:
+        return soft_dtw_divergence(a, b, gamma, la, lb, band).mean()
+    with torch.no_grad():
+        aa = soft_dtw(a, a, gamma, la, la, band)
+    return (soft_dtw(a, b, gamma, la, lb, band) - 0.5 * (aa + soft_dtw(b, b, gamma, lb, lb, band))).mean()
+
+
+class Backbone(nn.Module):
+    """The multimodal temporal autoencoder of Fig. 6.1."""
+
+    def __init__(self, cfg: BackboneConfig):
+        super().__init__()
+        self.cfg = cfg
+        b = _blocks_cfg(cfg)
+        self.video_enc, self.video_events = SequenceEncoder(cfg.frame_dim, b), EventPooler(cfg.n_events, b)
+        self.text_enc, self.text_events = SequenceEncoder(cfg.word_dim, b), EventPooler(cfg.n_events, b)
+        self.video_dec = SequenceDecoder(cfg.frame_dim, cfg.frames_per_event, b)
+        self.text_dec = SequenceDecoder(cfg.word_dim, cfg.frames_per_event, b)
+
+    @staticmethod
+    def _pad(x: torch.Tensor, lengths: torch.Tensor | None) -> torch.Tensor:  # (B, T) True = padding
+        if lengths is None:
+            return torch.zeros(x.shape[:2], dtype=torch.bool, device=x.device)
+        return torch.arange(x.shape[1], device=x.device)[None] >= lengths[:, None]
+
+    def encode_video(self, V: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
+        pad = self._pad(V, lengths)
+        return self.video_events(self.video_enc(V, pad), pad)  # (B, K, d)
+
+    def encode_text(self, W: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
+        pad = self._pad(W, lengths)
+        return self.text_events(self.text_enc(W, pad), pad)  # (B, K, d)
+
+    def decode_video(self, Z: torch.Tensor) -> torch.Tensor:
+        return self.video_dec(Z)  # (B, K*F, frame_dim)
+
+    def decode_text(self, Z: torch.Tensor) -> torch.Tensor:
+        return self.text_dec(Z)  # (B, K*F, word_dim)
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        """batch: frames (B, T, Df), frame_len (B,), words (B, L, Dw), word_len (B,) -> L_pretrain."""
+        V, lv, W, lw = batch["frames"], batch["frame_len"], batch["words"], batch["word_len"]
+        zv, zw = self.encode_video(V, lv), self.encode_text(W, lw)
+        g = self.cfg.gamma
+        terms = {"sdtw_V": sdtw_div(V, self.decode_video(zw), g, lv, None),
+                 "sdtw_Z": sdtw_div(zv, zw, g),
+                 "sdtw_W": sdtw_div(W, self.decode_text(zv), g, lw, None)}
+        loss = sum(terms.values())
+        return loss, {k: float(v.detach()) for k, v in terms.items()}
+
+    def freeze(self) -> Backbone:
+        for p in self.parameters():
+            p.requires_grad_(False)
+        return self.eval()
+
+
+def _mlp(i: int, h: int, o: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(i, h), nn.GELU(), nn.Linear(h, h), nn.GELU(), nn.Linear(h, o))
+
+
+class InverseAdapter(nn.Module):
+    """g: a decoded embedding sequence (B, T, D) and the start state (B, ds) -> (B, T, out):
+    a GRU whose initial hidden state is the embedded start state."""
+
+    def __init__(self, in_dim: int, state_dim: int, out_dim: int, hidden: int, residual: bool):
+        super().__init__()
+        self.inp, self.h0 = nn.Linear(in_dim, hidden), nn.Linear(state_dim, hidden)
+        self.rnn = nn.GRU(hidden, hidden, batch_first=True)
+        self.out = nn.Sequential(nn.Linear(hidden, hidden), nn.GELU(), nn.Linear(hidden, out_dim))
+        self.residual = residual  # states: predict s_t - s_0, exactly s_0 at t = 0
+
+    def forward(self, x: torch.Tensor, s0: torch.Tensor) -> torch.Tensor:
+        h, _ = self.rnn(self.inp(x), torch.tanh(self.h0(s0)).unsqueeze(0).contiguous())  # (B, T, hidden)
+        y = self.out(h)
+        return y - y[:, :1] + s0.unsqueeze(1) if self.residual else y  # states: the path starts at s_0
+
+
+class CyclicHomomorphism(nn.Module):
+    """Frozen backbone + adapters f_s, f_a, g_s, g_a (Fig. 6.2 / 6.3)."""
+
+    def __init__(self, backbone: Backbone, cfg: AdapterConfig):
+        super().__init__()
+        self.cfg, self.backbone = cfg, backbone.freeze()
+        bc = backbone.cfg
+        self.f_s = _mlp(cfg.state_dim, cfg.hidden, bc.frame_dim)
+        self.f_a = _mlp(cfg.action_dim, cfg.hidden, bc.word_dim)
+        self.g_s = InverseAdapter(bc.frame_dim, cfg.state_dim, cfg.state_dim, cfg.hidden, residual=True)
+        self.g_a = InverseAdapter(bc.word_dim, cfg.state_dim, cfg.action_dim, cfg.hidden, residual=False)
+
+    def train(self, mode: bool = True) -> CyclicHomomorphism:
+        super().train(mode)
+        self.backbone.eval()  # frozen: never in training mode
+        return self
+
+    def adapter_parameters(self):
+        return [p for n, p in self.named_parameters() if not n.startswith("backbone.")]
+
+    # -- the two arms of the cycle --------------------------------------------------------
+    def skills_from_states(self, S: torch.Tensor) -> torch.Tensor:
+        return self.backbone.encode_video(self.f_s(S))  # (B, T, ds) -> (B, K, d)
+
+    def skills_from_actions(self, A: torch.Tensor) -> torch.Tensor:
+        return self.backbone.encode_text(self.f_a(A))  # (B, T-1, da) -> (B, K, d)
+
+    def states_from_skills(self, Z: torch.Tensor, s0: torch.Tensor, length: int) -> torch.Tensor:
+        return self.g_s(resample(self.backbone.decode_video(Z), length), s0)  # (B, length, ds)
+
+    def actions_from_skills(self, Z: torch.Tensor, s0: torch.Tensor, length: int) -> torch.Tensor:
+        return self.g_a(resample(self.backbone.decode_text(Z), length), s0)  # (B, length, da)
+
+    def predict_states(self, s0: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """The dynamics model: start state (B, ds) + whole action sequence (B, H, da) -> (B, H+1, ds)."""
+        return self.states_from_skills(self.skills_from_actions(actions), s0, actions.shape[1] + 1)
+
+    def predict_actions(self, states: torch.Tensor) -> torch.Tensor:
+        """The skill policy: a state window (B, T, ds) -> its actions (B, T-1, da)."""
+        return self.actions_from_skills(self.skills_from_states(states), states[:, 0], states.shape[1] - 1)
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        """batch: states (B, T, ds), actions (B, T-1, da), normalised -> L_distil."""
+        S, A = batch["states"], batch["actions"]
+        c = self.cfg
+        terms = {"sdtw_S": sdtw_div(S, self.predict_states(S[:, 0], A), c.gamma, band=c.band),
+                 "sdtw_A": sdtw_div(A, self.predict_actions(S), c.gamma, band=c.band)}
+        loss = sum(terms.values())
+        return loss, {k: float(v.detach()) for k, v in terms.items()}

@@ -1,0 +1,134 @@
+"""Training and checkpoints for Video2Skill: backbone pretraining, adapter distillation.
+
+    backbone, hist = pretrain_backbone(cfg, train_videos, val_videos, space, epochs=8, ...)
+    model = CyclicHomomorphism(backbone, AdapterConfig(state_dim=39, action_dim=4))
+    hist = train_adapters(model, states, actions, epochs=10, seed=0, on_epoch=callback)
+    save_cyclic(model, path, extra={"normaliser": ...}); model, meta = load_cyclic(path)
+Checkpoints are self-contained: safetensors weights (the frozen backbone included) and a JSON file
+next to them (configs, normalisation statistics, history); loading never unpickles code.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from models.sherlock_training import FrameSpace, make_batch
+from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
+
+log = logging.getLogger(__name__)
+FORMAT = "efm.video2skill/1"
+
+
+def pretrain_backbone(cfg: BackboneConfig, train, val, space: FrameSpace, epochs: int, batch_size: int,
+                      lr: float, seed: int, desc: str = "backbone") -> tuple[Backbone, dict]:
+    """L_pretrain on human videos (EventVideos); returns the best-by-validation-loss backbone, frozen."""
+    torch.manual_seed(seed)
+    model = Backbone(cfg)
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    val_batch = make_batch(val, space)
+    best, best_state, history = float("inf"), None, {"train_loss": [], "val_loss": []}
+    for epoch in tqdm(range(epochs), desc=desc, unit="epoch", leave=False):
+        model.train()
+        order = np.random.default_rng([seed, epoch]).permutation(len(train))
+        losses = []
+        for b in range(0, len(order), batch_size):
+            loss, _ = model(make_batch([train[i] for i in order[b : b + batch_size]], space))
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            opt.step()
+            losses.append(loss.item())
+        model.eval()
+        with torch.no_grad():
+            val_loss, terms = model(val_batch)
+        history["train_loss"].append(float(np.mean(losses)))
+        history["val_loss"].append(float(val_loss))
+        log.info("%s epoch %d: train %.4f val %.4f %s", desc, epoch + 1, np.mean(losses), float(val_loss), terms)
+        if float(val_loss) < best:
+            best, best_state = float(val_loss), {k: v.clone() for k, v in model.state_dict().items()}
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    return model.freeze(), history
+
+
+def train_adapters(model: CyclicHomomorphism, states: np.ndarray, actions: np.ndarray, epochs: int, seed: int,
+                   batch_size: int = 32, lr: float = 1e-3, on_epoch=None, desc: str = "adapters") -> list[float]:
+    """L_distil on normalised windows states (N, T, ds), actions (N, T-1, da), the backbone frozen.
+    `on_epoch(epoch, model)` runs after each epoch (1-based). Returns the training loss per epoch."""
+    torch.manual_seed(seed)
+    g = np.random.default_rng(seed)
+    S, A = torch.from_numpy(np.asarray(states, np.float32)), torch.from_numpy(np.asarray(actions, np.float32))
+    opt = torch.optim.Adam(model.adapter_parameters(), lr=lr)
+    history = []
+    for epoch in tqdm(range(1, epochs + 1), desc=desc, unit="epoch", leave=False):
+        model.train()
+        losses = []
+        for idx in np.array_split(g.permutation(len(S)), max(1, int(np.ceil(len(S) / batch_size)))):
+            loss, _ = model({"states": S[idx], "actions": A[idx]})
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.adapter_parameters(), 1.0)
+            opt.step()
+            losses.append(loss.item())
+        history.append(float(np.mean(losses)))
+        model.eval()
+        if on_epoch is not None:
+            on_epoch(epoch, model)
+    return history
+
+
+def _write(tensors: dict[str, torch.Tensor], path: Path, meta: dict) -> None:
+    from safetensors.torch import save_file
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    save_file({k: v.detach().contiguous() for k, v in tensors.items()}, str(tmp))
+    tmp.replace(path)
+    path.with_suffix(".json").write_text(json.dumps({"format": FORMAT, **meta}, indent=2))
+
+
+def save_backbone(model: Backbone, space: FrameSpace, path: str | Path, extra: dict | None = None) -> None:
+    """Weights + the frame space (PCA, standardisation) in one safetensors file; config in JSON."""
+    fs = {f"frame_space.{k}": torch.from_numpy(np.asarray(getattr(space, k), np.float32))
+          for k in ("mean", "components", "std", "word_mean", "word_std")}
+    _write({**model.state_dict(), **fs}, Path(path), {"backbone": asdict(model.cfg), **(extra or {})})
+
+
+def load_backbone(path: str | Path) -> tuple[Backbone, FrameSpace, dict]:
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    meta = json.loads(path.with_suffix(".json").read_text())
+    tensors = load_file(str(path))
+    space = FrameSpace.__new__(FrameSpace)  # the arrays only; no refit
+    for k in ("mean", "components", "std", "word_mean", "word_std"):
+        setattr(space, k, tensors.pop(f"frame_space.{k}").numpy().astype(np.float64))
+    model = Backbone(BackboneConfig(**meta["backbone"]))
+    model.load_state_dict(tensors)
+    return model.freeze(), space, meta
+
+
+def save_cyclic(model: CyclicHomomorphism, path: str | Path, extra: dict | None = None) -> None:
+    """The whole model (frozen backbone + adapters) with both configs; `extra` (JSON-able) adds
+    e.g. the state/action normalisation and the window length."""
+    _write(model.state_dict(), Path(path),
+           {"backbone": asdict(model.backbone.cfg), "adapters": asdict(model.cfg), **(extra or {})})
+
+
+def load_cyclic(path: str | Path) -> tuple[CyclicHomomorphism, dict]:
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    meta = json.loads(path.with_suffix(".json").read_text())
+    if meta.get("format") != FORMAT:
+        raise ValueError(f"{path}: not a {FORMAT} checkpoint (format {meta.get('format')!r})")
+    model = CyclicHomomorphism(Backbone(BackboneConfig(**meta["backbone"])), AdapterConfig(**meta["adapters"]))
+    model.load_state_dict(load_file(str(path)))
+    return model.eval(), meta

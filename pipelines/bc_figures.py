@@ -1,0 +1,73 @@
+"""Figures of stage bc_eval (PNG): success per backbone with 95% intervals (like Fig. 7.5/7.6),
+and per-task success."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+ORDER = ["scratch", "imagenet_frozen", "imagenet_finetuned", "robogpt_2to1", "robogpt_2to18", "robogpt_idm"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _methods(metrics: dict) -> list[str]:
+    seen = {m for g in metrics["bc_success"].values() for m in g if m != "expert"}
+    return [m for m in ORDER if m in seen] + sorted(seen - set(ORDER))
+
+
+def success_figure(metrics: dict, path: Path) -> None:
+    plt = _plt()
+    methods, groups = _methods(metrics), sorted(metrics["bc_success"])
+    fig, ax = plt.subplots(figsize=(1.3 * len(methods) + 2, 3.6))
+    width = 0.8 / len(groups)
+    for g, group in enumerate(groups):
+        vals = metrics["bc_success"][group]
+        x = np.arange(len(methods)) + (g - (len(groups) - 1) / 2) * width
+        mean = np.array([vals[m]["mean"] if m in vals else np.nan for m in methods])
+        lo = np.array([vals[m]["ci95_low"] if m in vals else np.nan for m in methods])
+        hi = np.array([vals[m]["ci95_high"] if m in vals else np.nan for m in methods])
+        label = group.replace("demos_", "") + (" demo" if group == "demos_1" else " demos")
+        ax.bar(x, 100 * mean, width, yerr=100 * np.vstack([mean - lo, hi - mean]), capsize=3, label=label)
+        if "expert" in vals:
+            ax.axhline(100 * vals["expert"]["mean"], ls="--", lw=1, color=f"C{g}", alpha=0.6)
+    ax.set_xticks(np.arange(len(methods)), methods, rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel("success rate (%)")
+    ax.set_ylim(0, 105)
+    n_tasks = {g: next(iter(metrics["bc_success"][g].values()))["n_tasks"] for g in groups}
+    ax.set_title(f"Metaworld BC success, mean over tasks ({n_tasks}), 95% CI; dashed: scripted expert", fontsize=8)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def per_task_figure(metrics: dict, path: Path) -> None:
+    plt = _plt()
+    groups = sorted(metrics["per_task"])
+    methods = _methods(metrics) + ["expert"]
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.8 * len(groups), 3.4), squeeze=False)
+    for ax, group in zip(axes[0], groups, strict=True):
+        table = metrics["per_task"][group]
+        tasks = sorted(next(iter(table.values())))
+        grid = np.array([[table.get(m, {}).get(t, np.nan) for t in tasks] for m in methods])
+        ax.imshow(100 * grid, vmin=0, vmax=100, cmap="viridis", aspect="auto")
+        for i in range(len(methods)):
+            for j in range(len(tasks)):
+                if not np.isnan(grid[i, j]):
+                    ax.text(j, i, f"{100 * grid[i, j]:.0f}", ha="center", va="center", fontsize=7,
+                            color="w" if grid[i, j] < 0.6 else "k")
+        ax.set_xticks(range(len(tasks)), [t.replace("-v3", "") for t in tasks], rotation=35, ha="right", fontsize=7)
+        ax.set_yticks(range(len(methods)), methods, fontsize=7)
+        ax.set_title(f"success (%) per task, {group.replace('_', ' ')}", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

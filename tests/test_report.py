@@ -1,0 +1,313 @@
+"""Stage `report` and `efm report compare`: built from test fixtures written here into tmp_path.
+
+Every metrics file below is a TEST FIXTURE with made-up numbers (each carries "fixture": "test"),
+shaped like what the upstream stages write; none of it is a measured result.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import io
+import json
+import shutil
+import subprocess
+import sys
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from pipelines.config import load_stage_config
+from pipelines.report import ReportInputs, build_report
+from pipelines.report_compare import compare, flatten, read_folder, render
+
+ROOT = Path(__file__).resolve().parent.parent
+VOID = {"img", "br", "meta", "link", "input", "hr", "source", "col", "area", "base", "embed", "track", "wbr"}
+
+
+class Page(HTMLParser):
+    """Tags, attributes and per-section text of a page; raises on unbalanced tags."""
+
+    def __init__(self, text: str):
+        super().__init__()
+        self.stack, self.attrs, self.section_text, self.current = [], [], {}, None
+        self.feed(text)
+        self.close()
+        assert not self.stack, f"unclosed tags: {self.stack}"
+
+    def handle_starttag(self, tag, attrs):
+        self.attrs.append((tag, dict(attrs)))
+        if tag == "section":
+            self.current = dict(attrs)["id"]
+            self.section_text[self.current] = ""
+        if tag not in VOID:
+            self.stack.append(tag)
+
+    def handle_endtag(self, tag):
+        assert self.stack and self.stack[-1] == tag, f"</{tag}> closes {self.stack[-1:]}"
+        self.stack.pop()
+
+    def handle_data(self, data):
+        if self.current:
+            self.section_text[self.current] += data
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_stage_config("report", profile="default")
+
+
+def _png(path: Path, color=(200, 30, 30)) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.new("RGB", (24, 16), color).save(path)
+
+
+def _mp4(path: Path, n: int = 4) -> None:
+    import av
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with av.open(str(path), "w", format="mp4") as out:
+        s = out.add_stream("libx264", rate=10)
+        s.width, s.height, s.pix_fmt = 32, 32, "yuv420p"
+        for i in range(n):
+            for p in s.encode(av.VideoFrame.from_ndarray(np.full((32, 32, 3), 40 * i, np.uint8), format="rgb24")):
+                out.mux(p)
+        for p in s.encode():
+            out.mux(p)
+
+
+def write_tiny_dataset(root: Path) -> None:
+    """TEST FIXTURE: a 2-episode x 6-frame LeRobot v3.0 layout (one 32x32 camera) written by hand, so
+    that the test does not pay LeRobot's import; the report reads it with pipelines.inspect."""
+    import av
+    import pandas as pd
+
+    key = "observation.images.cam"
+    (root / "meta" / "episodes" / "chunk-000").mkdir(parents=True)
+    (root / "data" / "chunk-000").mkdir(parents=True)
+    (root / "meta" / "efm").mkdir()
+    info = {"codebase_version": "v3.0", "fps": 10, "robot_type": None, "total_episodes": 2, "total_frames": 12,
+            "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
+            "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4",
+            "features": {key: {"dtype": "video", "shape": [32, 32, 3], "info": {"video.codec": "h264",
+                                                                                "video.width": 32, "video.height": 32}},
+                         "index": {"dtype": "int64", "shape": [1]}, "episode_index": {"dtype": "int64", "shape": [1]},
+                         "frame_index": {"dtype": "int64", "shape": [1]}, "task_index": {"dtype": "int64", "shape": [1]}}}
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+    pd.DataFrame({"task_index": [0, 1], "task": ["fixture task a", "fixture task b"]}).to_parquet(
+        root / "meta" / "tasks.parquet")
+    pd.DataFrame({"episode_index": [0, 1], "length": [6, 6], f"videos/{key}/chunk_index": [0, 0],
+                  f"videos/{key}/file_index": [0, 0], f"videos/{key}/from_timestamp": [0.0, 0.6],
+                  f"videos/{key}/to_timestamp": [0.6, 1.2]}).to_parquet(root / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
+    pd.DataFrame({"index": range(12), "episode_index": [0] * 6 + [1] * 6, "frame_index": list(range(6)) * 2,
+                  "task_index": [0] * 6 + [1] * 6}).to_parquet(root / "data" / "chunk-000" / "file-000.parquet")
+    mp4 = root / "videos" / key / "chunk-000" / "file-000.mp4"
+    mp4.parent.mkdir(parents=True)
+    with av.open(str(mp4), "w", format="mp4") as out:
+        st = out.add_stream("libx264", rate=10)
+        st.width, st.height, st.pix_fmt = 32, 32, "yuv420p"
+        for i in range(12):
+            frame = av.VideoFrame.from_ndarray(np.full((32, 32, 3), 20 * i, np.uint8), format="rgb24")
+            frame.pts = i
+            for p in st.encode(frame):
+                out.mux(p)
+        for p in st.encode():
+            out.mux(p)
+    (root / "meta" / "efm" / "card.json").write_text(json.dumps({"source": "fixture source", "generated": False,
+                                                                 "recording": {"seconds": 3.5}}))
+
+
+def write_fixtures(root: Path) -> None:
+    """TEST FIXTURES: every upstream output the report reads, with made-up values."""
+    write_tiny_dataset(root / "datasets" / "metaworld_demos")
+    rep = root / "reports"
+    entry = {"mean": 12.34, "std": 0.56, "n_seeds": 3}
+    sherlock = {"fixture": "test", "tw_iou": {"human_corpus": {"sherlock_with_comment": entry,
+                                                               "uniform": {"mean": 50.0, "std": 0.0, "n_seeds": 3},
+                                                               "sherlock_without_l2": {"mean": 7.77, "std": 0.0,
+                                                                                       "n_seeds": 1}},
+                                              "chess_openings": {"sherlock_with_comment": {"mean": 45.67, "std": 1.0,
+                                                                                           "n_seeds": 3}}},
+                "mof": {"human_corpus": {"uniform": {"mean": 61.5, "std": 0.1, "n_seeds": 3}}},
+                "kmeans_best_k": {"human_corpus": [8, 8, 6]}, "seconds": {"human_corpus": 11.0}}
+    (rep / "sherlock").mkdir(parents=True)
+    (rep / "sherlock" / "metrics.json").write_text(json.dumps(sherlock))
+    _png(rep / "sherlock" / "timelines_human_corpus.png")
+    _png(rep / "sherlock" / "tsne_low_events_human_corpus.png", (30, 30, 200))
+    (rep / "soft_dtw_bench.json").write_text(json.dumps({"fixture": "test", "threads": 2, "cases": [
+        {"batch": 4, "n": 50, "m": 40, "dim": 8, "seconds": {"efm": 0.25, "pysdtw": 0.5}, "speedup_vs": {"pysdtw": 2.0}}]}))
+    v2s = {"fixture": "test", "dynamics_rmse": {h: {m: {"epochs_1": {"mean": 0.1234, "se": 0.0012, "n_seeds": 2}}
+                                                    for m in ("dnn", "video2skill")} for h in ("step_2", "step_5", "full")},
+           "analogy_score": {"video2skill": 0.321, "shuffled_baseline": 0.01, "measures": "fixture measure"},
+           "zero_shot_dtw": {"video2skill": {"mean": 0.4}, "measures": "fixture dtw"}, "seconds": {"total": 5.0}}
+    (rep / "video2skill").mkdir()
+    (rep / "video2skill" / "metrics.json").write_text(json.dumps(v2s))
+    frames = [Image.new("RGB", (16, 16), c) for c in ((255, 0, 0), (0, 255, 0))]
+    frames[0].save(rep / "video2skill" / "skill.gif", save_all=True, append_images=frames[1:], duration=100)
+    _mp4(rep / "video2skill" / "videos" / "zero_shot.mp4")
+    bc = {"fixture": "test", "bc_success": {f"demos_{n}": {m: {"mean": v, "ci95_low": v - 0.1, "ci95_high": v + 0.1,
+                                                              "n_tasks": 2, "n_episodes": 20}
+                                                          for m, v in (("scratch", 0.25), ("robogpt_2to18", 0.5),
+                                                                       ("expert", 1.0))} for n in (1, 3)},
+          "seconds": 42.0}
+    (rep / "bc_eval" / "videos").mkdir(parents=True)
+    (rep / "bc_eval" / "metrics.json").write_text(json.dumps(bc))
+    with open(rep / "bc_eval" / "per_task.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["demos", "method", "task", "seed", "success", "n_episodes", "mean_return"])
+        w.writerows([[1, "scratch", "reach-v3", 0, 0.3, 10, 1.0], [1, "scratch", "reach-v3", 1, 0.5, 10, 1.0],
+                     [0, "expert", "reach-v3", 0, 1.0, 10, 9.0]])
+    _png(rep / "bc_eval" / "success.png", (10, 150, 10))
+    _mp4(rep / "bc_eval" / "videos" / "expert_reach-v3_placement_10.mp4")
+    (rep / "robogpt").mkdir()
+    (rep / "robogpt" / "metrics.json").write_text(json.dumps({"robogpt": {
+        "fixture": "test", "robogpt_2to1": {"best_val_mse": 0.0321, "best_epoch": 2, "epochs": 2}, "seconds": 9.0}}))
+    (rep / "robogpt" / "curve_robogpt_2to1.csv").write_text("epoch,train_mse,val_mse\n1,0.5,0.6\n2,0.3,0.4\n")
+    (rep / "eval_bench.json").write_text(json.dumps({"eval_bench": {"fixture": "test", "ratio": 0.876}}))
+
+
+def _build(cfg, root: Path) -> tuple[str, Page]:
+    out = root / "reports" / "report"
+    build_report(cfg, out, ReportInputs.under(root, list(cfg["datasets"])))
+    text = (out / "index.html").read_text()
+    assert (out / "summary.md").read_text().startswith("# ")
+    return text, Page(text)
+
+
+@pytest.fixture(scope="module")
+def fixture_report(cfg, tmp_path_factory):
+    """The report built once from write_fixtures: (project root, html text, parsed page)."""
+    root = tmp_path_factory.mktemp("proj")
+    write_fixtures(root)
+    return (root, *_build(cfg, root))
+
+
+def test_everything_missing_says_not_run(cfg, tmp_path):
+    text, page = _build(cfg, tmp_path)
+    assert set(page.section_text) == {"datasets", "sherlock", "video2skill", "robot", "provenance"}
+    for sid in ("datasets", "sherlock", "video2skill", "robot"):
+        assert "not run" in page.section_text[sid], sid
+    assert page.section_text["datasets"].count("not run") >= len(cfg["datasets"])
+    assert "not run" in (tmp_path / "reports" / "report" / "summary.md").read_text()
+
+
+def test_fixture_values_appear_in_tables(fixture_report):
+    root, text, page = fixture_report
+    s = page.section_text
+    assert "12.34 ± 0.56" in s["sherlock"] and "45.67 ± 1.00" in s["sherlock"]
+    assert "7.77" in s["sherlock"] and "7.77 ±" not in s["sherlock"]  # one seed: no spread shown
+    assert "47.44 ± 1.64" in s["sherlock"] and "paper, reported (not this run)" in s["sherlock"]  # conf paper_reference
+    assert "61.50" in s["sherlock"] and "2.00×" in s["sherlock"]
+    assert "0.1234 ± 0.0012" in s["video2skill"] and "0.0511" in s["video2skill"] and "0.3210" in s["video2skill"]
+    assert "50.0 [40.0, 60.0]" in s["robot"] and "100.0 [90.0, 110.0]" in s["robot"]
+    assert "40 (n=2)" in s["robot"]  # per-task mean over training seeds
+    assert "0.03210" in s["robot"] and "0.876" in s["robot"] and "VC-1" in s["robot"]
+    assert "not run" not in s["sherlock"] + s["video2skill"]
+    md = (root / "reports" / "report" / "summary.md").read_text()
+    assert "12.34 ± 0.56" in md and "0.1234 ± 0.0012" in md
+
+
+def test_dataset_card_and_contact_sheet(fixture_report):
+    root, text, page = fixture_report
+    s = page.section_text["datasets"]
+    assert "fixture source" in s and "no (real data)" in s and "3.5 s" in s
+    assert s.count("not run") == 3  # the three configured datasets the fixture does not write
+    assert "3.5 s" in page.section_text["provenance"] and "42.0 s" in page.section_text["provenance"]
+    sheet = next(a["src"] for t, a in page.attrs if t == "img" and a.get("alt") == "metaworld_demos contact sheet")
+    with Image.open(io.BytesIO(base64.b64decode(sheet.split(",", 1)[1]))) as im:
+        assert im.size[1] == 2 * 80 + 3 * 2  # 2 episodes of 80-pixel thumbnails with 2-pixel gaps
+        px = np.asarray(im.convert("L"))
+    assert px[2:82, 2:82].mean() < px[84:164, 84:164].mean()  # first frame of episode 0 darker than last of 1
+
+
+def test_images_and_videos_are_embedded_and_decode(fixture_report):
+    root, text, page = fixture_report
+    imgs = [a["src"] for t, a in page.attrs if t == "img"]
+    assert len(imgs) == 6  # contact sheet, 2 SHERLock figures, 1 Video2Skill GIF, 1 BC figure, RoboGPT curves
+    kinds = set()
+    for src in imgs + [a["poster"] for t, a in page.attrs if t == "video"]:
+        assert src.startswith("data:image/"), src[:40]
+        data = base64.b64decode(src.split(",", 1)[1], validate=True)
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" or data[:6] in (b"GIF87a", b"GIF89a")
+        with Image.open(io.BytesIO(data)) as im:
+            im.verify()
+        kinds.add(data[:3])
+    assert kinds == {b"\x89PN", b"GIF"}
+    vids = [a["src"] for t, a in page.attrs if t == "video"]
+    assert len(vids) == 2 and all(base64.b64decode(v.split(",", 1)[1])[4:8] == b"ftyp" for v in vids)
+
+
+def test_page_is_offline(fixture_report):
+    root, text, page = fixture_report
+    assert not [t for t, _ in page.attrs if t in ("script", "link", "iframe", "object")]
+    for tag, attrs in page.attrs:
+        for name in ("src", "href", "poster", "srcset", "data"):
+            v = attrs.get(name)
+            if v is not None:
+                assert v.startswith(("data:", "#")), (tag, name, v[:60])
+    assert "url(" not in text and "@import" not in text
+
+
+def test_partial_and_odd_json_never_crash(cfg, tmp_path):
+    rep = tmp_path / "reports"
+    (rep / "sherlock").mkdir(parents=True)
+    (rep / "sherlock" / "metrics.json").write_text(json.dumps({"tw_iou": {"human_corpus": {"uniform": {"std": 1},
+                                                                                          "x": "oops"}, "c": []}}))
+    (rep / "video2skill").mkdir()
+    (rep / "video2skill" / "metrics.json").write_text("{not json")
+    (rep / "bc_eval").mkdir()
+    (rep / "bc_eval" / "metrics.json").write_text(json.dumps({"bc_success": {"demos_1": {"scratch": "?"}}}))
+    (rep / "bc_eval" / "per_task.csv").write_text("demos,method\n1,scratch\n")
+    (rep / "soft_dtw_bench.json").write_text(json.dumps({"cases": [{"seconds": {"efm": "slow"}}, 3]}))
+    (rep / "robogpt").mkdir()
+    (rep / "robogpt" / "metrics.json").write_text(json.dumps({"robogpt": ["odd"]}))
+    (rep / "eval_bench.json").write_text(json.dumps([1, 2]))
+    (tmp_path / "dvc.lock").write_text("stages:\n  a: [1, 2]\n  b:\n    outs: oops\n")
+    text, page = _build(cfg, tmp_path)
+    assert "unreadable JSON" in page.section_text["video2skill"]
+    # the other odd shapes: rendered as missing, never as a value
+    (rep / "sherlock" / "metrics.json").write_text(json.dumps({"tw_iou": ["a"], "mof": 3, "seconds": "x"}))
+    (rep / "video2skill" / "metrics.json").write_text(json.dumps({"dynamics_rmse": "x", "analogy_score": [1]}))
+    (rep / "bc_eval" / "metrics.json").write_text(json.dumps({"bc_success": []}))
+    text, page = _build(cfg, tmp_path)
+    assert "not run" in page.section_text["robot"]
+
+
+def test_compare_highlights_a_changed_value(cfg, tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b" / "reports"
+    write_fixtures(a)
+    shutil.copytree(a / "reports", b)
+    m = json.loads((b / "sherlock" / "metrics.json").read_text())
+    m["tw_iou"]["human_corpus"]["uniform"]["mean"] = 55.0
+    (b / "sherlock" / "metrics.json").write_text(json.dumps(m))
+    files = list(cfg["compare_files"])
+    ra, rb = read_folder(a, files), read_folder(b, files)  # a checkout root and a reports/ copy
+    assert flatten({"x": {"y": [1, {"z": 2}]}}) == {"x.y.0": 1, "x.y.1.z": 2}
+    rows = compare(ra, rb)
+    changed = [r for r in rows if r.status == "changed"]
+    assert [(r.key, r.delta) for r in changed] == [("tw_iou.human_corpus.uniform.mean", 5.0)]
+    page = Page(render(rows, "a", "b"))
+    cells = [a_ for t, a_ in page.attrs if t == "tr" and a_.get("class") == "changed"]
+    assert len(cells) == 1 + 2  # the summary's "changed" row, the key in Differences and in its file's table
+    out = tmp_path / "cmp.html"
+    from pipelines.cli import main
+
+    assert main(["report", "compare", str(a), str(b), "--out", str(out)]) == 0
+    assert "tw_iou.human_corpus.uniform.mean" in out.read_text() and 'class="changed"' in out.read_text()
+    assert main(["report", "compare", str(a), str(tmp_path / "missing"), "--out", str(out)]) == 2
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed")
+def test_images_render_in_headless_chromium(fixture_report, tmp_path):
+    script = ROOT / "scripts" / "check_report_browser.py"
+    page = fixture_report[0] / "reports" / "report" / "index.html"
+    done = subprocess.run([sys.executable, str(script), str(page)], capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert json.loads(done.stdout.strip().splitlines()[-1])["images"] == 6
+    broken = tmp_path / "broken.html"  # the check can fail: a PNG header with nothing behind it
+    broken.write_text('<!DOCTYPE html><html><body><img alt="bad" src="data:image/png;base64,iVBORw0KGgo="></body></html>')
+    done = subprocess.run([sys.executable, str(script), str(broken)], capture_output=True, text=True, timeout=180)
+    assert done.returncode == 1 and "bad" in done.stdout

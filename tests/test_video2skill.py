@@ -1,0 +1,191 @@
+"""Video2Skill: backbone, cyclic adapters, robot windows, evaluation helpers, checkpoints (tiny data)."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+import torch
+
+from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism, resample
+from models.video2skill_training import load_backbone, load_cyclic, save_backbone, save_cyclic, train_adapters
+from pipelines import video2skill_eval as ev
+from pipelines.robot_windows import (
+    Normaliser,
+    RobotEpisode,
+    load_robot_episodes,
+    make_windows,
+    split_episodes,
+)
+
+torch.set_num_threads(1)
+numba.set_num_threads(1)  # idle numba workers spin-wait and slow torch ops
+TINY = BackboneConfig(frame_dim=8, word_dim=12, d_model=16, n_heads=2, n_layers=1, n_events=4, frames_per_event=4)
+
+
+def tiny_episodes(n=24, length=30, ds=6, da=2, seed=0):
+    """Point-mass episodes: the first da state dims integrate the actions, the rest are fixed goals."""
+    g = np.random.default_rng(seed)
+    eps = []
+    for e in range(n):
+        a = np.cumsum(g.normal(0, 0.3, (length, da)), 0).clip(-1, 1).astype(np.float32)  # smooth actions
+        pos = np.cumsum(0.1 * a, 0) + g.normal(0, 0.5, da)
+        goal = np.repeat(g.normal(size=(1, ds - da)), length, 0)
+        eps.append(RobotEpisode(e, f"task{e % 3}", np.concatenate([pos, goal], 1).astype(np.float32), a, {}))
+    return eps
+
+
+def tiny_model(seed=0):
+    torch.manual_seed(seed)
+    return CyclicHomomorphism(Backbone(TINY), AdapterConfig(state_dim=6, action_dim=2, hidden=32, gamma=0.1, band=0.2))
+
+
+def windows_split(seed=0):
+    eps = tiny_episodes()
+    tr, te = split_episodes([e.episode for e in eps], seed, 0.25)
+    W = make_windows([e for e in eps if e.episode in tr], 12, 3)
+    Wt = make_windows([e for e in eps if e.episode in te], 12, 6)
+    ns, na = Normaliser.fit(W.states), Normaliser.fit(W.actions)
+    return W, Wt, ns, na, tr, te
+
+
+def test_shapes_of_the_cycle():
+    m = tiny_model()
+    S, A = torch.randn(3, 12, 6), torch.randn(3, 11, 2)
+    assert m.skills_from_states(S).shape == (3, 4, 16)
+    assert m.skills_from_actions(A).shape == (3, 4, 16)
+    assert m.predict_states(S[:, 0], A).shape == (3, 12, 6)  # start state + whole action sequence
+    assert m.predict_actions(S).shape == (3, 11, 2)
+    assert resample(torch.randn(2, 16, 5), 12).shape == (2, 12, 5)
+    loss, terms = m({"states": S, "actions": A})
+    loss.backward()
+    assert set(terms) == {"sdtw_S", "sdtw_A"}
+    assert all(p.grad is None for p in m.backbone.parameters())  # the backbone stays frozen
+    assert all(p.grad is not None for p in m.adapter_parameters())
+
+
+def test_backbone_pretraining_loss_is_finite_and_differentiable():
+    torch.manual_seed(0)
+    bb = Backbone(TINY)
+    batch = {"frames": torch.randn(2, 20, 8), "frame_len": torch.tensor([20, 14]),
+             "words": torch.randn(2, 9, 12), "word_len": torch.tensor([9, 5])}
+    loss, terms = bb(batch)
+    loss.backward()
+    assert set(terms) == {"sdtw_V", "sdtw_Z", "sdtw_W"} and torch.isfinite(loss)
+    assert bb.video_enc.proj[0].weight.grad is not None
+
+
+def test_adapters_invert_on_held_out_windows():
+    """After a short training, the cycle (actions -> skills -> states) reproduces unseen windows
+    better than before training and better than holding the start state."""
+    W, Wt, ns, na, _, _ = windows_split()
+    S, A = ns(Wt.states), na(Wt.actions)
+    m = tiny_model()
+    before = ev.horizon_rmse(ev.predict_video2skill(m, S, A), S, {"full": 0})["full"]
+    train_batch = {"states": torch.from_numpy(ns(W.states)), "actions": torch.from_numpy(na(W.actions))}
+    with torch.no_grad():
+        policy_before = m(train_batch)[1]["sdtw_A"]
+    train_adapters(m, ns(W.states), na(W.actions), epochs=25, seed=0, batch_size=16, lr=3e-3)
+    after = ev.horizon_rmse(ev.predict_video2skill(m, S, A), S, {"full": 0})["full"]
+    hold = ev.horizon_rmse(np.repeat(S[:, :1], S.shape[1], 1), S, {"full": 0})["full"]
+    assert after < 0.8 * before
+    assert after < hold
+    with torch.no_grad():
+        assert m(train_batch)[1]["sdtw_A"] < policy_before  # the policy arm's term falls too
+
+
+def test_training_and_evaluation_are_deterministic_for_a_seed():
+    W, Wt, ns, na, _, _ = windows_split()
+
+    def once():
+        m = tiny_model(seed=1)
+        train_adapters(m, ns(W.states), na(W.actions), epochs=2, seed=1, batch_size=16)
+        return ev.horizon_rmse(ev.predict_video2skill(m, ns(Wt.states), na(Wt.actions)), ns(Wt.states),
+                               {"step_2": 2, "full": 0})
+
+    assert once() == once()
+
+
+def test_checkpoint_round_trip(tmp_path):
+    W, Wt, ns, na, _, _ = windows_split()
+    m = tiny_model()
+    train_adapters(m, ns(W.states), na(W.actions), epochs=1, seed=0)
+    save_cyclic(m, tmp_path / "m.safetensors", {"state_norm": ns.to_dict(), "action_norm": na.to_dict()})
+    m2, meta = load_cyclic(tmp_path / "m.safetensors")
+    S, A = torch.from_numpy(ns(Wt.states)), torch.from_numpy(na(Wt.actions))
+    with torch.no_grad():
+        assert torch.equal(m.predict_states(S[:, 0], A), m2.predict_states(S[:, 0], A))
+        assert torch.equal(m.predict_actions(S), m2.predict_actions(S))
+    assert np.allclose(Normaliser.from_dict(meta["state_norm"]).mean, ns.mean)
+
+    class Space:  # what save_backbone reads from a FrameSpace
+        mean, components, std = np.zeros(20), np.eye(8, 20), np.ones(8)
+        word_mean, word_std = np.zeros(12), np.ones(12)
+
+    save_backbone(m.backbone, Space, tmp_path / "bb.safetensors")
+    bb, space, _ = load_backbone(tmp_path / "bb.safetensors")
+    x = torch.randn(2, 10, 8)
+    assert torch.equal(bb.encode_video(x), m.backbone.encode_video(x))
+    assert np.array_equal(space.components, Space.components)
+    with pytest.raises(ValueError, match="not a"):
+        (tmp_path / "bad.json").write_text("{}")
+        (tmp_path / "bad.safetensors").write_bytes((tmp_path / "m.safetensors").read_bytes())
+        load_cyclic(tmp_path / "bad.safetensors")
+
+
+def test_windows_and_episode_split():
+    eps = tiny_episodes(n=10, length=20)
+    W = make_windows(eps, 8, 4)
+    assert W.states.shape == (10 * 4, 8, 6) and W.actions.shape == (10 * 4, 7, 2)
+    assert np.array_equal(W.states[1], eps[0].states[4:12]) and np.array_equal(W.actions[1], eps[0].actions[4:11])
+    tr, te = split_episodes(list(range(10)), seed=0, test_fraction=0.2)
+    assert len(te) == 2 and not set(tr) & set(te) and sorted(tr + te) == list(range(10))
+    assert split_episodes(list(range(10)), 0, 0.2) == (tr, te)
+    with pytest.raises(ValueError, match="no episode"):
+        make_windows(eps, 50, 1)
+    n = Normaliser.fit(np.concatenate([W.states, np.zeros_like(W.states)]))
+    assert np.allclose(n.inverse(n(W.states)), W.states, atol=1e-5)
+
+
+def test_robot_episodes_from_a_lerobot_dataset(tmp_path):
+    from pipelines.lerobot_writer import EpisodeWriter, vector_feature
+
+    feats = {"observation.state": vector_feature(3), "action": vector_feature(2)}
+    g = np.random.default_rng(0)
+    with EpisodeWriter(tmp_path / "robot", 10, feats) as w:
+        for e in range(3):
+            w.add_episode({"observation.state": g.normal(size=(6 + e, 3)), "action": g.normal(size=(6 + e, 2))},
+                          f"task {e % 2}", f"ep{e}")
+    eps = load_robot_episodes(tmp_path / "robot")
+    assert [len(e.states) for e in eps] == [6, 7, 8] and eps[1].task == "task 1"
+    assert make_windows(eps, 6, 1).states.shape == (1 + 2 + 3, 6, 3)
+
+
+def test_horizon_rmse_and_aggregate():
+    true = np.zeros((2, 6, 3))
+    pred = true.copy()
+    pred[:, 1:3] = 1.0  # wrong on steps 1-2 only
+    r = ev.horizon_rmse(pred, true, {"step_2": 2, "step_5": 5, "full": 0})
+    assert r["step_2"] == pytest.approx(1.0) and r["step_5"] == pytest.approx(np.sqrt(2 / 5))
+    assert r["full"] == r["step_5"]
+    agg = ev.aggregate([1.0, 2.0, 3.0])
+    assert agg["mean"] == 2.0 and agg["se"] == pytest.approx(np.std([1, 2, 3], ddof=1) / np.sqrt(3), abs=1e-4)
+
+
+def test_retrieval_consistency():
+    task = np.array(["a", "a", "b", "b"])
+    episode = np.array([0, 1, 2, 3])
+    same = ev.retrieval_consistency(np.array([[0, 1], [0, 1], [2, 3], [2, 3]]), task, episode)
+    assert same["score"] == 1.0
+    none = ev.retrieval_consistency(np.array([[0, 1]] * 4), task, episode)
+    assert none["score"] == 0.0
+
+
+def test_nearest_dtw_matches_dtw_path():
+    from models.soft_dtw import dtw_path
+    from pipelines.video2skill_zero_shot import nearest_dtw
+
+    g = np.random.default_rng(0)
+    traj, bank = g.normal(size=(7, 3)), g.normal(size=(4, 7, 3))
+    costs = [dtw_path(np.linalg.norm(traj[:, None] - b[None], axis=-1))[0] for b in bank]
+    assert nearest_dtw(traj, bank) == pytest.approx(min(costs) / 7)
