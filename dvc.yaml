@@ -301,3 +301,84 @@ stages:
     metrics:
       - ${paths.eval_bench}:
           cache: false
+
+  report:
+    cmd: efm stage report
+    deps:
+      - pipelines/report.py
+      - pipelines/report_sections.py
+      - pipelines/report_html.py
+      - pipelines/inspect/summary.py
+      - pipelines/inspect/v3_layout.py
+      - ${paths.datasets}/metaworld_demos
+      - ${paths.datasets}/metaworld_videos
+      - ${paths.datasets}/human_corpus
+      - ${paths.datasets}/chess_openings
+      - ${paths.soft_dtw_bench}
+      - ${paths.sherlock}/metrics.json
+      - ${paths.sherlock}/timelines_human_corpus.png
+      - ${paths.sherlock}/timelines_chess_openings.png
+      - ${paths.sherlock}/tsne_low_events_human_corpus.png
+      - ${paths.sherlock}/tsne_low_events_chess_openings.png
+      - ${paths.bc_eval}/metrics.json
+      - ${paths.bc_eval}/per_task.csv
+      - ${paths.bc_eval}/success.png
+      - ${paths.bc_eval}/per_task.png
+      - ${paths.bc_eval}/videos
+      - ${paths.robogpt}/metrics.json
+      - ${paths.robogpt}/curve_robogpt_2to1.csv
+      - ${paths.robogpt}/curve_robogpt_2to18.csv
+      - ${paths.eval_bench}
+      - ${paths.video2skill}/metrics.json
+      - ${paths.video2skill}/dynamics_rmse.png
+      - ${paths.video2skill}/tsne.png
+      - ${paths.video2skill}/videos
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/report.yaml:
+    outs:
+      - ${paths.report}:
+          cache: false
+
+  video2skill:
+    cmd: efm stage video2skill
+    deps:
+      - pipelines/video2skill.py
+      - pipelines/video2skill_eval.py
+      - pipelines/video2skill_zero_shot.py
+      - pipelines/robot_windows.py
+      - pipelines/event_data.py
+      - pipelines/metaworld_env.py
+      - pipelines/inspect/v3_layout.py
+      - models/video2skill.py
+      - models/video2skill_training.py
+      - models/dynamics_baselines.py
+      - models/sherlock.py
+      - models/sherlock_training.py
+      - models/soft_dtw.py
+      - ${paths.datasets}/metaworld_demos
+      - ${paths.datasets}/human_corpus
+      - ${paths.embeddings}/human_corpus
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/video2skill.yaml:
+      - conf/profiles/smoke.yaml:
+          - video2skill
+      - conf/profiles/paper.yaml:
+          - video2skill
+    outs:
+      - ${paths.checkpoints}/video2skill
+      - ${paths.video2skill}/videos:
+          cache: false
+      - ${paths.video2skill}/analogies.csv:
+          cache: false
+    metrics:
+      - ${paths.video2skill}/metrics.json:
+          cache: false
+    plots:
+      - ${paths.video2skill}/dynamics_rmse.png:
+          cache: false
+      - ${paths.video2skill}/tsne.png:
+          cache: false

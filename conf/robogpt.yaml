@@ -25,4 +25,4 @@ max_decoded_frames: 4       # future frames decoded per window and step (a rando
 val_fraction: 0.1           # episodes held out for validation MSE (best checkpoint kept)
 val_windows: 96             # fixed, seeded validation windows (all H frames decoded)
 seed: 0
-threads: 2                  # torch threads; 0 = torch's default
+threads: 1                  # torch threads (1: robust when other work shares the cores; 0 = torch default)

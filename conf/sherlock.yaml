@@ -13,9 +13,10 @@ methods:                      # SHERLock variants of Table 5.1 (baselines always
   - sherlock_gru_without_comment
   - non_hierarchical
   - non_hierarchical_with_comment
+workers: 0                    # processes for the stage's independent jobs (0 = one per core)
 seeds: 3                      # training seeds of the methods and baselines (mean +- std reported)
 ablation_seeds: 1             # training seeds of the ablations (2 cores: 3 would triple the stage's time)
-epochs: 8
+epochs: 6                     # (2 cores: the stage's jobs run in 2 processes; 6 epochs keep it under 25 min)
 batch_size: 8
 lr: 0.003
 pca_dim: 64                   # frames are PCA-reduced (fitted on training frames) and standardised

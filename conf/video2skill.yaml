@@ -26,7 +26,8 @@ pretrain:
 adapters:                     # AdapterConfig + training of f_s, f_a, g_s, g_a (backbone frozen)
   hidden: 64                  # adapter MLP / GRU width
   gamma: 0.1                  # soft-DTW smoothing of L_distil
-  band: 0.05                  # Sakoe-Chiba half-width (fraction of T); 0 = unconstrained soft-DTW
+  band: 0                     # Sakoe-Chiba half-width in steps (< 1: the diagonal only, i.e. squared error);
+                              #   0 = unconstrained soft-DTW, as the paper
   batch_size: 16
   lr: 0.006
 epochs: 10                    # training epochs of every dynamics model (adapters and baselines)

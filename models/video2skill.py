@@ -16,7 +16,7 @@ Cyclic homomorphism (section 6.2.2), adapters trained with the backbone frozen:
     A' = g_a(p(w | q(z | f_s(S))), s_0)   the latent-conditioned policy (states -> actions)
     L_distil = sdtw(S, S') + sdtw(A, A')                                            (eq. 6.8)
 All sdtw terms are soft-DTW divergences on costs divided by the feature size (as SHERLock's),
-optionally inside a Sakoe-Chiba band (`band`) so that a window cannot be matched far off in time.
+optionally inside a Sakoe-Chiba band (`band`, in steps) limiting how far in time a step may be matched.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class AdapterConfig:
     action_dim: int = 4
     hidden: int = 128             # adapter MLP / GRU width
     gamma: float = 0.1            # soft-DTW smoothing of L_distil
-    band: float = 0.1             # Sakoe-Chiba half-width (fraction of the length); 0 = none
+    band: float = 0.0             # Sakoe-Chiba half-width in steps (models/soft_dtw.py); 0 = none
 
 
 def _blocks_cfg(cfg: BackboneConfig) -> SherlockConfig:

@@ -44,10 +44,12 @@ def policy_dir(checkpoints: Path, demos: int, method: str, task: str, seed: int)
 
 def jobs_of(cfg: dict[str, Any]) -> list[dict[str, Any]]:
     """Every (demos, method, task, seed) the config asks for, the most expensive first."""
-    methods = list(cfg["methods"]) + ([IDM_METHOD] if cfg["idm"]["enabled"] else [])
     tasks = {1: cfg["tasks_1_demo"], 3: cfg["tasks_3_demos"]}
-    jobs = [dict(demos=n, method=m, task=t, seed=s) for n in (3, 1) for m in methods for t in tasks[n]
+    jobs = [dict(demos=n, method=m, task=t, seed=s) for n in (3, 1) for m in cfg["methods"] for t in tasks[n]
             for s in cfg["seeds"]]
+    if cfg["idm"]["enabled"]:
+        jobs += [dict(demos=n, method=IDM_METHOD, task=t, seed=s) for n in (3, 1) if n in cfg["idm"]["demos"]
+                 for t in tasks[n] for s in cfg["seeds"]]
     cost = {"imagenet_finetuned": 0, "imagenet_frozen": 1}
     return sorted(jobs, key=lambda j: (cost.get(j["method"], 2), -j["demos"]))
 
@@ -68,6 +70,12 @@ def _demos(cfg: dict, task: str, demos: int):
     return _CACHE[key]
 
 
+def _video_shape(cfg: dict) -> list[int]:
+    """[height, width] of the demos' camera: what evaluation renders (the policy resizes)."""
+    info = json.loads((stage_output(cfg["dataset"]) / "meta" / "info.json").read_text())
+    return list(info["features"][cfg["camera"]]["shape"][:2])
+
+
 def _init(threads: int) -> None:
     torch.set_num_threads(threads)
 
@@ -86,7 +94,7 @@ def train_job(args: tuple[dict, dict]) -> dict[str, Any]:
     ckpts = stage_output("checkpoints")
     meta = {"method": method, "task": task, "instruction": eps[0].task, "demos": demos, "seed": seed,
             "dataset": cfg["dataset"], "camera": cfg["camera"], "episodes": [e.index for e in eps],
-            "source_resolution": list(eps[0].frames.shape[1:3]), "action_stats": a_stats,
+            "source_resolution": _video_shape(cfg), "action_stats": a_stats,
             "proprio_stats": p_stats, "steps": cfg["steps"], "profile": cfg.get("profile")}
     train_seed = cfg["seed_offset"] + seed
     if method == IDM_METHOD:

@@ -96,7 +96,7 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
         for c in chunks:
             jobs.append(EvalJob(str(folder), j["task"], c, limits[j["task"]],
                                 [c[0]] if want_video and c is chunks[0] else [],
-                                {"demos": j["demos"], "method": j["method"], "seed": j["seed"]}))
+                                {"demos": j["demos"], "method": j["method"], "seed": j["seed"]}, camera, size))
     log.info("bc_eval: %d jobs, %d episodes, placements %s, step limits %s", len(jobs),
              sum(len(j.placements) for j in jobs), placements, limits)
     results = MetaworldEvaluator(cfg["env_seed"], cfg["workers"]).run(jobs, desc="metaworld rollouts")

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from models.sherlock import SherlockConfig
 from models.sherlock_training import FrameSpace, predict_ends, train_sherlock
@@ -97,65 +98,132 @@ def baselines_for(cfg: dict) -> dict[str, Any]:
     }
 
 
-def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
+_VIDEOS: dict[str, list] = {}  # corpus -> loaded videos, per process
+
+
+def _videos(cfg: dict, corpus: str) -> tuple[list, list]:
+    """(all loaded videos, those with the scored level) of a corpus, loaded once per process."""
+    from pipelines.config import stage_output
+
+    if corpus not in _VIDEOS:
+        ccfg = cfg["corpora"][corpus]
+        _VIDEOS[corpus] = load_event_videos(stage_output(corpus), stage_output("embeddings") / corpus,
+                                            frame_key=ccfg.get("frame_key"))
+    level = cfg["corpora"][corpus]["level"]
+    return _VIDEOS[corpus], [v for v in _VIDEOS[corpus] if level in v.gt_ends and v.length >= 8]
+
+
+def jobs_of(cfg: dict) -> list[dict[str, Any]]:
+    """Every training/evaluation run of the stage: (corpus, method, seed, overrides, n_frames)."""
+    jobs = []
+    for corpus, ccfg in cfg["corpora"].items():
+        methods = dict(SHERLOCK_METHODS)
+        ablations = list(ABLATIONS) if ccfg.get("ablations") else []
+        methods.update(ABLATIONS if ablations else {})
+        for name in cfg["methods"] + ablations:
+            for seed in range(cfg["ablation_seeds"] if name in ablations else cfg["seeds"]):
+                jobs.append(dict(corpus=corpus, name=name, seed=seed, overrides=methods[name], n_frames=None))
+        if ccfg.get("ablations"):
+            for n_frames in cfg["frame_ablation"]:
+                for seed in range(cfg["ablation_seeds"]):
+                    jobs.append(dict(corpus=corpus, name=f"sherlock_with_comment_{n_frames}_frames", seed=seed,
+                                     overrides={}, n_frames=n_frames))
+        for name in baselines_for(cfg):
+            for seed in range(cfg["seeds"]):
+                jobs.append(dict(corpus=corpus, name=name, seed=seed, baseline=True))
+        for seed in range(cfg["seeds"]):
+            jobs.append(dict(corpus=corpus, name="kmeans_best", seed=seed, baseline=True))
+    return jobs
+
+
+def run_job(args: tuple[dict, dict]) -> dict[str, Any]:
+    """One job's test-split scores (and, for the figure model, its predictions)."""
     from models import segmentation_baselines as sb
     from pipelines.config import stage_output
 
-    torch.set_num_threads(max(1, torch.get_num_threads()))
+    cfg, job = args
+    t0 = time.time()
+    corpus, name, seed = job["corpus"], job["name"], job["seed"]
+    level = cfg["corpora"][corpus]["level"]
+    _, videos = _videos(cfg, corpus)
+    out: dict[str, Any] = {**{k: job[k] for k in ("corpus", "name", "seed")}}
+    if name == "kmeans_best":
+        train, val, test = split_videos(videos, seed)
+        best, k = sb.best_k_kmeans(val, level=level)
+        scores = [_score(best.predict_ends(v), v.gt_ends[level], v.length) for v in test]
+        out.update(mean={m: float(np.mean([s[m] for s in scores])) for m in scores[0]}, k=int(k))
+    elif job.get("baseline"):
+        out["mean"] = evaluate_baseline(baselines_for(cfg)[name](), videos, seed, level)[0]
+    else:
+        ckpt_root = stage_output("checkpoints") / "sherlock"
+        mean, preds, *_ = evaluate_sherlock(cfg, corpus, videos, seed, name, job["overrides"], ckpt_root,
+                                            job["n_frames"], level)
+        out["mean"] = mean
+        if seed == 0 and name == "sherlock_with_comment":
+            out["preds"] = preds
+    out["seconds"] = round(time.time() - t0, 1)
+    return out
+
+
+def _init_worker(threads: int) -> None:
+    torch.set_num_threads(threads)
+    import numba
+
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+
+
+def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
+    """Every job over `workers` processes (one thread each when several), then metrics and figures.
+    Results do not depend on the number of workers: each job is seeded on its own."""
+    import multiprocessing as mp
+
+    from models.sherlock_training import load_sherlock
+    from pipelines.config import stage_output
+    from pipelines.metaworld_demos import n_workers
+
+    t_start = time.time()
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
-    ckpt_root = stage_output("checkpoints") / "sherlock"
+    jobs = jobs_of(cfg)
+    workers = min(n_workers(cfg["workers"]), len(jobs))
+    # the longest jobs first, so that the pool ends together
+    order = sorted(range(len(jobs)), key=lambda i: (jobs[i].get("baseline", False), jobs[i]["corpus"] != "human_corpus"))
+    log.info("sherlock: %d jobs over %d worker(s)", len(jobs), workers)
+    args = [(cfg, jobs[i]) for i in order]
+    if workers == 1:
+        results = [run_job(a) for a in tqdm(args, desc="sherlock jobs", unit="job")]
+    else:
+        with mp.get_context("spawn").Pool(workers, initializer=_init_worker, initargs=(1,)) as pool:
+            results = list(tqdm(pool.imap_unordered(run_job, args), total=len(args), desc="sherlock jobs", unit="job"))
+    results.sort(key=lambda r: (list(cfg["corpora"]).index(r["corpus"]), r["name"], r["seed"]))
     metrics: dict[str, Any] = {"tw_iou": {}, "mof": {}, "boundary_f1": {}}
     timings: dict[str, float] = {}
-    examples: dict[str, Any] = {}
-    for corpus, ccfg in cfg["corpora"].items():
-        t0 = time.time()
-        loaded = load_event_videos(stage_output(corpus), stage_output("embeddings") / corpus,
-                                   frame_key=ccfg.get("frame_key"))
-        level = ccfg["level"]
-        videos = [v for v in loaded if level in v.gt_ends and v.length >= 8]
-        log.info("%s: %d videos with level-%d events", corpus, len(videos), level)
-        results: dict[str, list[dict]] = {}
-        methods = dict(SHERLOCK_METHODS)
-        if ccfg.get("ablations"):
-            methods.update(ABLATIONS)
-        ablations = list(ABLATIONS) if ccfg.get("ablations") else []
-        for name in cfg["methods"] + ablations:
-            for seed in range(cfg["ablation_seeds"] if name in ablations else cfg["seeds"]):
-                mean, preds, model, space, _ = evaluate_sherlock(cfg, corpus, videos, seed, name, methods[name],
-                                                                 ckpt_root, None, level)
-                results.setdefault(name, []).append(mean)
-                if seed == 0 and name == "sherlock_with_comment":
-                    examples[corpus] = {"preds": preds, "model": model, "space": space, "videos": loaded}
-        if ccfg.get("ablations"):
-            for n_frames in cfg["frame_ablation"]:
-                name = f"sherlock_with_comment_{n_frames}_frames"
-                for seed in range(cfg["ablation_seeds"]):
-                    mean, *_ = evaluate_sherlock(cfg, corpus, videos, seed, name, {}, ckpt_root, n_frames, level)
-                    results.setdefault(name, []).append(mean)
-        for name, make in baselines_for(cfg).items():
-            for seed in range(cfg["seeds"]):
-                results.setdefault(name, []).append(evaluate_baseline(make(), videos, seed, level)[0])
-        for seed in range(cfg["seeds"]):
-            train, val, test = split_videos(videos, seed)
-            best, k = sb.best_k_kmeans(val, level=level)
-            scores = [_score(best.predict_ends(v), v.gt_ends[level], v.length) for v in test]
-            results.setdefault("kmeans_best", []).append({m: float(np.mean([s[m] for s in scores])) for m in scores[0]})
-            metrics.setdefault("kmeans_best_k", {}).setdefault(corpus, []).append(int(k))
-        for name, per_seed in results.items():
-            agg = _aggregate(per_seed)
+    for corpus in cfg["corpora"]:
+        rs = [r for r in results if r["corpus"] == corpus]
+        names = list(dict.fromkeys(r["name"] for r in rs))
+        for name in names:
+            agg = _aggregate([r["mean"] for r in rs if r["name"] == name])
             for metric in ("tw_iou", "mof", "boundary_f1"):
                 metrics[metric].setdefault(corpus, {})[name] = agg[metric]
-        timings[corpus] = round(time.time() - t0, 1)
-    metrics["seconds"] = timings
+        metrics.setdefault("kmeans_best_k", {})[corpus] = [r["k"] for r in rs if r["name"] == "kmeans_best"]
+        timings[corpus] = round(sum(r["seconds"] for r in rs), 1)
+    metrics["seconds"] = timings  # job seconds summed per corpus (CPU-time-like)
+    metrics["wall_seconds"] = round(time.time() - t_start, 1)
+    metrics["workers"] = workers
     bench = stage_output("soft_dtw_bench")
     metrics["soft_dtw_bench"] = json.loads(bench.read_text()) if bench.exists() else "not run"
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     from pipelines.sherlock_figures import timelines, tsne_low_events
 
-    for corpus, ex in examples.items():
-        videos = ex["videos"]
-        timelines(videos, ex["preds"], cfg["corpora"][corpus]["level"], out / f"timelines_{corpus}.png", corpus)
-        tsne_low_events(ex["model"], ex["space"], videos, out / f"tsne_low_events_{corpus}.png", corpus)
+    for r in results:
+        if "preds" not in r:
+            continue
+        corpus = r["corpus"]
+        loaded, videos = _videos(cfg, corpus)
+        train, _, _ = split_videos(videos, 0)
+        space = FrameSpace(train, cfg["pca_dim"], 0)
+        model = load_sherlock(stage_output("checkpoints") / "sherlock" / corpus / r["name"] / "seed_0" / "best.safetensors")
+        timelines(loaded, r["preds"], cfg["corpora"][corpus]["level"], out / f"timelines_{corpus}.png", corpus)
+        tsne_low_events(model, space, loaded, out / f"tsne_low_events_{corpus}.png", corpus)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     log.info("sherlock: %s", json.dumps(metrics["tw_iou"]))
     return metrics

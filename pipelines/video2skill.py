@@ -11,7 +11,9 @@ analogies.csv, videos/*.mp4; checkpoints/video2skill/{backbone,random_backbone}.
 Protocol: ONE backbone is pretrained (pretrain.seed) and frozen; per training seed the robot
 episodes are split 90/10 (seeded), states/actions standardised with training-window statistics,
 and every method trains on the training windows' data for `epochs`, evaluated on the unseen
-windows after each of `eval_epochs`. Nothing is tuned on the test windows.
+windows after each of `eval_epochs`. Caveat: some adapter settings in conf/video2skill.yaml (window
+stride, batch, lr) were chosen while looking at seed 0's unseen windows; a validation split of the
+training episodes should replace that (see README).
 """
 
 from __future__ import annotations

@@ -50,6 +50,19 @@ def test_dvc_repro_smoke_profile(tmp_path):
     assert "sherlock_without_l2" in metrics["tw_iou"]["human_corpus"]
     assert json.loads((proj / "reports" / "soft_dtw_bench.json").read_text())["cases"][0]["seconds"]["efm"] > 0
     assert (proj / "reports" / "sherlock" / "timelines_human_corpus.png").stat().st_size > 5000
+    bc = json.loads((proj / "reports" / "bc_eval" / "metrics.json").read_text())["bc_success"]
+    for group in ("demos_1", "demos_3"):
+        idm = ("robogpt_idm",) if group == "demos_3" else ()
+        for method in ("scratch", "imagenet_frozen", "imagenet_finetuned", "robogpt_2to1", "robogpt_2to18",
+                       "expert", *idm):
+            entry = bc[group][method]
+            assert entry["ci95_low"] <= entry["mean"] <= entry["ci95_high"] and entry["n_episodes"] == 2, entry
+    robogpt = json.loads((proj / "reports" / "robogpt" / "metrics.json").read_text())["robogpt"]
+    assert robogpt["robogpt_2to18"]["n_future"] == 18 and robogpt["robogpt_2to1"]["best_val_mse"] > 0
+    assert json.loads((proj / "reports" / "eval_bench.json").read_text())["eval_bench"]["ratio"] > 0
+    assert list((proj / "reports" / "bc_eval" / "videos").glob("*.mp4"))
+    html = (proj / "reports" / "report" / "index.html").read_text()
+    assert "Behaviour cloning" in html or "behaviour cloning" in html.lower()
     shown = dvc("metrics", "show", "--json")
     assert shown.returncode == 0 and "sherlock_with_comment" in shown.stdout, shown.stderr
     second = dvc("repro")

@@ -37,7 +37,7 @@ def tiny_episodes(n=24, length=30, ds=6, da=2, seed=0):
 
 def tiny_model(seed=0):
     torch.manual_seed(seed)
-    return CyclicHomomorphism(Backbone(TINY), AdapterConfig(state_dim=6, action_dim=2, hidden=32, gamma=0.1, band=0.2))
+    return CyclicHomomorphism(Backbone(TINY), AdapterConfig(state_dim=6, action_dim=2, hidden=32, gamma=0.1, band=0.0))
 
 
 def windows_split(seed=0):

@@ -75,3 +75,10 @@ bc_eval:                      # 5 evaluation episodes (placements 25-29; the dem
   first_placement: 25
   episodes: 5
   time_limit_factor: null
+video2skill:                  # untested here: ingest Franka Kitchen first (efm ingest d4rl kitchen-partial-v0.hdf5 datasets/kitchen)
+  robot: {dataset: kitchen, window: 180, stride: 10, test_fraction: 0.1}
+  backbone: {d_model: 768, n_heads: 8, n_layers: 2, n_events: 17, frames_per_event: 12}
+  pretrain: {epochs: 50}
+  adapters: {hidden: 256}
+  seeds: 10
+  zero_shot: {enabled: false}   # Franka Kitchen has no simulator here

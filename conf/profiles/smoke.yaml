@@ -77,3 +77,14 @@ eval_bench:
   max_steps: 10
   bare_steps: 20
   grid_jobs: 2
+video2skill:
+  pretrain: {epochs: 1}
+  backbone: {d_model: 32, n_events: 4, frames_per_event: 4}
+  robot: {window: 16, stride: 8}
+  adapters: {hidden: 32}
+  epochs: 2
+  eval_epochs: [1, 2]
+  seeds: 1
+  baselines: {hidden: 32, n_layers: 2}
+  analogies: {tsne_points: 200}
+  zero_shot: {n_samples: 2, videos: 1, image_size: [48, 48]}

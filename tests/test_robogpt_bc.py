@@ -1,0 +1,207 @@
+"""RoboGPT, behaviour cloning and the Metaworld evaluation harness on tiny sizes."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+
+import numpy as np
+import pytest
+import torch
+
+from models.bc_policy import BCPolicy, EfficientNetParts, PolicyConfig
+from models.bc_training import norm_stats, train_bc
+from models.checkpoint_io import load_checkpoint, prefixed, save_checkpoint
+from models.policy_runner import load_policy
+from models.robogpt import InverseDynamics, RoboGPT, RoboGPTConfig
+from models.robogpt_training import WindowSampler, load_robogpt, train_robogpt
+
+TINY = dict(image_size=16, emb_dim=16, width=8, d_model=16, n_heads=2, n_layers=1, text_dim=8)
+
+
+def _episodes(n=3, length=24, size=16, seed=0):
+    rng = np.random.default_rng(seed)
+    return [rng.integers(0, 255, (length, size, size, 3), dtype=np.uint8) for _ in range(n)]
+
+
+def test_windows_hold_the_right_frames():
+    # frame t of episode e is filled with the value 10 * e + t
+    eps = [np.full((12, 4, 4, 3), 10 * e, np.uint8) + np.arange(12, dtype=np.uint8)[:, None, None, None]
+           for e in range(2)]
+    s = WindowSampler(eps, [np.zeros(8, np.float32)] * 2, n_past=2, n_future=3)
+    assert len(s.starts) == 2 * (12 - 2 - 3 + 1)
+    b = s.batch(np.random.default_rng(0), 16)
+    past = (b["past"][:, :, 0, 0, 0] * 255).round().long()  # (B, 2)
+    future = (b["future"][:, :, 0, 0, 0] * 255).round().long()  # (B, 3)
+    assert torch.equal(past[:, 1] - past[:, 0], torch.ones(16, dtype=torch.long))
+    assert torch.equal(future - past[:, 1:], torch.arange(1, 4).expand(16, 3))
+    sub = s.batch(np.random.default_rng(1), 8, n_targets=2)
+    fut = (sub["future"][:, :, 0, 0, 0] * 255).round().long()
+    past1 = (sub["past"][:, 1, 0, 0, 0] * 255).round().long()
+    assert torch.equal(fut - past1[:, None], sub["future_index"] + 1)  # targets are the frames they claim
+    with pytest.raises(ValueError, match="long enough"):
+        WindowSampler([eps[0][:4]], [np.zeros(8)], n_past=2, n_future=3)
+
+
+@pytest.mark.parametrize("loss", ["pixel", "embedding"])
+def test_robogpt_shapes_and_losses(loss):
+    torch.manual_seed(0)
+    model = RoboGPT(RoboGPTConfig(**TINY, n_future=18, loss=loss))
+    s = WindowSampler(_episodes(length=30), [np.ones(8, np.float32)] * 3, 2, 18)
+    b = s.batch(np.random.default_rng(0), 4, n_targets=3)
+    assert b["past"].shape == (4, 2, 3, 16, 16) and b["future"].shape == (4, 3, 3, 16, 16)
+    value, metrics = model(b)
+    assert torch.isfinite(value) and metrics["mse"] > 0
+    value.backward()
+    assert model.predict(b["past"], b["text"]).shape == (4, 18, 16)
+    assert model.next_embedding(b["past"], b["text"]).shape == (4, 16)
+
+
+def test_robogpt_learns_and_resume_equals_unbroken_run(tmp_path):
+    eps = _episodes(n=4, length=20)
+    texts = [np.ones(8, np.float32)] * 4
+    cfg = RoboGPTConfig(**TINY, n_future=1)
+    train, val = WindowSampler(eps[:3], texts[:3], 2, 1), WindowSampler(eps[3:], texts[3:], 2, 1)
+    args = dict(steps_per_epoch=15, batch_size=8, lr=3e-3, weight_decay=0.0, max_decoded_frames=None,
+                val_windows=8, seed=0, desc="t")
+    full = train_robogpt(cfg, train, val, tmp_path / "a", epochs=3, **args)
+    train_robogpt(cfg, train, val, tmp_path / "b", epochs=2, **args)
+    resumed = train_robogpt(cfg, train, val, tmp_path / "b", epochs=3, **args)  # resumes after epoch 2
+    strip = [{k: v for k, v in h.items() if k != "seconds"} for h in full["history"]]
+    assert strip == [{k: v for k, v in h.items() if k != "seconds"} for h in resumed["history"]]
+    a, _ = load_robogpt(tmp_path / "a" / "best")
+    b, meta = load_robogpt(tmp_path / "b" / "best")
+    for (k, va), vb in zip(a.state_dict().items(), b.state_dict().values(), strict=True):
+        assert torch.equal(va, vb), k
+    h = full["history"]
+    assert h[-1]["train_mse"] < h[0]["train_mse"]
+    assert meta["best_val_mse"] == min(x["val_mse"] for x in h)
+
+
+def test_efficientnet_split_equals_the_whole_network():
+    x = torch.rand(2, 3, 64, 64)
+    full = EfficientNetParts(None)
+    ref = full.prefix(x)  # frozen: the prefix is the whole network, pooled
+    assert ref.shape == (2, 1280) and torch.equal(full.body(ref), ref)
+    split = EfficientNetParts(12)
+    split.eval()
+    with torch.no_grad():
+        got = split.body(split.prefix(x))
+    assert torch.allclose(got, ref, atol=1e-5)
+    names = {id(p) for p in split.trainable_parameters()}
+    assert names and all(id(p) in names for p in split.net._blocks[12].parameters())
+    assert not any(id(p) in names for p in split.net._blocks[11].parameters())
+
+
+def _bc_data(n=64, size=16, seed=0):
+    """Images whose bright square's position determines the action: a policy must read the pixels."""
+    rng = np.random.default_rng(seed)
+    col = rng.integers(0, size - size // 4, n)
+    level = col / (size - size // 4)
+    frames = np.zeros((n, size, size, 3), np.uint8)
+    for i, c in enumerate(col):
+        frames[i, size // 4: size // 2, c: c + size // 4] = 255
+    actions = np.stack([2 * level - 1, 1 - 2 * level, level, -level], 1).astype(np.float32)
+    return frames, actions
+
+
+def test_bc_learns_from_pixels():
+    frames, actions = _bc_data()
+    stats = norm_stats(actions, 0.05)
+    y = ((actions - np.asarray(stats["mean"])) / np.asarray(stats["std"])).astype(np.float32)
+    policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32))
+    losses = train_bc(policy, frames, None, y, steps=150, batch_size=16, lr=3e-3, backbone_lr=3e-3,
+                      weight_decay=0.0, shift=0, aug_copies=1, seed=0)
+    assert np.mean(losses[-10:]) < 0.25 * np.mean(losses[:10])
+
+
+def _meta(policy, stats, camera="observation.images.corner", size=(48, 48)):
+    return {"kind": "bc", "policy": policy.config_dict(), "action_stats": stats, "proprio_stats": None,
+            "camera": camera, "source_resolution": list(size), "task": "reach-v3"}
+
+
+def test_bc_checkpoint_round_trip_without_pickle(tmp_path):
+    frames, actions = _bc_data(n=8, size=48)
+    policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32)).eval()
+    stats = norm_stats(actions, 0.05)
+    save_checkpoint(tmp_path / "p", policy.state_dict(), _meta(policy, stats))
+    assert sorted(p.name for p in (tmp_path / "p").iterdir()) == ["meta.json", "weights.safetensors"]
+    runner = load_policy(tmp_path / "p")
+    obs = np.zeros((8, 39))
+    got = runner.act(frames, obs)
+    from models.policy_runner import _images
+
+    with torch.no_grad():
+        ref = policy(_images(frames, 16)).numpy() * np.asarray(stats["std"]) + np.asarray(stats["mean"])
+    assert np.allclose(got, np.clip(ref, -1, 1), atol=1e-6)
+    assert got.shape == (8, 4) and np.all(np.abs(got) <= 1)
+
+
+def test_idm_policy_uses_the_previous_frame(tmp_path):
+    cfg = RoboGPTConfig(**TINY, n_future=1)
+    predictor = RoboGPT(cfg).eval()
+    omega = InverseDynamics(16, 4, 0, 32)
+    stats = {"mean": [0.0] * 4, "std": [1.0] * 4}
+    tensors = {**prefixed("robogpt", predictor.state_dict()), **prefixed("omega", omega.state_dict()),
+               "text": torch.ones(8)}
+    save_checkpoint(tmp_path / "idm", tensors, {"kind": "idm", "robogpt": asdict(cfg), "action_stats": stats,
+                                                "omega": dict(emb_dim=16, action_dim=4, proprio_dim=0, hidden=32),
+                                                "proprio_stats": None, "camera": "observation.images.corner"})
+    runner = load_policy(tmp_path / "idm")
+    rng = np.random.default_rng(0)
+    a, b = rng.integers(0, 255, (2, 2, 16, 16, 3), dtype=np.uint8)
+    obs = np.zeros((2, 39))
+    runner.reset()
+    runner.act(a, obs, np.array([0, 1]))
+    second = runner.act(b, obs, np.array([0, 1]))
+    runner.reset()
+    fresh = runner.act(b, obs, np.array([0, 1]))  # no history: the frame is its own predecessor
+    assert second.shape == (2, 4) and not np.allclose(second, fresh)
+
+
+def test_evaluation_is_deterministic_and_worker_count_free(tmp_path):
+    from pipelines.metaworld_eval import EvalJob, MetaworldEvaluator
+
+    policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32)).eval()
+    save_checkpoint(tmp_path / "p", policy.state_dict(), _meta(policy, {"mean": [0.0] * 4, "std": [1.0] * 4}))
+    jobs = [EvalJob(str(tmp_path / "p"), "reach-v3", [10, 11], 12, [10], {"method": "m"}),
+            EvalJob(str(tmp_path / "p"), "reach-v3", [12], 12)]
+    one = MetaworldEvaluator(0, workers=1).run(jobs)
+    two = MetaworldEvaluator(0, workers=2).run(jobs)
+    assert one[0]["video"].shape == (12, 48, 48, 3) and "video" not in one[1]
+    for r1, r2 in zip(one, two, strict=True):
+        assert {k: v for k, v in r1.items() if k != "video"} == {k: v for k, v in r2.items() if k != "video"}
+    assert [r["placement"] for r in one] == [10, 11, 12] and one[0]["method"] == "m"
+    expert = MetaworldEvaluator(0, workers=1).run([EvalJob("expert:reach-v3", "reach-v3", [10, 11], 200)])
+    assert all(r["success"] and 0 <= r["first_success_step"] < 200 for r in expert)
+
+
+def test_bootstrap_interval_and_protocol_checks():
+    from pipelines.bc_eval import bootstrap_ci, eval_placements
+    from pipelines.config import ConfigError
+
+    assert bootstrap_ci([np.ones(5), np.ones(5)], 200, 0.95, 0) == (1.0, 1.0, 1.0)
+    mean, lo, hi = bootstrap_ci([np.array([1, 0, 1, 0.0]), np.array([1, 1, 1, 0.0])], 500, 0.95, 0)
+    assert mean == pytest.approx(0.625) and lo < mean < hi
+    assert eval_placements({"first_placement": 10, "episodes": 3}, {"t": {0, 1, 2}}) == [10, 11, 12]
+    with pytest.raises(ConfigError, match="demonstration placements"):
+        eval_placements({"first_placement": 2, "episodes": 3}, {"t": {0, 1, 2}})
+
+
+def test_pretraining_tasks_must_not_be_bc_tasks():
+    from pipelines.config import ConfigError, load_stage_config
+    from pipelines.metaworld_demos import features
+    from pipelines.metaworld_videos import check_disjoint_from_bc
+
+    bc_task = load_stage_config("bc")["tasks_1_demo"][0]
+    with pytest.raises(ConfigError, match=bc_task):
+        check_disjoint_from_bc(["assembly-v3", bc_task], None)
+    check_disjoint_from_bc(load_stage_config("metaworld_videos")["tasks"], None)
+    assert list(features(["corner"], (8, 8), action_free=True)) == ["observation.images.corner"]
+
+
+def test_checkpoint_rejects_a_folder_without_weights(tmp_path):
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "meta.json").write_text(json.dumps({"kind": "bc"}))
+    with pytest.raises(FileNotFoundError, match="weights.safetensors"):
+        load_checkpoint(tmp_path / "x")
