@@ -7,5 +7,5 @@ first_placement: 10
 lockstep: 5           # episodes stepped together, as stage bc_eval
 max_steps: 100        # steps per episode in the timed runs
 bare_steps: 300       # steps of the bare render + step loop
-grid_jobs: 4          # jobs of the 1-worker vs N-worker comparison
+grid_jobs: 8          # jobs (of `lockstep` episodes) of the 1-worker vs N-worker comparison
 workers: 2

@@ -3,7 +3,8 @@
 Needs: checkpoints/bc (stage bc), conf/eval_bench.yaml. Writes reports/eval_bench.json:
     ratio    env-steps/s of the harness (rendering + policy inference, in this process) over a
              bare step + render loop of the same task, camera and resolution
-    speedup  wall time of the same job grid with 1 worker over `workers` workers
+    speedup  wall time of the same job grid with 1 worker over `workers` workers (each a fresh
+             spawned pool, so both pay the same start-up)
     efm stage eval_bench
 """
 
@@ -11,17 +12,19 @@ from __future__ import annotations
 
 import json
 import logging
+import multiprocessing as mp
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from pipelines.bc import policy_dir
 from pipelines.config import load_stage_config, stage_output
 from pipelines.metaworld_env import MetaworldEnv
-from pipelines.metaworld_eval import EvalJob, MetaworldEvaluator, camera_of, run_job
+from pipelines.metaworld_eval import EvalJob, _init, _worker, camera_of, run_job
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +53,7 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     placements = list(range(cfg["first_placement"], cfg["first_placement"] + cfg["lockstep"]))
     torch.set_num_threads(1)
     job = EvalJob(str(folder), task, placements, cfg["max_steps"])
-    run_job(EvalJob(str(folder), task, placements[:1], 2), 0)  # warm-up: load the policy, build the envs
+    run_job(EvalJob(str(folder), task, placements, 2), 0)  # warm-up: load the policy, build every env
     from pipelines.metaworld_eval import _policy
 
     camera, size = camera_of(_policy(str(folder)).meta)
@@ -59,14 +62,17 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     res = run_job(job, cfg["env_seed"])
     harness = sum(r["steps"] for r in res) / (time.perf_counter() - t0)
     log.info("eval_bench: bare %.1f steps/s, harness %.1f steps/s", bare, harness)
-    grid = [EvalJob(str(folder), task, [cfg["first_placement"] + 10 + i * cfg["lockstep"] + k
+    grid = [EvalJob(str(folder), task, [(cfg["first_placement"] + i * cfg["lockstep"] + k) % 50
                                         for k in range(cfg["lockstep"])], cfg["max_steps"])
             for i in range(cfg["grid_jobs"])]
     times = {}
-    for w in (1, cfg["workers"]):
+    for w in (1, cfg["workers"]):  # both through a fresh spawned pool: the same start-up costs
         t0 = time.perf_counter()
-        MetaworldEvaluator(cfg["env_seed"], w).run(grid, desc=f"eval grid, {w} worker(s)")
+        with mp.get_context("spawn").Pool(w, initializer=_init) as pool:
+            done = list(tqdm(pool.imap_unordered(_worker, [(j, cfg["env_seed"]) for j in grid]), total=len(grid),
+                             desc=f"eval grid, {w} worker(s)", unit="job"))
         times[w] = time.perf_counter() - t0
+        assert sum(len(d) for d in done) == cfg["grid_jobs"] * cfg["lockstep"]
     result = {"eval_bench": {
         "task": task, "policy": f"demos_{cfg['demos']}/{cfg['method']}", "camera": camera, "resolution": list(size),
         "bare_steps_per_s": round(bare, 2), "harness_steps_per_s": round(harness, 2),
@@ -74,7 +80,8 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
         "grid_episodes": cfg["grid_jobs"] * cfg["lockstep"], "workers": cfg["workers"],
         "seconds_1_worker": round(times[1], 2), f"seconds_{cfg['workers']}_workers": round(times[cfg["workers"]], 2),
         "speedup": round(times[1] / times[cfg["workers"]], 3), "speedup_target": 1.6,
-        "note": "policy inference with 1 torch thread; both runs in the same stage process"}}
+        "note": "policy inference with 1 torch thread; the grid runs through a spawned pool of 1 and of N "
+                "processes (start-up included)"}}
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name("." + output.name + ".tmp")
     tmp.write_text(json.dumps(result, indent=2))
