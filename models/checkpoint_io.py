@@ -5,12 +5,13 @@ and renamed into place, loaded without unpickling code. Optimiser state for resu
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 from typing import Any
 
 import torch
+
+from pipelines.atomic_dir import replace_dir
 
 
 def save_checkpoint(folder: str | Path, tensors: dict[str, torch.Tensor], meta: dict[str, Any],
@@ -26,12 +27,7 @@ def save_checkpoint(folder: str | Path, tensors: dict[str, torch.Tensor], meta: 
     (tmp / "meta.json").write_text(json.dumps(meta, indent=2, sort_keys=True))
     if optimizer is not None:
         torch.save(optimizer, tmp / "optimizer.pt")
-    old = folder.parent / f".{folder.name}.old"
-    shutil.rmtree(old, ignore_errors=True)
-    if folder.exists():
-        os.replace(folder, old)
-    os.replace(tmp, folder)
-    shutil.rmtree(old, ignore_errors=True)
+    replace_dir(tmp, folder)
     return folder
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -149,7 +149,3 @@ def _indexed(a):
 
 def _imap_indexed(pool, args):
     yield from pool.imap_unordered(_indexed, list(enumerate(args)))
-
-
-def job_dict(job: EvalJob) -> dict:
-    return asdict(job)
