@@ -14,6 +14,19 @@ from tqdm import tqdm
 
 from models.bc_policy import BCPolicy
 from models.robogpt import InverseDynamics, RoboGPT
+from models.train_engine import TrainEngine
+
+
+class _BCObjective(torch.nn.Module):
+    """The BC loss as one module, so that a data-parallel wrapper sees every trainable parameter."""
+
+    def __init__(self, policy: BCPolicy):
+        super().__init__()
+        self.policy = policy
+
+    def forward(self, x: torch.Tensor, proprio: torch.Tensor | None, target: torch.Tensor) -> torch.Tensor:
+        # x: (B, 3, S, S) images, or (B, ...) outputs of the frozen prefix; target (B, A) normalised
+        return F.mse_loss(self.policy.head_forward(self.policy.body(x), proprio), target)
 
 
 def norm_stats(x: np.ndarray, floor: float) -> dict[str, list[float]]:
@@ -60,29 +73,32 @@ def train_bc(policy: BCPolicy, frames: np.ndarray, proprio: np.ndarray | None, a
     images = to_float(frames)
     y = torch.from_numpy(actions.astype(np.float32))
     p = None if proprio is None else torch.from_numpy(proprio.astype(np.float32))
-    policy.train()
-    cached = precompute(policy.prefix, images, aug_copies, shift, gen) if policy.has_frozen_prefix else None
+    engine = TrainEngine()
+    policy.to(engine.device).train()
+    prefix = lambda x: policy.prefix(engine.to_device(x))  # noqa: E731
+    cached = precompute(prefix, images, aug_copies, shift, gen) if policy.has_frozen_prefix else None
     head = list(policy.norm.parameters()) + list(policy.head.parameters())
     head_ids = {id(q) for q in head}
     body = [q for q in policy.parameters() if q.requires_grad and id(q) not in head_ids]
     groups = [{"params": head, "lr": lr}] + ([{"params": body, "lr": backbone_lr}] if body else [])
-    opt = torch.optim.AdamW(groups, weight_decay=weight_decay)
+    objective, opt = engine.prepare(_BCObjective(policy), torch.optim.AdamW(groups, weight_decay=weight_decay))
+    part = engine.part(batch_size)
     losses = []
-    bar = tqdm(range(steps), desc=desc, unit="step", leave=False)
+    bar = tqdm(range(steps), desc=desc, unit="step", leave=False, disable=not engine.is_main)
     for _ in bar:
+        # the global batch is drawn identically on every process; each trains on its slice
         idx = torch.randint(0, len(y), (batch_size,), generator=gen)
         if cached is not None:
             copy = torch.randint(0, aug_copies, (batch_size,), generator=gen)
-            feats = policy.body(cached[copy, idx])
+            x = cached[copy, idx]
         else:
-            feats = policy.body(random_shift(images[idx], shift, gen))
-        loss = F.mse_loss(policy.head_forward(feats, None if p is None else p[idx]), y[idx])
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
+            x = random_shift(images[idx], shift, gen)
+        q = None if p is None else engine.to_device(p[idx][part.slice])
+        loss = objective(engine.to_device(x[part.slice]), q, engine.to_device(y[idx][part.slice]))
+        losses.append(engine.step(loss, opt, part))
         if len(losses) % 20 == 0:
             bar.set_postfix(loss=f"{np.mean(losses[-20:]):.4f}")
+    engine.release()
     policy.eval()
     return losses
 
@@ -95,23 +111,24 @@ def train_inverse_dynamics(omega: InverseDynamics, predictor: RoboGPT, frames: l
     predictor's encoder) stays frozen, its embeddings precomputed over `aug_copies` shifts."""
     torch.manual_seed(seed)
     gen = torch.Generator().manual_seed(seed)
-    encoder = predictor.encoder.eval()
-    z = [precompute(encoder, to_float(f), aug_copies, shift, gen) for f in frames]  # each (C, T, emb)
+    engine = TrainEngine()
+    encoder = predictor.encoder.to(engine.device).eval()
+    z = [precompute(lambda x: encoder(engine.to_device(x)), to_float(f), aug_copies, shift, gen)
+         for f in frames]  # each (C, T, emb)
     z_t = torch.cat([e[:, :-1] for e in z], 1)  # (C, N, emb): the last frame has no successor
     z_next = torch.cat([e[:, 1:] for e in z], 1)
     y = torch.from_numpy(np.concatenate([a[:-1] for a in actions]).astype(np.float32))
     p = None if proprio is None else torch.from_numpy(np.concatenate([q[:-1] for q in proprio]).astype(np.float32))
-    opt = torch.optim.AdamW(omega.parameters(), lr=lr, weight_decay=weight_decay)
+    model, opt = engine.prepare(omega, torch.optim.AdamW(omega.parameters(), lr=lr, weight_decay=weight_decay))
+    part = engine.part(batch_size)
     omega.train()
     losses = []
-    for _ in tqdm(range(steps), desc=desc, unit="step", leave=False):
+    for _ in tqdm(range(steps), desc=desc, unit="step", leave=False, disable=not engine.is_main):
         idx = torch.randint(0, len(y), (batch_size,), generator=gen)
         c = torch.randint(0, aug_copies, (batch_size,), generator=gen)
-        pred = omega(z_t[c, idx], z_next[c, idx], None if p is None else p[idx])
-        loss = F.mse_loss(pred, y[idx])
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
+        i, c = idx[part.slice], c[part.slice]  # this process's slice of the global batch
+        pred = model(*engine.to_device((z_t[c, i], z_next[c, i], None if p is None else p[i])))
+        losses.append(engine.step(F.mse_loss(pred, engine.to_device(y[i])), opt, part))
+    engine.release()
     omega.eval()
     return losses

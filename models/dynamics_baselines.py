@@ -111,21 +111,24 @@ def train_epochs(model: DynamicsEnsemble, state: np.ndarray, action: np.ndarray,
     E, N = model.cfg.n_members, len(state)
     boot = np.stack([g.integers(0, N, N) for _ in range(E)]) if E > 1 else np.arange(N)[None]  # (E, N)
     S, A, S1 = (torch.from_numpy(np.asarray(x, np.float32)) for x in (state, action, next_state))
-    opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
+    from models.train_engine import TrainEngine
+
+    engine = TrainEngine()  # data-parallel under `accelerate launch`
+    net, opt = engine.prepare(model, torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay))
     history = []
     for epoch in range(1, epochs + 1):
         model.train()
         perm = boot[:, g.permutation(N)]  # (E, N): each member's bootstrap in a new order
         losses = []
         for b in range(0, N, batch_size):
-            idx = torch.from_numpy(perm[:, b : b + batch_size])  # (E, n)
-            loss, _ = model({"state": S[idx], "action": A[idx], "next_state": S1[idx]})
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            losses.append(loss.item())
+            idx = torch.from_numpy(perm[:, b : b + batch_size])  # (E, n): the global batch
+            part = engine.part(idx.shape[1])
+            i = idx[:, part.slice]  # (E, n_local): this process's slice
+            loss, _ = net(engine.to_device({"state": S[i], "action": A[i], "next_state": S1[i]}))
+            losses.append(engine.step(loss, opt, part))
         history.append(float(np.mean(losses)))
         model.eval()
         if on_epoch is not None:
             on_epoch(epoch, model)
+    engine.release()
     return history

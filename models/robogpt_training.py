@@ -16,6 +16,7 @@ from tqdm import tqdm
 
 from models.checkpoint_io import load_checkpoint, save_checkpoint
 from models.robogpt import RoboGPT, RoboGPTConfig
+from models.train_engine import TrainEngine
 
 log = logging.getLogger(__name__)
 
@@ -86,21 +87,23 @@ def train_robogpt(cfg: RoboGPTConfig, train: WindowSampler, val: WindowSampler, 
             log.info("%s: checkpoint in %s is for another config; starting clean", desc, ckpt_dir)
     val_rng = np.random.default_rng(seed + 1)
     val_picks = val_rng.integers(len(val.starts), size=val_windows)
+    engine = TrainEngine()  # data-parallel under `accelerate launch`; only the main process writes
+    net, opt = engine.prepare(model, opt)
+    part = engine.part(batch_size)
     for epoch in range(start_epoch, epochs):
         t0 = time.time()
         rng = np.random.default_rng([seed, epoch])  # resuming gives the same windows as an unbroken run
         model.train()
         losses = []
-        bar = tqdm(range(steps_per_epoch), desc=f"{desc} epoch {epoch + 1}/{epochs}", unit="step", leave=False)
+        bar = tqdm(range(steps_per_epoch), desc=f"{desc} epoch {epoch + 1}/{epochs}", unit="step", leave=False,
+                   disable=not engine.is_main)
         for _ in bar:
-            loss, metrics = model(train.batch(rng, batch_size, max_decoded_frames))
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-            opt.step()
-            losses.append(metrics["mse"])
+            batch = train.batch(rng, batch_size, max_decoded_frames)  # the same global batch on every process
+            loss, metrics = net(engine.to_device({k: v[part.slice] for k, v in batch.items()}))
+            engine.step(loss, opt, part, model.parameters(), clip=1.0)
+            losses.append(engine.mean(metrics["mse"], part))
             bar.set_postfix(mse=f"{np.mean(losses[-20:]):.4f}")
-        val_mse = evaluate_mse(model, val, val_picks, batch_size)
+        val_mse = evaluate_mse(model, val, val_picks, batch_size, engine)
         history.append({"epoch": epoch + 1, "train_mse": float(np.mean(losses)), "val_mse": val_mse,
                         "seconds": round(time.time() - t0, 2)})
         log.info("%s epoch %d: train mse %.5f, val mse %.5f", desc, epoch + 1, history[-1]["train_mse"], val_mse)
@@ -108,19 +111,27 @@ def train_robogpt(cfg: RoboGPTConfig, train: WindowSampler, val: WindowSampler, 
                 "history": history, "best_val_mse": min(best, val_mse), **(extra_meta or {})}
         if val_mse < best:
             best = val_mse
-            save_checkpoint(ckpt_dir / "best", model.state_dict(), {**meta, "best_epoch": epoch + 1})
-        save_checkpoint(ckpt_dir / "last", model.state_dict(), meta, optimizer=opt.state_dict())
+            if engine.is_main:
+                save_checkpoint(ckpt_dir / "best", model.state_dict(), {**meta, "best_epoch": epoch + 1})
+        if engine.is_main:
+            save_checkpoint(ckpt_dir / "last", model.state_dict(), meta, optimizer=opt.state_dict())
+        engine.wait()
+    engine.release()
     return {"history": history, "best_val_mse": best, "fingerprint": fingerprint}
 
 
 @torch.no_grad()
-def evaluate_mse(model: RoboGPT, val: WindowSampler, picks: np.ndarray, batch_size: int) -> float:
-    """Pixel MSE over all H predicted frames of fixed validation windows."""
+def evaluate_mse(model: RoboGPT, val: WindowSampler, picks: np.ndarray, batch_size: int,
+                 engine: TrainEngine | None = None) -> float:
+    """Pixel MSE over all H predicted frames of fixed validation windows (every process computes
+    the same value)."""
     model.eval()
     rng = np.random.default_rng(0)
     total, n = 0.0, 0
     for i in range(0, len(picks), batch_size):
         b = val.batch(rng, 0, None, picks=picks[i: i + batch_size])
+        if engine is not None:
+            b = engine.to_device(b)
         z = model.predict(b["past"], b["text"])  # (B, H, emb)
         frames = model.decoder(z.flatten(0, 1)).view_as(b["future"])
         total += float(((frames - b["future"]) ** 2).mean()) * len(b["past"])

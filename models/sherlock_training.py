@@ -19,6 +19,7 @@ import torch
 from tqdm import tqdm
 
 from models.sherlock import Sherlock, SherlockConfig
+from models.train_engine import TrainEngine
 from pipelines.event_data import EventVideo
 
 log = logging.getLogger(__name__)
@@ -67,7 +68,7 @@ def _save(model: Sherlock, path: Path, meta: dict) -> None:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
-    save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(tmp))
+    save_file({k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}, str(tmp))
     tmp.replace(path)
     path.with_suffix(".json").write_text(json.dumps(meta, indent=2))
 
@@ -105,34 +106,36 @@ def train_sherlock(cfg: SherlockConfig, train: list[EventVideo], val: list[Event
             torch.set_rng_state(torch.load(ckpt_dir / "rng.pt", weights_only=True))
             history, start = meta["history"], meta["epoch"]
             log.info("%s: resuming at epoch %d", desc, start)
-    val_batch = make_batch(val, space, n_frames)
+    engine = TrainEngine()  # data-parallel under `accelerate launch`; only the main process writes
+    net, opt = engine.prepare(model, opt)
+    val_batch = engine.to_device(make_batch(val, space, n_frames))
     best = min(history["val_loss"]) if history["val_loss"] else float("inf")
-    bar = tqdm(range(start, epochs), desc=desc, unit="epoch", leave=False)
+    bar = tqdm(range(start, epochs), desc=desc, unit="epoch", leave=False, disable=not engine.is_main)
     for epoch in bar:
         model.train()
         order = np.random.default_rng([seed, epoch]).permutation(len(train))  # the same after a resume
         losses = []
         for b in range(0, len(order), batch_size):
-            batch = make_batch([train[i] for i in order[b : b + batch_size]], space, n_frames)
-            loss, _ = model(batch)
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-            opt.step()
-            losses.append(loss.item())
+            videos = [train[i] for i in order[b : b + batch_size]]  # the global batch, on every process
+            part = engine.part(len(videos))
+            loss, _ = net(engine.to_device(make_batch(videos[part.slice], space, n_frames)))
+            losses.append(engine.step(loss, opt, part, model.parameters(), clip=1.0))
         model.eval()
-        with torch.no_grad():
+        with torch.no_grad(), engine.autocast():
             val_loss = float(model(val_batch)[0])
         history["train_loss"].append(float(np.mean(losses)))
         history["val_loss"].append(val_loss)
         bar.set_postfix(train=f"{np.mean(losses):.3f}", val=f"{val_loss:.3f}")
         meta = {"config": asdict(cfg), "run_key": run_key, "epoch": epoch + 1, "history": history}
-        if val_loss < best:
-            best = val_loss
-            _save(model, ckpt_dir / "best.safetensors", meta)
-        _save(model, last, meta)
-        torch.save(opt.state_dict(), ckpt_dir / "optimizer.pt")
-        torch.save(torch.get_rng_state(), ckpt_dir / "rng.pt")
+        if engine.is_main:
+            if val_loss < best:
+                _save(model, ckpt_dir / "best.safetensors", meta)
+            _save(model, last, meta)
+            torch.save(opt.state_dict(), ckpt_dir / "optimizer.pt")
+            torch.save(torch.get_rng_state(), ckpt_dir / "rng.pt")
+        best = min(best, val_loss)
+        engine.wait()
+    engine.release()
     return load_sherlock(ckpt_dir / "best.safetensors"), history
 
 

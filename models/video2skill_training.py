@@ -20,6 +20,7 @@ import torch
 from tqdm import tqdm
 
 from models.sherlock_training import FrameSpace, make_batch
+from models.train_engine import TrainEngine
 from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
 
 log = logging.getLogger(__name__)
@@ -31,28 +32,28 @@ def pretrain_backbone(cfg: BackboneConfig, train, val, space: FrameSpace, epochs
     """L_pretrain on human videos (EventVideos); returns the best-by-validation-loss backbone, frozen."""
     torch.manual_seed(seed)
     model = Backbone(cfg)
-    opt = torch.optim.Adam(model.parameters(), lr=lr)
-    val_batch = make_batch(val, space)
+    engine = TrainEngine()  # data-parallel under `accelerate launch`
+    net, opt = engine.prepare(model, torch.optim.Adam(model.parameters(), lr=lr))
+    val_batch = engine.to_device(make_batch(val, space))
     best, best_state, history = float("inf"), None, {"train_loss": [], "val_loss": []}
-    for epoch in tqdm(range(epochs), desc=desc, unit="epoch", leave=False):
+    for epoch in tqdm(range(epochs), desc=desc, unit="epoch", leave=False, disable=not engine.is_main):
         model.train()
         order = np.random.default_rng([seed, epoch]).permutation(len(train))
         losses = []
         for b in range(0, len(order), batch_size):
-            loss, _ = model(make_batch([train[i] for i in order[b : b + batch_size]], space))
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-            opt.step()
-            losses.append(loss.item())
+            videos = [train[i] for i in order[b : b + batch_size]]  # the global batch, on every process
+            part = engine.part(len(videos))
+            loss, _ = net(engine.to_device(make_batch(videos[part.slice], space)))
+            losses.append(engine.step(loss, opt, part, model.parameters(), clip=1.0))
         model.eval()
-        with torch.no_grad():
+        with torch.no_grad(), engine.autocast():
             val_loss, terms = model(val_batch)
         history["train_loss"].append(float(np.mean(losses)))
         history["val_loss"].append(float(val_loss))
         log.info("%s epoch %d: train %.4f val %.4f %s", desc, epoch + 1, np.mean(losses), float(val_loss), terms)
         if float(val_loss) < best:
             best, best_state = float(val_loss), {k: v.clone() for k, v in model.state_dict().items()}
+    engine.release()
     if best_state is not None:
         model.load_state_dict(best_state)
     return model.freeze(), history
@@ -65,22 +66,22 @@ def train_adapters(model: CyclicHomomorphism, states: np.ndarray, actions: np.nd
     torch.manual_seed(seed)
     g = np.random.default_rng(seed)
     S, A = torch.from_numpy(np.asarray(states, np.float32)), torch.from_numpy(np.asarray(actions, np.float32))
-    opt = torch.optim.Adam(model.adapter_parameters(), lr=lr)
+    engine = TrainEngine()  # data-parallel under `accelerate launch`
+    net, opt = engine.prepare(model, torch.optim.Adam(model.adapter_parameters(), lr=lr))
     history = []
-    for epoch in tqdm(range(1, epochs + 1), desc=desc, unit="epoch", leave=False):
+    for epoch in tqdm(range(1, epochs + 1), desc=desc, unit="epoch", leave=False, disable=not engine.is_main):
         model.train()
         losses = []
         for idx in np.array_split(g.permutation(len(S)), max(1, int(np.ceil(len(S) / batch_size)))):
-            loss, _ = model({"states": S[idx], "actions": A[idx]})
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.adapter_parameters(), 1.0)
-            opt.step()
-            losses.append(loss.item())
+            part = engine.part(len(idx))  # idx: the global batch; this process trains on its slice
+            i = idx[part.slice]
+            loss, _ = net(engine.to_device({"states": S[i], "actions": A[i]}))
+            losses.append(engine.step(loss, opt, part, list(model.adapter_parameters()), clip=1.0))
         history.append(float(np.mean(losses)))
         model.eval()
         if on_epoch is not None:
             on_epoch(epoch, model)
+    engine.release()
     return history
 
 
@@ -89,7 +90,7 @@ def _write(tensors: dict[str, torch.Tensor], path: Path, meta: dict) -> None:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
-    save_file({k: v.detach().contiguous() for k, v in tensors.items()}, str(tmp))
+    save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp))
     tmp.replace(path)
     path.with_suffix(".json").write_text(json.dumps({"format": FORMAT, **meta}, indent=2))
 

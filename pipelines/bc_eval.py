@@ -7,6 +7,8 @@ durations), conf/bc_eval.yaml, conf/bc.yaml. Writes reports/bc_eval/:
     runs/demos_<n>/<method>/<task>/seed_<s>.json   one metrics file per (task, demos, method, seed)
     per_task.csv, per_episode.csv, success.png (like Fig. 7.5/7.6), per_task.png, videos/*.mp4
     efm stage bc_eval
+    efm stage bc_eval --shard 3/8     # one block of the job grid (an array-job task); a later
+                                      # `efm stage bc_eval` merges the shards and runs what is missing
 
 Evaluation placements (MT1 seed `env_seed`, placements first_placement..+episodes-1) are checked
 disjoint from every demonstration's placement. 95% intervals: stratified bootstrap over episodes
@@ -19,6 +21,7 @@ import csv
 import json
 import logging
 import math
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -29,6 +32,7 @@ from pipelines.bc import jobs_of, policy_dir
 from pipelines.config import ConfigError, load_stage_config, stage_output
 from pipelines.lerobot_writer import read_efm_episodes
 from pipelines.metaworld_eval import EvalJob, MetaworldEvaluator
+from pipelines.shards import Shard
 
 log = logging.getLogger(__name__)
 
@@ -66,7 +70,13 @@ def bootstrap_ci(per_task: list[np.ndarray], n: int, level: float, seed: int) ->
     return mean, float(lo), float(hi)
 
 
-def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
+def shards_dir(output: Path) -> Path:
+    return output.parent / f".{output.name}.shards"
+
+
+def run(cfg: dict[str, Any], output: str | Path, shard: Shard | None = None) -> dict[str, Any]:
+    """The stage; with `shard` (K/N), only that block of the job grid, written to the shards folder
+    for a later unsharded run to merge (which runs any shard still missing)."""
     t0 = time.time()
     output = Path(output)
     bc = load_stage_config("bc", cfg.get("profile"))
@@ -99,7 +109,13 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
                                 {"demos": j["demos"], "method": j["method"], "seed": j["seed"]}, camera, size))
     log.info("bc_eval: %d jobs, %d episodes, placements %s, step limits %s", len(jobs),
              sum(len(j.placements) for j in jobs), placements, limits)
-    results = MetaworldEvaluator(cfg["env_seed"], cfg["workers"]).run(jobs, desc="metaworld rollouts")
+    evaluator = MetaworldEvaluator(cfg["env_seed"], cfg["workers"])
+    if shard is not None:
+        folder = evaluator.run_shard(jobs, shard, shards_dir(output), desc="metaworld rollouts")
+        log.info("bc_eval: wrote shard %d/%d to %s; run the stage without --shard to merge", shard.index,
+                 shard.count, folder)
+        return {"shard": str(folder)}
+    results = evaluator.run(jobs, desc="metaworld rollouts", shards_dir=shards_dir(output))
     output.mkdir(parents=True, exist_ok=True)
     _write_videos(results, output / "videos", fps=cfg["video_fps"])
     metrics = aggregate(results, bc, cfg)
@@ -114,6 +130,7 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
 
     success_figure(metrics, output / "success.png")
     per_task_figure(metrics, output / "per_task.png")
+    shutil.rmtree(shards_dir(output), ignore_errors=True)
     log.info("bc_eval: %s", json.dumps(metrics["bc_success"]))
     return metrics
 

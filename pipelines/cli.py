@@ -35,6 +35,11 @@ STAGES = {
     "video2skill": "pipelines.video2skill",
     "report": "pipelines.report",
 }
+# Stages whose one large training loop runs data-parallel under `accelerate launch` (the others run
+# many small independent jobs, which scale over their process pool instead).
+DATA_PARALLEL_STAGES = ("robogpt",)
+# Stages whose job grid can be split into --shard K/N runs (e.g. a cluster array job).
+SHARDED_STAGES = ("bc_eval",)
 
 
 class UserError(Exception):
@@ -42,11 +47,22 @@ class UserError(Exception):
 
 
 def _stage(args: argparse.Namespace) -> None:
+    from models.train_engine import launched
     from pipelines.config import load_stage_config, stage_output
 
+    if launched() and args.name not in DATA_PARALLEL_STAGES:
+        raise UserError(f"stage {args.name} is not data-parallel: it runs independent jobs over a process pool "
+                        f"(`workers` in conf/{args.name}.yaml) or none at all; run it without `accelerate launch`. "
+                        f"Data-parallel stages: {', '.join(DATA_PARALLEL_STAGES)}")
     module = importlib.import_module(STAGES[args.name])
     cfg = load_stage_config(args.name, profile=args.profile)
-    if args.item:  # a per-dataset stage (e.g. embeddings): its output is a folder per item
+    if args.shard:
+        from pipelines.shards import Shard
+
+        if args.name not in SHARDED_STAGES:
+            raise UserError(f"stage {args.name} has no --shard (stages with one: {', '.join(SHARDED_STAGES)})")
+        module.run(cfg, args.output or stage_output(args.name), shard=Shard.parse(args.shard))
+    elif args.item:  # a per-dataset stage (e.g. embeddings): its output is a folder per item
         output = args.output or stage_output(args.name) / args.item
         module.run(cfg, output, item=args.item)
     else:
@@ -77,6 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", choices=["default", "smoke", "paper"], help="override conf/profile.yaml")
     p.add_argument("--output", help="write here instead of the path in conf/paths.yaml")
     p.add_argument("--item", help="for per-dataset stages (embeddings): the dataset name in conf/paths.yaml")
+    p.add_argument("--shard", metavar="K/N", help=f"for {', '.join(SHARDED_STAGES)}: run only block K of N of the "
+                                                  "job grid (an array-job task); the unsharded run merges them")
     p.set_defaults(func=_stage)
 
     p = sub.add_parser("export", help="write a LeRobot dataset out as D4RL HDF5 or MCAP logs")

@@ -3,18 +3,29 @@
     ev = MetaworldEvaluator(env_seed=0, workers=2)
     results = ev.run([EvalJob("checkpoints/bc/.../seed_0", "drawer-open-v3", [10, 11, 12], 200)])
 
+    # a cluster: one array task per shard of the job grid, then the merge (runs what is missing)
+    ev.run_shard(jobs, Shard(3, 8), shards_dir); results = ev.run(jobs, shards_dir=shards_dir)
+
 Each job runs its episodes in lockstep (one env per episode, kept for the worker's life; the
 policy sees a batch of frames), renders with the checkpoint's camera and resolution, and ends an
 episode at the simulator's first `info["success"]` (success) or at the job's step limit. Jobs are
 spread over processes; a job's result does not depend on which process ran it or on how many
-there are (the lockstep groups are fixed by the jobs).
+there are (the lockstep groups are fixed by the jobs). Shard k of N is the k-th contiguous block of
+the job list; a shard's per-episode results are written atomically (JSON + one .npy per saved
+video, nothing pickled) with the job grid's fingerprint, so a merge takes exactly the shards of the
+same grid, reruns the missing ones, and returns results in job order as an unsharded run does.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import logging
 import multiprocessing as mp
 import os
-from dataclasses import dataclass, field
+import shutil
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,7 +33,11 @@ import torch
 from tqdm import tqdm
 
 from models.policy_runner import load_policy
+from pipelines.atomic_dir import partial_dir, replace_dir
 from pipelines.metaworld_env import MetaworldEnv
+from pipelines.shards import Shard
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -121,12 +136,68 @@ class MetaworldEvaluator:
 
         self.env_seed, self.workers = env_seed, n_workers(workers)
 
-    def run(self, jobs: list[EvalJob], desc: str = "evaluation") -> list[dict[str, Any]]:
-        """Every episode's result, in job order then placement order."""
+    def fingerprint(self, jobs: list[EvalJob]) -> str:
+        grid = {"env_seed": self.env_seed, "jobs": [asdict(j) for j in jobs]}
+        return hashlib.sha256(json.dumps(grid, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+    def run_shard(self, jobs: list[EvalJob], shard: Shard, shards_dir: str | Path, desc: str = "evaluation") -> Path:
+        """Run shard k of N of the job grid and write its results under `shards_dir`; returns its folder."""
+        a, b = shard.bounds(len(jobs))
+        results = self._run_jobs(jobs[a:b], f"{desc} shard {shard.index}/{shard.count}")
+        folder = Path(shards_dir) / f"shard-{shard.index:03d}-of-{shard.count:03d}"
+        tmp = partial_dir(folder)
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        rows = []
+        for i, r in enumerate(results):
+            r = dict(r)
+            if "video" in r:
+                np.save(tmp / f"video_{i}.npy", r.pop("video"))
+                r["video_file"] = f"video_{i}.npy"
+            rows.append(r)
+        (tmp / "results.json").write_text(json.dumps({"fingerprint": self.fingerprint(jobs), "shard": shard.index,
+                                                      "count": shard.count, "jobs": [a, b], "episodes": rows}))
+        replace_dir(tmp, folder)
+        return folder
+
+    def _load_shards(self, jobs: list[EvalJob], shards_dir: Path) -> dict[int, list[dict]]:
+        """Results of complete shards of this job grid: job index -> its episodes' results."""
+        out: dict[int, list[dict]] = {}
+        fp = self.fingerprint(jobs)
+        for f in sorted(shards_dir.glob("shard-*/results.json")):
+            data = json.loads(f.read_text())
+            if data["fingerprint"] != fp:
+                continue
+            a, b = data["jobs"]
+            eps = iter(data["episodes"])
+            for k in range(a, b):
+                rs = [next(eps) for _ in jobs[k].placements]
+                for r in rs:
+                    if "video_file" in r:
+                        r["video"] = np.load(f.parent / r.pop("video_file"))
+                out.setdefault(k, rs)
+        return out
+
+    def run(self, jobs: list[EvalJob], desc: str = "evaluation", shards_dir: str | Path | None = None
+            ) -> list[dict[str, Any]]:
+        """Every episode's result, in job order then placement order. With `shards_dir`, the jobs
+        that complete shards there already hold are not run again."""
+        done = self._load_shards(jobs, Path(shards_dir)) if shards_dir and Path(shards_dir).exists() else {}
+        todo = [k for k in range(len(jobs)) if k not in done]
+        if done:
+            log.info("%s: %d of %d jobs taken from shards in %s", desc, len(done), len(jobs), shards_dir)
+        ran = iter(self._run_jobs([jobs[k] for k in todo], desc))
+        per_job = {k: [next(ran) for _ in jobs[k].placements] for k in todo} | done
+        return [r for k in range(len(jobs)) for r in per_job[k]]
+
+    def _run_jobs(self, jobs: list[EvalJob], desc: str) -> list[dict[str, Any]]:
         n_eps = sum(len(j.placements) for j in jobs)
         bar = tqdm(total=n_eps, desc=desc, unit="ep")
         out: list[list[dict]] = [None] * len(jobs)  # type: ignore[list-item]
         args = [(j, self.env_seed) for j in jobs]
+        if not jobs:
+            bar.close()
+            return []
         if self.workers == 1 or len(jobs) == 1:
             _init()
             for k, a in enumerate(args):

@@ -23,6 +23,7 @@ import torch
 from models.encoders import TextEncoder, TextEncoderConfig
 from models.robogpt import RoboGPTConfig
 from models.robogpt_training import WindowSampler, load_robogpt, train_robogpt
+from models.train_engine import is_main_process
 from pipelines.config import ConfigError, load_stage_config, stage_output
 from pipelines.episode_arrays import load_episodes
 
@@ -61,7 +62,9 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     log.info("robogpt: %d train / %d validation episodes of %s (%d frames at %dx%d)", len(tr), len(va), root,
              sum(len(e.frames) for e in episodes), size, size)
     ckpt_root = stage_output("checkpoints") / "robogpt"
-    output.mkdir(parents=True, exist_ok=True)
+    main = is_main_process()  # under `accelerate launch` every process trains, the main one writes
+    if main:
+        output.mkdir(parents=True, exist_ok=True)
     metrics: dict[str, Any] = {"dataset": cfg["dataset"], "n_train_episodes": len(tr), "n_val_episodes": len(va)}
     for name, overrides in cfg["variants"].items():
         mcfg = RoboGPTConfig(**{**cfg["model"], **overrides, "text_dim": texts["pooled"].shape[1]})
@@ -75,17 +78,20 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
                                extra_meta={"variant": name, "dataset": str(cfg["dataset"]),
                                            "camera": cfg["camera"], "text_encoder": cfg["text_encoder"]})
         hist = result["history"]
-        with open(output / f"curve_{name}.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=["epoch", "train_mse", "val_mse"], extrasaction="ignore")
-            w.writeheader()
-            w.writerows(hist)
+        if main:
+            with open(output / f"curve_{name}.csv", "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=["epoch", "train_mse", "val_mse"], extrasaction="ignore")
+                w.writeheader()
+                w.writerows(hist)
         best_epoch = int(np.argmin([h["val_mse"] for h in hist])) + 1
         metrics[name] = {"best_val_mse": round(result["best_val_mse"], 6), "best_epoch": best_epoch,
                          "final_train_mse": round(hist[-1]["train_mse"], 6), "epochs": len(hist),
                          "n_future": mcfg.n_future, "train_seconds": round(sum(h["seconds"] for h in hist), 1)}
-        sample_figure(ckpt_root / name / "best", val, output / f"samples_{name}.png", cfg["seed"])
+        if main:
+            sample_figure(ckpt_root / name / "best", val, output / f"samples_{name}.png", cfg["seed"])
     metrics["seconds"] = round(time.time() - t_start, 1)
-    (output / "metrics.json").write_text(json.dumps({"robogpt": metrics}, indent=2))
+    if main:
+        (output / "metrics.json").write_text(json.dumps({"robogpt": metrics}, indent=2))
     log.info("robogpt: %s", metrics)
     return metrics
 

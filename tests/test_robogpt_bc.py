@@ -176,6 +176,34 @@ def test_evaluation_is_deterministic_and_worker_count_free(tmp_path):
     assert all(r["success"] and 0 <= r["first_success_step"] < 200 for r in expert)
 
 
+def test_sharded_evaluation_merges_to_the_unsharded_results(tmp_path):
+    from pipelines.metaworld_eval import EvalJob, MetaworldEvaluator
+    from pipelines.shards import Shard
+
+    policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32)).eval()
+    save_checkpoint(tmp_path / "p", policy.state_dict(), _meta(policy, {"mean": [0.0] * 4, "std": [1.0] * 4}))
+    jobs = [EvalJob(str(tmp_path / "p"), "reach-v3", [10, 11], 10, [10], {"method": "m"}),
+            EvalJob(str(tmp_path / "p"), "reach-v3", [12], 10),
+            EvalJob("expert:reach-v3", "reach-v3", [13, 14], 10, [], {"method": "expert"})]
+    ev = MetaworldEvaluator(0, workers=1)
+    whole = ev.run(jobs)
+    shards = tmp_path / "shards"
+    ev.run_shard(jobs, Shard(0, 2), shards)  # jobs 0 and 1; shard 1 (job 2) "crashed"
+    ran = []
+    original = ev._run_jobs
+    ev._run_jobs = lambda js, desc: ran.extend(js) or original(js, desc)
+    merged = ev.run(jobs, shards_dir=shards)
+    assert ran == [jobs[2]]  # only the missing shard ran again
+    assert len(merged) == len(whole) == 5
+    for a, b in zip(whole, merged, strict=True):
+        assert {k: v for k, v in a.items() if k != "video"} == {k: v for k, v in b.items() if k != "video"}
+    np.testing.assert_array_equal(whole[0]["video"], merged[0]["video"])
+    other = [EvalJob(j.policy, j.task, j.placements, 11, j.video_placements, j.key) for j in jobs]
+    ran.clear()
+    ev.run(other, shards_dir=shards)  # another grid (step limit): the shards do not apply
+    assert ran == other
+
+
 def test_bootstrap_interval_and_protocol_checks():
     from pipelines.bc_eval import bootstrap_ci, eval_placements
     from pipelines.config import ConfigError

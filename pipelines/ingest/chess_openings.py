@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from pipelines.ingest.common import Episode, IngestError, write_episodes
+from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.lerobot_writer import vector_feature, video_feature
 
 log = logging.getLogger(__name__)
@@ -280,10 +280,12 @@ def ingest_chess_openings(
     vcodec: str = "h264",
     skip_bad: bool = False,
     table_dir: str | Path | None = None,
+    shard: Shard | None = None,
 ) -> dict[str, Any]:
     """Write the (selected) lichess-named opening lines as a dataset at `output` (atomically, through
     `common.write_episodes`); returns its summary plus plies and lines_in_table. A bad line raises
-    IngestError (nothing is written) unless `skip_bad`, which drops it and lists it in "skipped"."""
+    IngestError (nothing is written) unless `skip_bad`, which drops it and lists it in "skipped".
+    `shard` keeps only that contiguous block of the selected lines."""
     if importlib.util.find_spec("chess") is None:
         raise ImportError(f"the chess-openings ingester needs python-chess: {INSTALL_HINT}")
     packaged = table_dir is None
@@ -298,6 +300,9 @@ def ingest_chess_openings(
             "generated": False, "license": _licence() if packaged else "unknown", "table_dir": str(table_dir),
             "lines_in_table": len(lines), "lines_selected": len(chosen),
             "config": {"max_lines": max_lines, "image_size": image_size, "seed": seed, "fps": fps}}
+    if shard is not None:
+        card["shard"] = shard.card(len(chosen))
+        chosen = shard.select(chosen)
 
     def episodes():
         for line in chosen:

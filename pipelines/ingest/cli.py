@@ -11,51 +11,60 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--skip-bad-episodes", "--skip-bad", dest="skip_bad_episodes", action="store_true",
                    help="drop bad episodes/records, reporting each, instead of failing")
     p.add_argument("--vcodec", default="h264", choices=["h264", "libsvtav1", "hevc"], help="video codec for cameras")
+    p.add_argument("--shards", type=int, default=1,
+                   help="split the records into N contiguous shards, ingest them in parallel and merge them "
+                        "with LeRobot's aggregation (same episodes and order as one process)")
+    p.add_argument("--workers", type=int, default=0, help="processes for --shards (0 = one per core)")
+    p.add_argument("--shard", metavar="K/N", help="write only shard K of N into OUTPUT (e.g. one array-job task); "
+                                                  "merge them with `efm ingest merge`")
+
+
+def _run(args, fmt: str, kwargs: dict) -> int:
+    """One process; or --shard K/N (this shard only, e.g. an array-job task); or --shards N (local
+    workers, then LeRobot's aggregation into OUTPUT)."""
+    from pipelines.ingest.sharded import ingest_sharded, ingester
+    from pipelines.shards import Shard
+
+    kwargs = {**kwargs, "skip_bad": args.skip_bad_episodes, "vcodec": args.vcodec}
+    if args.shard:
+        return _report(ingester(fmt)(output=args.output, shard=Shard.parse(args.shard), **kwargs))
+    if args.shards > 1:
+        return _report(ingest_sharded(fmt, kwargs, args.output, args.shards, args.workers))
+    return _report(ingester(fmt)(output=args.output, **kwargs))
 
 
 def _run_d4rl(args):
-    from pipelines.ingest.d4rl import ingest_d4rl
-
-    return _report(ingest_d4rl(args.input, args.output, fps=args.fps, task=args.task,
-                               skip_bad=args.skip_bad_episodes, vcodec=args.vcodec))
+    return _run(args, "d4rl", dict(input_path=args.input, fps=args.fps, task=args.task))
 
 
 def _run_minari(args):
-    from pipelines.ingest.minari_dir import ingest_minari
-
-    return _report(ingest_minari(args.input, args.output, fps=args.fps, task=args.task,
-                                 skip_bad=args.skip_bad_episodes, vcodec=args.vcodec))
+    return _run(args, "minari", dict(input_path=args.input, fps=args.fps, task=args.task))
 
 
 def _run_mcap(args):
-    from pipelines.ingest.mcap_logs import ingest_mcap
-
-    return _report(ingest_mcap(args.input, args.output, args.mapping, skip_bad=args.skip_bad_episodes,
-                               vcodec=args.vcodec))
+    return _run(args, "mcap", dict(input_path=args.input, mapping_path=args.mapping))
 
 
 def _run_youcook2(args):
-    from pipelines.ingest.youcook2 import ingest_youcook2
-
-    return _report(ingest_youcook2(args.annotations, args.video_dir, args.output,
-                                   n_frames=None if args.fps else args.frames, fps=args.fps,
-                                   image_size=tuple(args.image_size), subset=args.subset,
-                                   skip_bad=args.skip_bad_episodes, vcodec=args.vcodec))
+    return _run(args, "youcook2", dict(annotations=args.annotations, video_dir=args.video_dir,
+                                       n_frames=None if args.fps else args.frames, fps=args.fps,
+                                       image_size=tuple(args.image_size), subset=args.subset))
 
 
 def _run_ssv2(args):
-    from pipelines.ingest.ssv2 import ingest_ssv2
-
-    return _report(ingest_ssv2(args.labels, args.video_dir, args.output, fps=args.fps,
-                               image_size=tuple(args.image_size), skip_bad=args.skip_bad_episodes, vcodec=args.vcodec))
+    return _run(args, "ssv2", dict(labels=args.labels, video_dir=args.video_dir, fps=args.fps,
+                                   image_size=tuple(args.image_size)))
 
 
 def _run_chess_openings(args):
-    from pipelines.ingest.chess_openings import ingest_chess_openings
+    return _run(args, "chess-openings", dict(max_lines=args.max_lines, image_size=args.image_size, seed=args.seed,
+                                             fps=args.fps, table_dir=args.table_dir))
 
-    return _report(ingest_chess_openings(args.output, max_lines=args.max_lines, image_size=args.image_size,
-                                         seed=args.seed, fps=args.fps, skip_bad=args.skip_bad_episodes,
-                                         vcodec=args.vcodec, table_dir=args.table_dir))
+
+def _run_merge(args):
+    from pipelines.ingest.sharded import merge_shards
+
+    return _report(merge_shards(args.shards, args.output))
 
 
 def _report(summary: dict) -> int:
@@ -115,3 +124,8 @@ def add_parsers(sub) -> None:
     _common(p)
     p.add_argument("--mapping", required=True, help="YAML: fps, tolerance_s, state/action/cameras topics+fields, task")
     p.set_defaults(func=_run_mcap)
+
+    p = fmt.add_parser("merge", help="merge shard datasets (written with --shard K/N) into one, in the order given")
+    p.add_argument("output", help="the merged LeRobot dataset folder (replaced whole, atomically)")
+    p.add_argument("shards", nargs="+", help="the shard dataset folders, shard 0 first")
+    p.set_defaults(func=_run_merge)

@@ -12,6 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pipelines.lerobot_writer import EpisodeError, EpisodeWriter
+from pipelines.shards import Shard  # noqa: F401 (the ingesters' shard argument)
 
 log = logging.getLogger(__name__)
 

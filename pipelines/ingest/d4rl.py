@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pipelines.ingest.common import Episode, IngestError, write_episodes
+from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.lerobot_writer import vector_feature, video_feature
 
 REQUIRED = ("observations", "actions", "rewards", "terminals")
@@ -81,8 +81,10 @@ def ingest_d4rl(
     task: str | None = None,
     skip_bad: bool = False,
     vcodec: str = "h264",
+    shard: Shard | None = None,
 ) -> dict[str, Any]:
-    """Convert one D4RL HDF5 file; returns the write summary. Bad input raises IngestError."""
+    """Convert one D4RL HDF5 file; returns the write summary. Bad input raises IngestError.
+    `shard` keeps only that contiguous block of the file's episodes (episode numbers stay global)."""
     path = Path(input_path)
     with _open(path) as f:
         missing = [k for k in REQUIRED if k not in f]
@@ -120,10 +122,13 @@ def ingest_d4rl(
         for cam, key in cameras.items():
             feats[f"observation.images.{cam}"] = video_feature(*f[key].shape[1:3])
         task = task or str(f.attrs.get("env_name", path.stem))
-        bounds = episode_bounds(data["terminals"], data["timeouts"])
+        bounds = list(enumerate(episode_bounds(data["terminals"], data["timeouts"])))
+        n_all = len(bounds)
+        if shard is not None:
+            bounds = shard.select(bounds)
 
         def episodes():
-            for i, (a, b, ended) in enumerate(bounds):
+            for i, (a, b, ended) in bounds:
                 done = np.zeros((b - a, 1), dtype=bool)
                 done[-1] = ended
                 frames = {
@@ -144,5 +149,7 @@ def ingest_d4rl(
 
         card = {"source": f"D4RL HDF5 file {path.name}", "format": "d4rl", "franka_kitchen": kitchen,
                 "generated": False}
+        if shard is not None:
+            card["shard"] = shard.card(n_all)
         return write_episodes(episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec,
                               total=len(bounds))

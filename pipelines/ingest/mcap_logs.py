@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from pipelines.ingest.common import Episode, IngestError, write_episodes
+from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.lerobot_writer import vector_feature, video_feature
 
 
@@ -220,14 +220,21 @@ def ingest_mcap(
     mapping_path: str | Path,
     skip_bad: bool = False,
     vcodec: str = "h264",
+    shard: Shard | None = None,
 ) -> dict[str, Any]:
-    """Convert one MCAP file or a folder of them (one episode each); returns the write summary."""
+    """Convert one MCAP file or a folder of them (one episode each, in file-name order); returns the
+    write summary. `shard` keeps only that contiguous block of the files."""
     src = Path(input_path)
     if not src.exists():
         raise FileNotFoundError(f"{src}: no such file or folder")
     files = sorted(src.glob("*.mcap")) if src.is_dir() else [src]
     if not files:
         raise IngestError(f"{src}: no .mcap files in this folder")
+    n_all = len(files)
+    if shard is not None:
+        files = shard.select(files)
+        if not files:
+            raise IngestError(f"{src}: shard {shard.index}/{shard.count} of {n_all} file(s) is empty")
     mapping = load_mapping(mapping_path)
     first_frames, first_tasks, first_meta = read_episode(files[0], mapping)
     feats = {
@@ -250,5 +257,7 @@ def ingest_mcap(
 
     card = {"source": f"MCAP logs {src.name}", "format": "mcap", "generated": False,
             "mapping": {k: v for k, v in mapping.items()}}
+    if shard is not None:
+        card["shard"] = shard.card(n_all)
     return write_episodes(episodes(), output, int(mapping["fps"]), feats, card, skip_bad=skip_bad,
                           vcodec=vcodec, total=len(files))

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from pipelines.ingest.common import Episode, IngestError, write_episodes
+from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.lerobot_writer import vector_feature, video_feature
 
 
@@ -63,8 +63,10 @@ def ingest_minari(
     task: str | None = None,
     skip_bad: bool = False,
     vcodec: str = "h264",
+    shard: Shard | None = None,
 ) -> dict[str, Any]:
-    """Convert a local Minari dataset; returns the write summary."""
+    """Convert a local Minari dataset; returns the write summary. `shard` keeps only that
+    contiguous block of its episodes (in id order)."""
     from minari import MinariDataset
 
     data_dir = _data_dir(Path(input_path))
@@ -89,9 +91,12 @@ def ingest_minari(
     feats["next.reward"] = vector_feature(1, ["reward"])
     feats["next.done"] = vector_feature(1, ["done"], dtype="bool")
     task = task or ds.spec.dataset_id
+    ids = [int(i) for i in ds.episode_indices]
+    if shard is not None:
+        ids = shard.select(ids)
 
     def episodes():
-        for ep in ds.iterate_episodes():
+        for ep in ds.iterate_episodes(episode_indices=ids):
             record = f"{data_dir}: episode {ep.id}"
             n = len(ep.rewards)
             frames: dict[str, np.ndarray] = {}
@@ -116,5 +121,7 @@ def ingest_minari(
                                                  "terminated": bool(np.asarray(ep.terminations)[-1]) if n else False})
 
     card = {"source": f"Minari dataset {ds.spec.dataset_id}", "format": "minari", "generated": False}
+    if shard is not None:
+        card["shard"] = shard.card(ds.total_episodes)
     return write_episodes(episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec,
-                          total=ds.total_episodes)
+                          total=len(ids))

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pipelines.ingest.common import Episode, IngestError, write_episodes
+from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.ingest.video_frames import (
     index_videos,
     probe_duration,
@@ -35,18 +35,23 @@ def ingest_ssv2(
     image_size: tuple[int, int] = (96, 96),
     skip_bad: bool = False,
     vcodec: str = "h264",
+    shard: Shard | None = None,
 ) -> dict[str, Any]:
-    """Convert SSv2-format clips; returns the write summary (bad input raises IngestError)."""
+    """Convert SSv2-format clips; returns the write summary (bad input raises IngestError).
+    `shard` keeps only that contiguous block of the label records (record numbers stay global)."""
     labels_path, video_dir = Path(labels), Path(video_dir)
     entries = load_json(labels_path)
     if not isinstance(entries, list):
         raise IngestError(f"{labels_path}: expected a list of {{id, label, template, placeholders}} records")
     videos = index_videos(video_dir)
+    n_all = len(entries)
+    first = shard.bounds(n_all)[0] if shard is not None else 0
+    chosen = shard.select(entries) if shard is not None else entries
     h, w = image_size
     feats = {"observation.images.frame": video_feature(h, w), "source_time": vector_feature(1, ["seconds"])}
 
     def episodes():
-        for j, entry in enumerate(entries):
+        for j, entry in enumerate(chosen, start=first):
             where = f"{labels_path}: record {j}"
             try:
                 if not isinstance(entry, dict) or "id" not in entry:
@@ -79,4 +84,6 @@ def ingest_ssv2(
 
     card = {"source": f"Something-Something-v2-format labels {labels_path.name} with clips from {video_dir}",
             "format": "ssv2", "generated": False, "sampling": {"fps": fps, "image_size": [h, w]}}
-    return write_episodes(episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(entries))
+    if shard is not None:
+        card["shard"] = shard.card(n_all)
+    return write_episodes(episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(chosen))

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from pipelines.ingest.common import Episode, IngestError, write_episodes
+from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.ingest.video_frames import (
     index_videos,
     probe_duration,
@@ -103,9 +103,11 @@ def ingest_youcook2(
     skip_bad: bool = False,
     vcodec: str = "h264",
     generated: str | bool = False,
+    shard: Shard | None = None,
 ) -> dict[str, Any]:
     """Convert a YouCook2-format corpus; returns the write summary (bad input raises IngestError).
-    `generated` is recorded in the dataset card (a description when the corpus is not human video)."""
+    `generated` is recorded in the dataset card (a description when the corpus is not human video).
+    `shard` keeps only that contiguous block of the (sorted) video ids."""
     ann_path, video_dir = Path(annotations), Path(video_dir)
     data = load_json(ann_path)
     db = data.get("database") if isinstance(data, dict) else None
@@ -115,6 +117,9 @@ def ingest_youcook2(
     ids = sorted(i for i, e in db.items() if subset is None or (isinstance(e, dict) and e.get("subset") == subset))
     if not ids:
         raise IngestError(f"{ann_path}: no videos{f' in subset {subset!r}' if subset else ''}")
+    n_all = len(ids)
+    if shard is not None:
+        ids = shard.select(ids)
     h, w = image_size
     feats = {"observation.images.frame": video_feature(h, w), "source_time": vector_feature(1, ["seconds"])}
     out_fps = int(round(fps)) if fps else int(dataset_fps)
@@ -158,4 +163,6 @@ def ingest_youcook2(
     card = {"source": f"YouCook2-format annotations {ann_path.name} with videos from {video_dir}",
             "format": "youcook2", "generated": generated,
             "sampling": {"n_frames": None if fps else n_frames, "fps": fps, "image_size": [h, w]}}
+    if shard is not None:
+        card["shard"] = shard.card(n_all)
     return write_episodes(episodes(), output, out_fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(ids))
