@@ -48,6 +48,8 @@ stages:
       - pipelines/ingest/youcook2.py
       - pipelines/ingest/ssv2.py
       - pipelines/ingest/video_frames.py
+      - pipelines/ingest/sharded.py
+      - pipelines/shards.py
       - pipelines/ingest/common.py
       - pipelines/lerobot_writer.py
       - ${input.annotations}
@@ -123,6 +125,7 @@ stages:
       - pipelines/event_data.py
       - pipelines/segmentation_metrics.py
       - models/sherlock.py
+      - models/train_engine.py
       - models/sherlock_training.py
       - models/segmentation_baselines.py
       - models/soft_dtw.py
@@ -182,6 +185,7 @@ stages:
       - pipelines/robogpt.py
       - pipelines/episode_arrays.py
       - models/robogpt.py
+      - models/train_engine.py
       - models/robogpt_training.py
       - models/checkpoint_io.py
       - models/encoders.py
@@ -222,6 +226,7 @@ stages:
       - pipelines/episode_arrays.py
       - pipelines/demo_subsets.py
       - models/bc_policy.py
+      - models/train_engine.py
       - models/bc_training.py
       - models/robogpt.py
       - models/policy_runner.py
@@ -250,6 +255,7 @@ stages:
       - pipelines/bc_eval.py
       - pipelines/bc_figures.py
       - pipelines/metaworld_eval.py
+      - pipelines/shards.py
       - pipelines/metaworld_env.py
       - models/policy_runner.py
       - ${paths.checkpoints}/bc
@@ -289,6 +295,7 @@ stages:
     deps:
       - pipelines/eval_bench.py
       - pipelines/metaworld_eval.py
+      - pipelines/shards.py
       - pipelines/metaworld_env.py
       - models/policy_runner.py
       - ${paths.checkpoints}/bc
@@ -354,6 +361,7 @@ stages:
       - models/video2skill.py
       - models/video2skill_training.py
       - models/dynamics_baselines.py
+      - models/train_engine.py
       - models/sherlock.py
       - models/sherlock_training.py
       - models/soft_dtw.py

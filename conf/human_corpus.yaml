@@ -17,3 +17,6 @@ image_size: [128, 128] # [height, width] frames are resized to
 subset: null           # training | validation | null (both)
 skip_bad: false        # drop bad records (reporting each) instead of failing
 vcodec: h264
+shards: 1             # >1: split the videos into N contiguous shards ingested in parallel and merged with
+                      # LeRobot's aggregation (the same dataset as one process; pipelines/ingest/sharded.py)
+workers: 0            # processes for the shards (0 = one per core)

@@ -25,4 +25,6 @@ max_decoded_frames: 4       # future frames decoded per window and step (a rando
 val_fraction: 0.1           # episodes held out for validation MSE (best checkpoint kept)
 val_windows: 96             # fixed, seeded validation windows (all H frames decoded)
 seed: 0
-threads: 1                  # torch threads (1: robust when other work shares the cores; 0 = torch default)
+threads: 1                  # torch threads per process (1: robust when other work shares the cores; 0 = torch default)
+workers: 0                  # processes for the variants (0 = one per core, at most one per variant; under
+                            # `accelerate launch` the variants run one after another, each data-parallel)

@@ -99,7 +99,7 @@ def train_bc(policy: BCPolicy, frames: np.ndarray, proprio: np.ndarray | None, a
         if len(losses) % 20 == 0:
             bar.set_postfix(loss=f"{np.mean(losses[-20:]):.4f}")
     engine.release()
-    policy.eval()
+    policy.cpu().eval()
     return losses
 
 
@@ -130,5 +130,6 @@ def train_inverse_dynamics(omega: InverseDynamics, predictor: RoboGPT, frames: l
         pred = model(*engine.to_device((z_t[c, i], z_next[c, i], None if p is None else p[i])))
         losses.append(engine.step(F.mse_loss(pred, engine.to_device(y[i])), opt, part))
     engine.release()
-    omega.eval()
+    omega.cpu().eval()
+    predictor.cpu()
     return losses

@@ -43,7 +43,7 @@ def load_checkpoint(folder: str | Path, with_optimizer: bool = False) -> tuple[d
     meta = json.loads((folder / "meta.json").read_text())
     opt = None
     if with_optimizer and (folder / "optimizer.pt").exists():
-        opt = torch.load(folder / "optimizer.pt", weights_only=True)
+        opt = torch.load(folder / "optimizer.pt", map_location="cpu", weights_only=True)
     return tensors, meta, opt
 
 

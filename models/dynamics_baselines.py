@@ -129,6 +129,7 @@ def train_epochs(model: DynamicsEnsemble, state: np.ndarray, action: np.ndarray,
         history.append(float(np.mean(losses)))
         model.eval()
         if on_epoch is not None:
-            on_epoch(epoch, model)
+            on_epoch(epoch, engine.on_cpu(model))
     engine.release()
+    model.cpu()
     return history

@@ -88,6 +88,7 @@ def train_robogpt(cfg: RoboGPTConfig, train: WindowSampler, val: WindowSampler, 
     val_rng = np.random.default_rng(seed + 1)
     val_picks = val_rng.integers(len(val.starts), size=val_windows)
     engine = TrainEngine()  # data-parallel under `accelerate launch`; only the main process writes
+    start_epoch = engine.agree(start_epoch, "the epoch to resume from")
     net, opt = engine.prepare(model, opt)
     part = engine.part(batch_size)
     for epoch in range(start_epoch, epochs):

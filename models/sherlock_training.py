@@ -102,11 +102,12 @@ def train_sherlock(cfg: SherlockConfig, train: list[EventVideo], val: list[Event
             from safetensors.torch import load_file
 
             model.load_state_dict(load_file(str(last)))
-            opt.load_state_dict(torch.load(ckpt_dir / "optimizer.pt", weights_only=True))
-            torch.set_rng_state(torch.load(ckpt_dir / "rng.pt", weights_only=True))
+            opt.load_state_dict(torch.load(ckpt_dir / "optimizer.pt", map_location="cpu", weights_only=True))
+            torch.set_rng_state(torch.load(ckpt_dir / "rng.pt", map_location="cpu", weights_only=True))
             history, start = meta["history"], meta["epoch"]
             log.info("%s: resuming at epoch %d", desc, start)
     engine = TrainEngine()  # data-parallel under `accelerate launch`; only the main process writes
+    start = engine.agree(start, "the epoch to resume from")
     net, opt = engine.prepare(model, opt)
     val_batch = engine.to_device(make_batch(val, space, n_frames))
     best = min(history["val_loss"]) if history["val_loss"] else float("inf")

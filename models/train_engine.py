@@ -19,6 +19,8 @@ Promises:
   users who instead grow the batch with the world.
 - One process without a launcher is the plain loop: the same arithmetic as `loss.backward();
   clip; opt.step()`.
+- Trained models come back on the CPU (callers evaluate and save there); per-epoch callbacks get
+  a CPU view of the model (`on_cpu`).
 - Mixed precision: bf16 autocast when a CUDA device supports it (EFM_MIXED_PRECISION=no|bf16|fp16
   overrides); fp32 on the CPU.
 """
@@ -94,6 +96,7 @@ class TrainEngine:
         self.rank = self.acc.process_index
         self.device = self.acc.device
         self.is_main = self.acc.is_main_process
+        self._models: list[torch.nn.Module] = []
 
     @property
     def lr_scale(self) -> float:
@@ -101,9 +104,22 @@ class TrainEngine:
 
     def prepare(self, model: torch.nn.Module, optimizer: torch.optim.Optimizer | None = None):
         """The model on the device (wrapped for data parallelism when world > 1) and the optimizer."""
+        self._models.append(model)
         if optimizer is None:
             return self.acc.prepare(model)
         return self.acc.prepare(model, optimizer)
+
+    def agree(self, value: Any, what: str) -> Any:
+        """`value` (e.g. the epoch a run resumes from), checked equal on every process: ranks that
+        read different checkpoints (a folder not shared between nodes) would otherwise hang."""
+        if self.world == 1:
+            return value
+        from accelerate.utils import gather_object
+
+        values = gather_object([value])
+        if any(v != values[0] for v in values):
+            raise RuntimeError(f"processes disagree on {what}: {values} (is the checkpoint folder shared?)")
+        return value
 
     def unwrap(self, model: torch.nn.Module) -> torch.nn.Module:
         return self.acc.unwrap_model(model)
@@ -153,7 +169,19 @@ class TrainEngine:
     def wait(self) -> None:
         self.acc.wait_for_everyone()
 
+    def on_cpu(self, model: torch.nn.Module) -> torch.nn.Module:
+        """The model itself when training on the CPU, else a CPU copy (for callers' CPU-side
+        evaluation during training; the trained model stays where it is)."""
+        if self.device.type == "cpu":
+            return model
+        import copy
+
+        return copy.deepcopy(model).cpu()
+
     def release(self) -> None:
         """Drops the Accelerator's references to this run's model and optimizer (a process may train
-        many small models one after another)."""
+        many small models one after another), and the autocast wrapper `prepare` put on the model."""
+        for m in self._models:
+            self.acc.unwrap_model(m, keep_fp32_wrapper=False)
+        self._models.clear()
         self.acc.free_memory()

@@ -56,7 +56,7 @@ def pretrain_backbone(cfg: BackboneConfig, train, val, space: FrameSpace, epochs
     engine.release()
     if best_state is not None:
         model.load_state_dict(best_state)
-    return model.freeze(), history
+    return model.cpu().freeze(), history
 
 
 def train_adapters(model: CyclicHomomorphism, states: np.ndarray, actions: np.ndarray, epochs: int, seed: int,
@@ -80,8 +80,9 @@ def train_adapters(model: CyclicHomomorphism, states: np.ndarray, actions: np.nd
         history.append(float(np.mean(losses)))
         model.eval()
         if on_epoch is not None:
-            on_epoch(epoch, model)
+            on_epoch(epoch, engine.on_cpu(model))
     engine.release()
+    model.cpu()
     return history
 
 

@@ -97,6 +97,9 @@ def train_job(args: tuple[dict, dict]) -> dict[str, Any]:
             "source_resolution": _video_shape(cfg), "action_stats": a_stats,
             "proprio_stats": p_stats, "steps": cfg["steps"], "profile": cfg.get("profile")}
     train_seed = cfg["seed_offset"] + seed
+    # seed before building: the head's (and scratch backbone's) initial weights must not depend on
+    # which job this worker process ran before (the pool hands jobs out in completion order)
+    torch.manual_seed(train_seed)
     if method == IDM_METHOD:
         tensors, meta = _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, train_seed, meta)
         losses = meta["losses"]

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from pipelines.config import ConfigError, project_root
+from pipelines.ingest.sharded import ingest_sharded, ingester
 
 log = logging.getLogger(__name__)
 
@@ -27,19 +28,20 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     src = cfg["input"]
     fmt = src.get("format")
     size = tuple(cfg["image_size"])
+    common = dict(image_size=size, skip_bad=cfg["skip_bad"], vcodec=cfg["vcodec"])
     if fmt == "youcook2":
-        from pipelines.ingest.youcook2 import ingest_youcook2
-
-        summary = ingest_youcook2(_path(src["annotations"]), _path(src["video_dir"]), output,
-                                  n_frames=None if cfg["fps"] else cfg["n_frames"], fps=cfg["fps"], image_size=size,
-                                  subset=cfg["subset"], dataset_fps=cfg["dataset_fps"], skip_bad=cfg["skip_bad"],
-                                  vcodec=cfg["vcodec"], generated=src.get("generated", False))
+        kwargs = dict(annotations=str(_path(src["annotations"])), video_dir=str(_path(src["video_dir"])),
+                      n_frames=None if cfg["fps"] else cfg["n_frames"], fps=cfg["fps"], subset=cfg["subset"],
+                      dataset_fps=cfg["dataset_fps"], generated=src.get("generated", False), **common)
     elif fmt == "ssv2":
-        from pipelines.ingest.ssv2 import ingest_ssv2
-
-        summary = ingest_ssv2(_path(src["labels"]), _path(src["video_dir"]), output, fps=int(cfg["fps"] or 12),
-                              image_size=size, skip_bad=cfg["skip_bad"], vcodec=cfg["vcodec"])
+        kwargs = dict(labels=str(_path(src["labels"])), video_dir=str(_path(src["video_dir"])),
+                      fps=int(cfg["fps"] or 12), **common)
     else:
         raise ConfigError(f"conf/human_corpus.yaml: input.format must be youcook2 or ssv2, not {fmt!r}")
+    shards = int(cfg.get("shards") or 1)
+    if shards > 1:  # N workers write N LeRobot datasets, merged with LeRobot's aggregation (same result)
+        summary = ingest_sharded(fmt, kwargs, output, shards, cfg.get("workers", 0))
+    else:
+        summary = ingester(fmt)(output=output, **kwargs)
     log.info("human_corpus: %s", {k: v for k, v in summary.items() if k != "skipped"})
     return summary

@@ -137,7 +137,12 @@ class MetaworldEvaluator:
         self.env_seed, self.workers = env_seed, n_workers(workers)
 
     def fingerprint(self, jobs: list[EvalJob]) -> str:
-        grid = {"env_seed": self.env_seed, "jobs": [asdict(j) for j in jobs]}
+        """The job grid and the checkpoints' files (size, mtime): retrained policies invalidate shards."""
+        def stamp(policy: str):
+            files = sorted(Path(policy).glob("*")) if Path(policy).is_dir() else []
+            return [(f.name, f.stat().st_size, f.stat().st_mtime_ns) for f in files if f.is_file()]
+        grid = {"env_seed": self.env_seed, "jobs": [asdict(j) for j in jobs],
+                "checkpoints": {p: stamp(p) for p in sorted({j.policy for j in jobs})}}
         return hashlib.sha256(json.dumps(grid, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
     def run_shard(self, jobs: list[EvalJob], shard: Shard, shards_dir: str | Path, desc: str = "evaluation") -> Path:
@@ -178,19 +183,20 @@ class MetaworldEvaluator:
                 out.setdefault(k, rs)
         return out
 
-    def run(self, jobs: list[EvalJob], desc: str = "evaluation", shards_dir: str | Path | None = None
-            ) -> list[dict[str, Any]]:
+    def run(self, jobs: list[EvalJob], desc: str = "evaluation", shards_dir: str | Path | None = None,
+            pool: bool = False) -> list[dict[str, Any]]:
         """Every episode's result, in job order then placement order. With `shards_dir`, the jobs
-        that complete shards there already hold are not run again."""
+        that complete shards there already hold are not run again. `pool`: spawn worker processes
+        even for 1 worker (benchmarks compare equal start-up costs)."""
         done = self._load_shards(jobs, Path(shards_dir)) if shards_dir and Path(shards_dir).exists() else {}
         todo = [k for k in range(len(jobs)) if k not in done]
         if done:
             log.info("%s: %d of %d jobs taken from shards in %s", desc, len(done), len(jobs), shards_dir)
-        ran = iter(self._run_jobs([jobs[k] for k in todo], desc))
+        ran = iter(self._run_jobs([jobs[k] for k in todo], desc, pool))
         per_job = {k: [next(ran) for _ in jobs[k].placements] for k in todo} | done
         return [r for k in range(len(jobs)) for r in per_job[k]]
 
-    def _run_jobs(self, jobs: list[EvalJob], desc: str) -> list[dict[str, Any]]:
+    def _run_jobs(self, jobs: list[EvalJob], desc: str, pool: bool = False) -> list[dict[str, Any]]:
         n_eps = sum(len(j.placements) for j in jobs)
         bar = tqdm(total=n_eps, desc=desc, unit="ep")
         out: list[list[dict]] = [None] * len(jobs)  # type: ignore[list-item]
@@ -198,14 +204,14 @@ class MetaworldEvaluator:
         if not jobs:
             bar.close()
             return []
-        if self.workers == 1 or len(jobs) == 1:
+        if not pool and (self.workers == 1 or len(jobs) == 1):
             _init()
             for k, a in enumerate(args):
                 out[k] = _worker(a)
                 bar.update(len(out[k]))
         else:
-            with mp.get_context("spawn").Pool(min(self.workers, len(jobs)), initializer=_init) as pool:
-                for k, res in _imap_indexed(pool, args):
+            with mp.get_context("spawn").Pool(min(self.workers, len(jobs)), initializer=_init) as workers:
+                for k, res in _imap_indexed(workers, args):
                     out[k] = res
                     bar.update(len(res))
                     bar.set_postfix(success=f"{np.mean([r['success'] for o in out if o for r in o]):.2f}")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import multiprocessing as mp
 import time
 from pathlib import Path
 from typing import Any
@@ -23,9 +24,10 @@ import torch
 from models.encoders import TextEncoder, TextEncoderConfig
 from models.robogpt import RoboGPTConfig
 from models.robogpt_training import WindowSampler, load_robogpt, train_robogpt
-from models.train_engine import is_main_process
+from models.train_engine import is_main_process, launched
 from pipelines.config import ConfigError, load_stage_config, stage_output
 from pipelines.episode_arrays import load_episodes
+from pipelines.metaworld_demos import n_workers
 
 log = logging.getLogger(__name__)
 
@@ -66,17 +68,24 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     if main:
         output.mkdir(parents=True, exist_ok=True)
     metrics: dict[str, Any] = {"dataset": cfg["dataset"], "n_train_episodes": len(tr), "n_val_episodes": len(va)}
+    samplers, jobs = {}, []
     for name, overrides in cfg["variants"].items():
         mcfg = RoboGPTConfig(**{**cfg["model"], **overrides, "text_dim": texts["pooled"].shape[1]})
         train = WindowSampler([episodes[i].frames for i in tr], [text_of[episodes[i].task] for i in tr],
                               mcfg.n_past, mcfg.n_future)
         val = WindowSampler([episodes[i].frames for i in va], [text_of[episodes[i].task] for i in va],
                             mcfg.n_past, mcfg.n_future)
-        result = train_robogpt(mcfg, train, val, ckpt_root / name, cfg["epochs"], cfg["steps_per_epoch"],
-                               cfg["batch_size"], cfg["lr"], cfg["weight_decay"], cfg["max_decoded_frames"],
-                               cfg["val_windows"], cfg["seed"], desc=name,
-                               extra_meta={"variant": name, "dataset": str(cfg["dataset"]),
-                                           "camera": cfg["camera"], "text_encoder": cfg["text_encoder"]})
+        samplers[name] = val
+        jobs.append((name, mcfg, train, val, str(ckpt_root / name), cfg))
+    # the variants are independent: one process each (one torch thread), unless launched data-parallel
+    workers = 1 if launched() else min(n_workers(cfg.get("workers", 0)), len(jobs))
+    if workers > 1:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            results = dict(pool.map(_train_variant, jobs))
+    else:
+        results = dict(map(_train_variant, jobs))
+    for name, mcfg, *_ in jobs:
+        result = results[name]
         hist = result["history"]
         if main:
             with open(output / f"curve_{name}.csv", "w", newline="") as f:
@@ -88,12 +97,23 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
                          "final_train_mse": round(hist[-1]["train_mse"], 6), "epochs": len(hist),
                          "n_future": mcfg.n_future, "train_seconds": round(sum(h["seconds"] for h in hist), 1)}
         if main:
-            sample_figure(ckpt_root / name / "best", val, output / f"samples_{name}.png", cfg["seed"])
+            sample_figure(ckpt_root / name / "best", samplers[name], output / f"samples_{name}.png", cfg["seed"])
+    log.info("robogpt: %d variant(s) trained in %d process(es)", len(jobs), workers)
     metrics["seconds"] = round(time.time() - t_start, 1)
     if main:
         (output / "metrics.json").write_text(json.dumps({"robogpt": metrics}, indent=2))
     log.info("robogpt: %s", metrics)
     return metrics
+
+
+def _train_variant(job: tuple) -> tuple[str, dict]:
+    name, mcfg, train, val, ckpt, cfg = job
+    torch.set_num_threads(cfg["threads"] or torch.get_num_threads())
+    return name, train_robogpt(mcfg, train, val, ckpt, cfg["epochs"], cfg["steps_per_epoch"], cfg["batch_size"],
+                               cfg["lr"], cfg["weight_decay"], cfg["max_decoded_frames"], cfg["val_windows"],
+                               cfg["seed"], desc=name,
+                               extra_meta={"variant": name, "dataset": str(cfg["dataset"]), "camera": cfg["camera"],
+                                           "text_encoder": cfg["text_encoder"]})
 
 
 def sample_figure(ckpt: Path, val: WindowSampler, path: Path, seed: int, n: int = 4) -> None:

@@ -76,12 +76,13 @@ def _timed(t0: float, loss: list[float], samples: int, **extra) -> dict:
             "samples_per_s": round(samples / dt, 2), **extra}
 
 
-def check_sherlock(s, steps, seed, ckpt, crash):
+def check_sherlock(s, steps, seed, ckpt):
     from models.sherlock import SherlockConfig
     from models.sherlock_training import FrameSpace, train_sherlock
 
     rng = np.random.default_rng(seed)
-    train, val = _videos(rng, s["batch"] * steps, s), _videos(rng, 4, s)
+    # one video more than whole batches: the last batch (1 video) leaves the other processes empty
+    train, val = _videos(rng, s["batch"] * steps + 1, s), _videos(rng, 4, s)
     space = FrameSpace(train, dim=min(64, s["frame_dim"]))
     cfg = SherlockConfig(frame_dim=space.components.shape[0], word_dim=s["word_dim"], d_model=s["d_model"],
                          n_low=8, n_high=4, frames_per_event=6, dropout=0.0)
@@ -106,7 +107,7 @@ def check_video2skill(s, steps, seed):
     out = {"video2skill_backbone": _timed(t0, hist["train_loss"], 2 * len(train))}
     # adapters map (states, actions) into the backbone's modalities: they see its frame/word dims
     model = CyclicHomomorphism(Backbone(bcfg).freeze(), AdapterConfig(state_dim=39, action_dim=4, hidden=s["hidden"]))
-    n = s["batch"] * steps
+    n = s["batch"] * steps + 3  # batches of uneven size: shares that differ between processes
     states = rng.normal(size=(n, s["states"], 39)).astype(np.float32)
     actions = rng.normal(size=(n, s["states"] - 1, 4)).astype(np.float32)
     t0 = time.perf_counter()
@@ -126,7 +127,7 @@ def _episodes(rng, n_eps, length, size):
     return [rng.integers(0, 256, size=(length, size, size, 3), dtype=np.uint8) for _ in range(n_eps)]
 
 
-def check_robogpt(s, steps, seed, ckpt, crash):
+def check_robogpt(s, steps, seed, ckpt):
     from models.robogpt import RoboGPTConfig
     from models.robogpt_training import WindowSampler, train_robogpt
 
@@ -206,9 +207,9 @@ def main(argv=None) -> int:
     s = SIZES[args.size]
     ckpt = Path(args.ckpt or tempfile.mkdtemp(prefix="efm-train-check-"))
     checks = {
-        "sherlock": lambda: check_sherlock(s, args.steps, args.seed, ckpt / "sherlock", args.crash_after_epochs),
+        "sherlock": lambda: check_sherlock(s, args.steps, args.seed, ckpt / "sherlock"),
         "video2skill": lambda: check_video2skill(s, args.steps, args.seed),
-        "robogpt": lambda: check_robogpt(s, args.steps, args.seed, ckpt / "robogpt", args.crash_after_epochs),
+        "robogpt": lambda: check_robogpt(s, args.steps, args.seed, ckpt / "robogpt"),
         "bc": lambda: check_bc(s, args.steps, args.seed),
     }
     result = {"inputs": "random tensors with the models' input shapes (a probe, not a result)",
@@ -220,14 +221,20 @@ def main(argv=None) -> int:
             continue
         if args.crash_after_epochs is not None:
             _crash_after(args.crash_after_epochs)
+        if torch.cuda.is_available():
+            torch.cuda.reset_peak_memory_stats()
         try:
-            result["models"].update(fn())
+            res = fn()
         except Crash as e:
             result["models"][name] = {"crashed": str(e)}
             code = 3
             continue
+        peak = round(_peak_memory_mib(), 1)  # GPU: this model's peak; CPU: the process's so far
+        for r in res.values():
+            r["peak_memory_mib"] = peak
+        result["models"].update(res)
         if engine.is_main:
-            print(f"{name}: peak memory {_peak_memory_mib():.0f} MiB", flush=True)
+            print(f"{name}: peak memory {peak:.0f} MiB", flush=True)
     result["peak_memory_mib"] = round(_peak_memory_mib(), 1)
     if engine.is_main:
         text = json.dumps(result, indent=2)
@@ -236,7 +243,8 @@ def main(argv=None) -> int:
             Path(args.out).write_text(text)
         for key, r in result["models"].items():
             if "loss" in r:
-                print(f"  {key:22s} loss {r['loss'][0]:.4f} -> {r['loss'][-1]:.4f}  {r['samples_per_s']} samples/s")
+                print(f"  {key:22s} loss {r['loss'][0]:.4f} -> {r['loss'][-1]:.4f}  {r['samples_per_s']} samples/s  "
+                      f"{r['peak_memory_mib']:.0f} MiB")
     return code
 
 

@@ -72,3 +72,11 @@ def test_distributed_checkpoint_resumes_in_one_process(one_process, tmp_path):
                                    rtol=2e-4, atol=1e-5, err_msg=name)
         np.testing.assert_allclose(resumed["models"][name]["val"], one_process["models"][name]["val"],
                                    rtol=2e-4, atol=1e-5, err_msg=name)
+
+
+def test_job_pool_stages_refuse_a_multi_process_launch(monkeypatch, capsys):
+    from pipelines.cli import main
+
+    monkeypatch.setenv("WORLD_SIZE", "2")
+    assert main(["stage", "sherlock"]) == 2
+    assert "not data-parallel" in capsys.readouterr().err

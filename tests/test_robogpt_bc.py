@@ -191,7 +191,7 @@ def test_sharded_evaluation_merges_to_the_unsharded_results(tmp_path):
     ev.run_shard(jobs, Shard(0, 2), shards)  # jobs 0 and 1; shard 1 (job 2) "crashed"
     ran = []
     original = ev._run_jobs
-    ev._run_jobs = lambda js, desc: ran.extend(js) or original(js, desc)
+    ev._run_jobs = lambda js, desc, pool=False: ran.extend(js) or original(js, desc, pool)
     merged = ev.run(jobs, shards_dir=shards)
     assert ran == [jobs[2]]  # only the missing shard ran again
     assert len(merged) == len(whole) == 5

@@ -112,3 +112,30 @@ def test_cli_array_job_shards_then_merge(tmp_path, read_lerobot):
     r = subprocess.run([*efm, "ingest", "merge", str(tmp_path / "m2"), str(parts[0]), str(tmp_path / "nope")],
                        capture_output=True, text=True)
     assert r.returncode != 0 and "nope" in r.stderr and not (tmp_path / "m2").exists()
+    r = subprocess.run([*efm, "ingest", "merge", str(tmp_path / "m3"), str(parts[2]), str(parts[0])],
+                       capture_output=True, text=True)  # shard 1 of 3 missing: refused, whatever the order
+    assert r.returncode == 2 and "[1]" in r.stderr and "missing" in r.stderr and not (tmp_path / "m3").exists()
+
+
+def test_more_shards_than_records(tmp_path, read_lerobot):
+    from pipelines.ingest.d4rl import ingest_d4rl
+
+    h5 = tmp_path / "d.hdf5"
+    write_h5(h5, n=30, ends=(9, 19))  # 3 episodes
+    ingest_d4rl(h5, tmp_path / "single")
+    summary = ingest_sharded("d4rl", {"input_path": str(h5)}, tmp_path / "merged", shards=5, workers=1)
+    assert summary["episodes"] == 3
+    assert_same_dataset(tmp_path / "single", tmp_path / "merged", read_lerobot)
+
+
+def test_human_corpus_stage_with_shards(youcook, tmp_path, read_lerobot):  # noqa: F811
+    from pipelines.config import load_stage_config
+    from pipelines.human_corpus import run
+
+    ann, vdir, _ = youcook
+    cfg = {**load_stage_config("human_corpus"), "n_frames": 6, "image_size": [48, 64],
+           "input": {"format": "youcook2", "annotations": str(ann), "video_dir": str(vdir)}}
+    run({**cfg, "shards": 1}, tmp_path / "one")
+    summary = run({**cfg, "shards": 3, "workers": 1}, tmp_path / "three")
+    assert summary["shards"] == 3 and summary["episodes"] == 4
+    assert_same_dataset(tmp_path / "one", tmp_path / "three", read_lerobot)

@@ -23,6 +23,7 @@ procedural_corpus:
   image_size: [224, 224]
 human_corpus:
   image_size: [224, 224]
+  shards: 16               # YouCook2's 2,000 videos in 16 shards over one process per core, merged by LeRobot
 chess_openings:
   max_lines: null          # the full table: 3,535 lichess-named lines
   image_size: 224
@@ -56,6 +57,8 @@ robogpt:                      # the paper pretrains on Something-Something-v2: s
   batch_size: 64
   max_decoded_frames: null
   threads: 0
+  workers: 1               # one variant after another, each on the whole GPU (or data-parallel under
+                           # `accelerate launch`); a process per variant would copy the decoded video
 bc:                           # 1 demo on 31 tasks, 3 demos on 6 tasks, 3 training seeds
   tasks_1_demo: [assembly-v3, basketball-v3, bin-picking-v3, box-close-v3, button-press-topdown-v3,
                  button-press-v3, coffee-button-v3, coffee-pull-v3, coffee-push-v3, dial-turn-v3,

@@ -21,6 +21,10 @@ class IngestError(ValueError):
     """Bad input: the message names the file, the key/topic and the record."""
 
 
+class NoEpisodes(IngestError):
+    """Nothing to write: no records (e.g. an empty shard), or every one skipped as bad."""
+
+
 @dataclass
 class Episode:
     """One episode read from a source, before writing: arrays of shape (T, ...) per feature."""
@@ -81,7 +85,7 @@ def write_episodes(
             bar.set_postfix(frames=frames)
         bar.close()
         if not writer.episodes:
-            raise IngestError(f"{output}: no episodes to write (skipped {len(skipped)})")
+            raise NoEpisodes(f"{output}: no episodes to write (skipped {len(skipped)})")
         summary = {"episodes": len(writer.episodes), "frames": frames, "skipped": skipped}
         writer.card["ingest"] = summary
     return summary

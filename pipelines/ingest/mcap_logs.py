@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
+from pipelines.ingest.common import Episode, IngestError, NoEpisodes, Shard, write_episodes
 from pipelines.lerobot_writer import vector_feature, video_feature
 
 
@@ -231,12 +231,14 @@ def ingest_mcap(
     if not files:
         raise IngestError(f"{src}: no .mcap files in this folder")
     n_all = len(files)
+    mapping = load_mapping(mapping_path)
+    # the schema comes from the first file of the whole folder, in every shard alike
+    first_frames, first_tasks, first_meta = read_episode(files[0], mapping)
+    first_file = files[0]
     if shard is not None:
         files = shard.select(files)
         if not files:
-            raise IngestError(f"{src}: shard {shard.index}/{shard.count} of {n_all} file(s) is empty")
-    mapping = load_mapping(mapping_path)
-    first_frames, first_tasks, first_meta = read_episode(files[0], mapping)
+            raise NoEpisodes(f"{src}: shard {shard.index}/{shard.count} of {n_all} file(s) is empty")
     feats = {
         "observation.state": vector_feature(first_frames["observation.state"].shape[1],
                                             mapping["state"].get("names")),
@@ -246,8 +248,10 @@ def ingest_mcap(
         feats[f"observation.images.{cam}"] = video_feature(*first_frames[f"observation.images.{cam}"].shape[1:3])
 
     def episodes():
-        yield Episode(f"{files[0]}", first_frames, first_tasks, first_meta)
-        for path in files[1:]:
+        for path in files:
+            if path == first_file:
+                yield Episode(f"{path}", first_frames, first_tasks, first_meta)
+                continue
             try:
                 frames, tasks, meta = read_episode(path, mapping)
             except IngestError as e:

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from pipelines.atomic_dir import partial_dir, replace_dir
-from pipelines.ingest.common import IngestError, Shard, check_output_dir
+from pipelines.ingest.common import IngestError, NoEpisodes, Shard, check_output_dir
 from pipelines.lerobot_writer import EFM_META
 
 log = logging.getLogger(__name__)
@@ -60,8 +60,15 @@ def shard_path(root: Path, shard: Shard) -> Path:
     return root / f"shard-{shard.index:03d}-of-{shard.count:03d}"
 
 
-def _complete(path: Path) -> bool:
+EMPTY = "empty_shard.json"  # the marker of a shard with no episodes (more shards than records, all bad)
+
+
+def _is_dataset(path: Path) -> bool:
     return (path / "meta" / "info.json").exists() and (path / EFM_META / "card.json").exists()
+
+
+def _complete(path: Path) -> bool:
+    return _is_dataset(path) or (path / EMPTY).exists()
 
 
 def _run_shard(args: tuple[str, dict, str, int, int]) -> dict[str, Any]:
@@ -69,8 +76,30 @@ def _run_shard(args: tuple[str, dict, str, int, int]) -> dict[str, Any]:
     from pipelines.lerobot_writer import _quiet_libraries
 
     _quiet_libraries()
-    summary = ingester(fmt)(output=path, shard=Shard(k, n), **kwargs)
+    try:
+        summary = ingester(fmt)(output=path, shard=Shard(k, n), **kwargs)
+    except NoEpisodes as e:  # not an error for one shard; the merge fails if every shard is empty
+        tmp = partial_dir(Path(path))
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        (tmp / EMPTY).write_text(json.dumps({"shard": {"index": k, "count": n}, "reason": str(e)}))
+        replace_dir(tmp, Path(path))
+        summary = {"episodes": 0, "frames": 0, "skipped": []}
     return {"shard": k, **summary}
+
+
+def _input_stamp(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """Size and modification time of every existing file or folder named in the arguments (and of
+    a folder's entries), so that shards of changed inputs are not reused."""
+    stamp = {}
+    for key, value in kwargs.items():
+        if not isinstance(value, (str, Path)) or not Path(value).exists():
+            continue
+        p = Path(value)
+        entries = sorted(p.rglob("*")) if p.is_dir() else [p]
+        stamp[key] = [(str(e.relative_to(p)) if p.is_dir() else e.name, e.stat().st_size, e.stat().st_mtime_ns)
+                      for e in entries if e.is_file()]
+    return stamp
 
 
 def ingest_sharded(fmt: str, kwargs: dict[str, Any], output: str | Path, shards: int, workers: int = 0) -> dict:
@@ -83,7 +112,8 @@ def ingest_sharded(fmt: str, kwargs: dict[str, Any], output: str | Path, shards:
     root = shards_root(output)
     spec = {"format": fmt, "kwargs": {k: str(v) if isinstance(v, Path) else v for k, v in kwargs.items()},
             "shards": shards}
-    fingerprint = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    fingerprint = hashlib.sha256(json.dumps({**spec, "inputs": _input_stamp(kwargs)}, sort_keys=True,
+                                            default=str).encode()).hexdigest()[:16]
     spec_file = root / "request.json"
     if root.exists() and (not spec_file.exists() or json.loads(spec_file.read_text()).get("fingerprint") != fingerprint):
         log.info("removing shards of a different request: %s", root)
@@ -105,6 +135,8 @@ def ingest_sharded(fmt: str, kwargs: dict[str, Any], output: str | Path, shards:
             for res in pool.imap_unordered(_run_shard, jobs):
                 log.info("shard %d/%d: %d episodes", res["shard"], shards, res["episodes"])
                 summaries.append(res)
+    if not any(_is_dataset(p) for p in paths):
+        raise NoEpisodes(f"{output}: no episodes to write in any of the {shards} shards")
     merged = merge_shards(paths, output)
     shutil.rmtree(root, ignore_errors=True)
     return {**merged, "shards": shards, "reused_shards": shards - len(todo)}
@@ -116,6 +148,35 @@ def _efm_tables(path: Path):
     eps = path / EFM_META / "episodes.parquet"
     seg = path / EFM_META / "segments.parquet"
     return (pd.read_parquet(eps) if eps.exists() else None), (pd.read_parquet(seg) if seg.exists() else None)
+
+
+def _checked_shard_set(dirs: list[Path]) -> list[Path]:
+    """The shard datasets in shard-index order (empty shards dropped), after checking that they are
+    complete and form one whole set 0..N-1 of the same request (shards record K/N in their card)."""
+    found: dict[int, Path] = {}
+    count = None
+    for d in dirs:
+        if (d / EMPTY).exists():
+            info = json.loads((d / EMPTY).read_text())["shard"]
+        elif _is_dataset(d):
+            info = json.loads((d / EFM_META / "card.json").read_text()).get("shard")
+        else:
+            raise IngestError(f"{d}: not a complete efm shard (no meta/info.json + {EFM_META}/card.json, no {EMPTY})")
+        if info is None:
+            raise IngestError(f"{d}: not written as a shard (its card has no 'shard'; ingest with --shard K/N)")
+        if count is not None and info["count"] != count:
+            raise IngestError(f"{d}: shard {info['index']}/{info['count']} does not belong to a set of {count}")
+        count = info["count"]
+        if info["index"] in found:
+            raise IngestError(f"{d}: shard {info['index']} given twice (also {found[info['index']]})")
+        found[info["index"]] = d
+    missing = sorted(set(range(count or 0)) - set(found))
+    if missing:
+        raise IngestError(f"shards {missing} of {count} are missing (a crashed array task?); rerun them first")
+    kept = [found[k] for k in range(count) if _is_dataset(found[k])]
+    if not kept:
+        raise NoEpisodes(f"all {count} shards are empty")
+    return kept
 
 
 INDEX_KEYS = ("index", "episode_index", "frame_index", "task_index")
@@ -151,10 +212,7 @@ def merge_shards(shard_dirs: list[str | Path], output: str | Path) -> dict[str, 
 
     _quiet_libraries()
     output = Path(output).absolute()
-    shard_dirs = [Path(d).absolute() for d in shard_dirs]
-    for d in shard_dirs:
-        if not _complete(d):
-            raise IngestError(f"{d}: not a complete efm shard dataset (meta/info.json or {EFM_META}/card.json missing)")
+    shard_dirs = _checked_shard_set([Path(d).absolute() for d in shard_dirs])
     check_output_dir(output)
     staging = partial_dir(output)
     shutil.rmtree(staging, ignore_errors=True)
@@ -164,6 +222,10 @@ def merge_shards(shard_dirs: list[str | Path], output: str | Path) -> dict[str, 
         _recompute_index_stats(staging)
         episodes, segments, skipped, offset = [], [], [], 0
         cards = [json.loads((d / EFM_META / "card.json").read_text()) for d in shard_dirs]
+        same = [{k: v for k, v in c.items() if k not in ("shard", "ingest")} for c in cards]
+        for d, c in zip(shard_dirs[1:], same[1:], strict=True):
+            if c != same[0]:
+                raise IngestError(f"{d}: written from another source or with other settings than {shard_dirs[0]}")
         for d, card in zip(shard_dirs, cards, strict=True):
             eps, seg = _efm_tables(d)
             n = json.loads((d / "meta" / "info.json").read_text())["total_episodes"]
