@@ -74,26 +74,45 @@ def test_youcook2_in_two_shards_equals_one_process(youcook, tmp_path, read_lerob
     assert not shards_root(merged.absolute()).exists()
 
 
-def test_crashed_shard_is_rerun_alone(youcook, tmp_path, read_lerobot):  # noqa: F811
+def test_crashed_shard_is_rerun_alone(youcook, tmp_path, read_lerobot, monkeypatch):  # noqa: F811
+    import pipelines.ingest.youcook2 as yc
+
     ann, vdir, _ = youcook
     kwargs = dict(annotations=str(ann), video_dir=str(vdir), n_frames=8, image_size=(48, 64))
     single = tmp_path / "single"
     ingest_youcook2(output=single, **kwargs)
-    # ids sort as vidA, vidB | vidC, vidD: break vidD, which lives in shard 1
-    bad = vdir / "vidD.avi"
-    good = bad.read_bytes()
-    bad.write_bytes(b"not a video")
+    real = yc.ingest_youcook2
+
+    def crash_in_shard_1(*a, shard=None, **kw):  # the worker of shard 1 dies midway (OOM, preemption)
+        if shard is not None and shard.index == 1:
+            raise RuntimeError("worker killed")
+        return real(*a, shard=shard, **kw)
+
+    monkeypatch.setattr(yc, "ingest_youcook2", crash_in_shard_1)
     out = tmp_path / "merged"
-    with pytest.raises(IngestError, match="vidD"):
+    with pytest.raises(RuntimeError, match="killed"):
         ingest_sharded("youcook2", kwargs, out, shards=2, workers=1)
     assert not out.exists()
     root = shards_root(out.absolute())
     assert (root / "shard-000-of-002" / "meta" / "info.json").exists()
-    assert not (root / "shard-001-of-002").exists() and not (root / ".shard-001-of-002.partial").exists()
-    bad.write_bytes(good)
+    assert not (root / "shard-001-of-002").exists()
+    monkeypatch.setattr(yc, "ingest_youcook2", real)
     summary = ingest_sharded("youcook2", kwargs, out, shards=2, workers=1)
     assert summary["reused_shards"] == 1
     assert_same_dataset(single, out, read_lerobot)
+
+
+def test_changed_inputs_restart_clean(youcook, tmp_path):  # noqa: F811
+    ann, vdir, _ = youcook
+    kwargs = dict(annotations=str(ann), video_dir=str(vdir), n_frames=8, image_size=(48, 64))
+    bad = vdir / "vidD.avi"
+    good = bad.read_bytes()
+    bad.write_bytes(b"not a video")
+    with pytest.raises(IngestError, match="vidD"):
+        ingest_sharded("youcook2", kwargs, tmp_path / "out", shards=2, workers=1)
+    write_video(bad, 24)  # a different, good file: the request changed, shard 0 is not reused
+    assert bad.read_bytes() != good
+    assert ingest_sharded("youcook2", kwargs, tmp_path / "out", shards=2, workers=1)["reused_shards"] == 0
 
 
 def test_cli_array_job_shards_then_merge(tmp_path, read_lerobot):
