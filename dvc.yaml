@@ -126,6 +126,7 @@ stages:
       - pipelines/segmentation_metrics.py
       - models/sherlock.py
       - models/train_engine.py
+      - models/checkpoint_io.py
       - models/sherlock_training.py
       - models/segmentation_baselines.py
       - models/soft_dtw.py
@@ -362,6 +363,7 @@ stages:
       - models/video2skill_training.py
       - models/dynamics_baselines.py
       - models/train_engine.py
+      - models/checkpoint_io.py
       - models/sherlock.py
       - models/sherlock_training.py
       - models/soft_dtw.py

@@ -5,13 +5,12 @@ and renamed into place, loaded without unpickling code. Optimiser state for resu
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from pipelines.atomic_dir import replace_dir
+from pipelines.atomic_dir import building
 
 
 def save_checkpoint(folder: str | Path, tensors: dict[str, torch.Tensor], meta: dict[str, Any],
@@ -20,15 +19,28 @@ def save_checkpoint(folder: str | Path, tensors: dict[str, torch.Tensor], meta: 
     from safetensors.torch import save_file
 
     folder = Path(folder)
-    tmp = folder.parent / f".{folder.name}.tmp"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp / "weights.safetensors"))
-    (tmp / "meta.json").write_text(json.dumps(meta, indent=2, sort_keys=True))
-    if optimizer is not None:
-        torch.save(optimizer, tmp / "optimizer.pt")
-    replace_dir(tmp, folder)
+    with building(folder) as tmp:
+        save_file(_cpu(tensors), str(tmp / "weights.safetensors"))
+        (tmp / "meta.json").write_text(json.dumps(meta, indent=2, sort_keys=True))
+        if optimizer is not None:
+            torch.save(optimizer, tmp / "optimizer.pt")
     return folder
+
+
+def _cpu(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    return {k: v.detach().contiguous().cpu() for k, v in tensors.items()}
+
+
+def save_tensor_file(path: str | Path, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:
+    """One safetensors file (written aside, then renamed) and `meta` as JSON beside it (`.json`)."""
+    from safetensors.torch import save_file
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    save_file(_cpu(tensors), str(tmp))
+    tmp.replace(path)
+    path.with_suffix(".json").write_text(json.dumps(meta, indent=2))
 
 
 def load_checkpoint(folder: str | Path, with_optimizer: bool = False) -> tuple[dict[str, torch.Tensor], dict, dict | None]:

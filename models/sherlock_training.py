@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from models.checkpoint_io import save_tensor_file
 from models.sherlock import Sherlock, SherlockConfig
 from models.train_engine import TrainEngine
 from pipelines.event_data import EventVideo
@@ -61,16 +62,6 @@ def make_batch(videos: list[EventVideo], space: FrameSpace, n_frames: int | None
         frames[i, : len(f)], words[i, : len(w)] = f, w
     return {"frames": torch.from_numpy(frames), "frame_len": torch.tensor([len(f) for f in fr]),
             "words": torch.from_numpy(words), "word_len": torch.tensor([len(w) for w in wd])}
-
-
-def _save(model: Sherlock, path: Path, meta: dict) -> None:
-    from safetensors.torch import save_file
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    save_file({k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}, str(tmp))
-    tmp.replace(path)
-    path.with_suffix(".json").write_text(json.dumps(meta, indent=2))
 
 
 def load_sherlock(path: str | Path) -> Sherlock:
@@ -130,8 +121,8 @@ def train_sherlock(cfg: SherlockConfig, train: list[EventVideo], val: list[Event
         meta = {"config": asdict(cfg), "run_key": run_key, "epoch": epoch + 1, "history": history}
         if engine.is_main:
             if val_loss < best:
-                _save(model, ckpt_dir / "best.safetensors", meta)
-            _save(model, last, meta)
+                save_tensor_file(ckpt_dir / "best.safetensors", model.state_dict(), meta)
+            save_tensor_file(last, model.state_dict(), meta)
             torch.save(opt.state_dict(), ckpt_dir / "optimizer.pt")
             torch.save(torch.get_rng_state(), ckpt_dir / "rng.pt")
         best = min(best, val_loss)

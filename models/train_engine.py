@@ -15,8 +15,8 @@ Promises:
   provided the loss is a mean over samples and the model has no per-batch randomness (dropout
   draws its masks per process, so with dropout > 0 the curves agree in distribution only).
 - The effective batch size is the configured (global) batch whatever the world size, so the
-  learning rate needs no scaling when the process count changes; `lr_scale` is recorded for
-  users who instead grow the batch with the world.
+  learning rate needs no scaling when the process count changes (to use more processes for a
+  bigger batch, raise the configured batch and learning rate together).
 - One process without a launcher is the plain loop: the same arithmetic as `loss.backward();
   clip; opt.step()`.
 - Trained models come back on the CPU (callers evaluate and save there); per-epoch callbacks get
@@ -98,10 +98,6 @@ class TrainEngine:
         self.is_main = self.acc.is_main_process
         self._models: list[torch.nn.Module] = []
 
-    @property
-    def lr_scale(self) -> float:
-        return 1.0  # the global batch is fixed, so the learning rate is too
-
     def prepare(self, model: torch.nn.Module, optimizer: torch.optim.Optimizer | None = None):
         """The model on the device (wrapped for data parallelism when world > 1) and the optimizer."""
         self._models.append(model)
@@ -120,9 +116,6 @@ class TrainEngine:
         if any(v != values[0] for v in values):
             raise RuntimeError(f"processes disagree on {what}: {values} (is the checkpoint folder shared?)")
         return value
-
-    def unwrap(self, model: torch.nn.Module) -> torch.nn.Module:
-        return self.acc.unwrap_model(model)
 
     def part(self, n: int) -> Part:
         """Contiguous split of n samples over the processes (the first n % world get one more)."""

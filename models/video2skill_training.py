@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from models.checkpoint_io import save_tensor_file
 from models.sherlock_training import FrameSpace, make_batch
 from models.train_engine import TrainEngine
 from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
@@ -87,13 +88,7 @@ def train_adapters(model: CyclicHomomorphism, states: np.ndarray, actions: np.nd
 
 
 def _write(tensors: dict[str, torch.Tensor], path: Path, meta: dict) -> None:
-    from safetensors.torch import save_file
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp))
-    tmp.replace(path)
-    path.with_suffix(".json").write_text(json.dumps({"format": FORMAT, **meta}, indent=2))
+    save_tensor_file(path, tensors, {"format": FORMAT, **meta})
 
 
 def save_backbone(model: Backbone, space: FrameSpace, path: str | Path, extra: dict | None = None) -> None:

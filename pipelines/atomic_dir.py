@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -24,3 +26,19 @@ def replace_dir(built: Path, output: Path) -> None:
         os.replace(output, old)
     os.replace(built, output)
     shutil.rmtree(old, ignore_errors=True)
+
+
+@contextmanager
+def building(output: Path) -> Iterator[Path]:
+    """A fresh, empty hidden folder to build `output` in: when the block ends without an exception
+    it replaces `output` whole (replace_dir); on an exception it is removed and `output` is untouched."""
+    output = Path(output)
+    tmp = partial_dir(output)
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    replace_dir(tmp, output)

@@ -23,7 +23,6 @@ import json
 import logging
 import multiprocessing as mp
 import os
-import shutil
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,7 +32,7 @@ import torch
 from tqdm import tqdm
 
 from models.policy_runner import load_policy
-from pipelines.atomic_dir import partial_dir, replace_dir
+from pipelines.atomic_dir import building
 from pipelines.metaworld_env import MetaworldEnv
 from pipelines.shards import Shard
 
@@ -150,19 +149,16 @@ class MetaworldEvaluator:
         a, b = shard.bounds(len(jobs))
         results = self._run_jobs(jobs[a:b], f"{desc} shard {shard.index}/{shard.count}")
         folder = Path(shards_dir) / f"shard-{shard.index:03d}-of-{shard.count:03d}"
-        tmp = partial_dir(folder)
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
-        rows = []
-        for i, r in enumerate(results):
-            r = dict(r)
-            if "video" in r:
-                np.save(tmp / f"video_{i}.npy", r.pop("video"))
-                r["video_file"] = f"video_{i}.npy"
-            rows.append(r)
-        (tmp / "results.json").write_text(json.dumps({"fingerprint": self.fingerprint(jobs), "shard": shard.index,
-                                                      "count": shard.count, "jobs": [a, b], "episodes": rows}))
-        replace_dir(tmp, folder)
+        with building(folder) as tmp:
+            rows = []
+            for i, r in enumerate(results):
+                r = dict(r)
+                if "video" in r:
+                    np.save(tmp / f"video_{i}.npy", r.pop("video"))
+                    r["video_file"] = f"video_{i}.npy"
+                rows.append(r)
+            (tmp / "results.json").write_text(json.dumps({"fingerprint": self.fingerprint(jobs), "shard": shard.index,
+                                                          "count": shard.count, "jobs": [a, b], "episodes": rows}))
         return folder
 
     def _load_shards(self, jobs: list[EvalJob], shards_dir: Path) -> dict[int, list[dict]]:

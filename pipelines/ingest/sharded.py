@@ -29,7 +29,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from pipelines.atomic_dir import partial_dir, replace_dir
+from pipelines.atomic_dir import building, partial_dir, replace_dir
 from pipelines.ingest.common import IngestError, NoEpisodes, Shard, check_output_dir
 from pipelines.lerobot_writer import EFM_META
 
@@ -79,11 +79,8 @@ def _run_shard(args: tuple[str, dict, str, int, int]) -> dict[str, Any]:
     try:
         summary = ingester(fmt)(output=path, shard=Shard(k, n), **kwargs)
     except NoEpisodes as e:  # not an error for one shard; the merge fails if every shard is empty
-        tmp = partial_dir(Path(path))
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
-        (tmp / EMPTY).write_text(json.dumps({"shard": {"index": k, "count": n}, "reason": str(e)}))
-        replace_dir(tmp, Path(path))
+        with building(Path(path)) as tmp:
+            (tmp / EMPTY).write_text(json.dumps({"shard": {"index": k, "count": n}, "reason": str(e)}))
         summary = {"episodes": 0, "frames": 0, "skipped": []}
     return {"shard": k, **summary}
 
