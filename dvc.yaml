@@ -134,7 +134,6 @@ stages:
       - ${paths.datasets}/chess_openings
       - ${paths.embeddings}/human_corpus
       - ${paths.embeddings}/chess_openings
-      - ${paths.soft_dtw_bench}
     params:
       - conf/profile.yaml:
           - profile

@@ -1,4 +1,4 @@
-"""Soft-DTW speed against tslearn and pysdtw (see pipelines/soft_dtw_bench.py).
+"""Soft-DTW forward/backward speed and peak memory against pysdtw and tslearn (see pipelines/soft_dtw_bench.py).
 
     ./run.sh shell python benchmarks/soft_dtw_bench.py [--profile smoke] [--json out.json]
 """

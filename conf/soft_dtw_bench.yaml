@@ -2,4 +2,7 @@
 cases:
   - [32, 200, 200, 64]
   - [8, 1000, 1000, 32]
-repeat: 5          # median of this many timed runs after one warm-up
+  - [64, 64, 48, 128]
+threads: [1, 2]       # torch and numba threads; the headline figures are at the largest
+repeat: 7             # median of this many timed runs after one warm-up, implementations interleaved
+measure_memory: true  # peak resident MB per implementation, in a child process (Linux)

@@ -171,18 +171,35 @@ def sherlock_section(sherlock_dir: Path, bench_path: Path, paper: dict) -> Secti
 
 def soft_dtw_table(path: Path, md: list[str]) -> Html:
     bench, why = load_json(path)
-    cases = dig(bench, "cases")
-    if not isinstance(cases, list) or not cases:
+    cases = [k for k, v in mapping(bench).items() if re.fullmatch(r"b\d+_n\d+_m\d+_d\d+", k) and isinstance(v, dict)]
+    if not cases:
         return not_run("stage soft_dtw_bench", why or "no cases")
-    impls = ordered({k: 1 for c in cases for k in (mapping(dig(c, "seconds")))}, ["efm"])
-    others = [i for i in impls if i != "efm"]
-    rows = [[dig(c, "batch"), f"{dig(c, 'n')}×{dig(c, 'm')}", dig(c, "dim"),
-             *[fmt(num(dig(c, "seconds", i)), 3) if num(dig(c, "seconds", i)) is not None else None for i in impls],
-             *[(fmt(num(dig(c, "speedup_vs", i)), 2) + "×") if num(dig(c, "speedup_vs", i)) else None for i in others]]
-            for c in cases]
-    head = ["batch", "n×m", "dim", *[f"{i} s" for i in impls], *[f"vs {i}" for i in others]]
-    md += ["", "Soft-DTW benchmark (s, median):", "", md_table(head, rows)]
-    return Html(table(head, rows, left=0) + note(f"torch threads {dig(bench, 'threads')}; ratio = baseline time / efm time."))
+    impls = ordered({k: 1 for c in cases for k, v in mapping(bench[c]).items() if isinstance(v, dict)
+                     and not k.startswith("threads_")}, ["efm", "pysdtw", "tslearn"])
+    low = [k for c in cases for k in mapping(bench[c]) if k.startswith("threads_")]
+    rows = []
+    for c in cases:
+        entry = bench[c]
+        for i in impls:
+            cell = mapping(dig(entry, i))
+            small = mapping(dig(entry, low[0], i)) if low else {}
+            rows.append([c if i == impls[0] else "", i, *[fmt(num(cell.get(k)), 4) if num(cell.get(k)) is not None
+                                                         else None for k in ("fwd_s", "bwd_s", "total_s")],
+                         fmt(num(small.get("total_s")), 4) if num(small.get("total_s")) is not None else None,
+                         fmt(num(cell.get("peak_mb")), 1) if num(cell.get("peak_mb")) is not None else None])
+        up = num(dig(entry, "speedup_vs_fastest_peer"))
+        up_low = num(dig(entry, low[0], "speedup_vs_fastest_peer")) if low else None
+        rows.append(["", "speed-up vs fastest peer", None, None, (fmt(up, 2) + "×") if up else None,
+                     (fmt(up_low, 2) + "×") if up_low else None, None])
+    threads = dig(bench, "threads")
+    top = max(threads) if isinstance(threads, list) and threads else "?"
+    head = ["case", "implementation", "fwd s", "bwd s", f"total s ({top} threads)",
+            f"total s ({low[0].split('_')[1]} thread)" if low else "total s (1 thread)", "peak MB"]
+    md += ["", "Soft-DTW benchmark (median seconds, float32, gamma 1):", "", md_table(head, rows)]
+    missing = "; ".join(f"{k}: {v}" for k, v in mapping(dig(bench, "peers_missing")).items())
+    return Html(table(head, rows, left=2) + note(
+        f"One process, runs interleaved; CPU {dig(bench, 'cpu')}; speed-up = fastest peer's total / efm's."
+        + (f" Not compared: {missing}." if missing else "")))
 
 
 # -- Video2Skill ------------------------------------------------------------------------------

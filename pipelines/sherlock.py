@@ -2,7 +2,7 @@
 
 Needs: datasets human_corpus and chess_openings with their embeddings; conf/sherlock.yaml.
 Writes reports/sherlock/: metrics.json (DVC metrics: tw_iou.<corpus>.<method> = {mean, std,
-n_seeds}, plus mof / boundary_f1 and soft_dtw_bench), per_video.csv, tsne_low_events.png,
+n_seeds}, plus mof / boundary_f1), per_video.csv, tsne_low_events.png,
 timelines_<corpus>.png, and checkpoints/sherlock/<corpus>/<method>/seed_<k>/.
     efm stage sherlock
 Splits: the YouCook2 "validation" subset (or a seeded 20%) is the test split; a seeded share of
@@ -210,8 +210,6 @@ def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
     metrics["seconds"] = timings  # job seconds summed per corpus (CPU-time-like)
     metrics["wall_seconds"] = round(time.time() - t_start, 1)
     metrics["workers"] = workers
-    bench = stage_output("soft_dtw_bench")
-    metrics["soft_dtw_bench"] = json.loads(bench.read_text()) if bench.exists() else "not run"
     from pipelines.sherlock_figures import timelines, tsne_low_events
 
     for r in results:

@@ -48,7 +48,9 @@ def test_dvc_repro_smoke_profile(tmp_path):
             entry = metrics["tw_iou"][corpus][method]
             assert 0 <= entry["mean"] <= 100 and entry["n_seeds"] == 1, (corpus, method, entry)
     assert "sherlock_without_l2" in metrics["tw_iou"]["human_corpus"]
-    assert json.loads((proj / "reports" / "soft_dtw_bench.json").read_text())["cases"][0]["seconds"]["efm"] > 0
+    bench = json.loads((proj / "reports" / "soft_dtw_bench.json").read_text())["b4_n50_m40_d8"]
+    assert {"efm", "pysdtw", "tslearn"} <= set(bench) and bench["speedup_vs_fastest_peer"] > 0
+    assert all(0 < bench[i]["fwd_s"] <= bench[i]["total_s"] for i in ("efm", "pysdtw", "tslearn"))
     assert (proj / "reports" / "sherlock" / "timelines_human_corpus.png").stat().st_size > 5000
     bc = json.loads((proj / "reports" / "bc_eval" / "metrics.json").read_text())["bc_success"]
     for group in ("demos_1", "demos_3"):

@@ -137,8 +137,12 @@ def write_fixtures(root: Path) -> None:
     (rep / "sherlock" / "metrics.json").write_text(json.dumps(sherlock))
     _png(rep / "sherlock" / "timelines_human_corpus.png")
     _png(rep / "sherlock" / "tsne_low_events_human_corpus.png", (30, 30, 200))
-    (rep / "soft_dtw_bench.json").write_text(json.dumps({"fixture": "test", "threads": 2, "cases": [
-        {"batch": 4, "n": 50, "m": 40, "dim": 8, "seconds": {"efm": 0.25, "pysdtw": 0.5}, "speedup_vs": {"pysdtw": 2.0}}]}))
+    (rep / "soft_dtw_bench.json").write_text(json.dumps({"fixture": "test", "threads": [1, 2], "cpu": "fixture cpu",
+        "peers_missing": {"torchdtw": "exact DTW only"}, "b4_n50_m40_d8": {
+            "efm": {"fwd_s": 0.125, "bwd_s": 0.125, "total_s": 0.25, "peak_mb": 12.5},
+            "pysdtw": {"fwd_s": 0.25, "bwd_s": 0.25, "total_s": 0.5, "peak_mb": 25.0},
+            "speedup_vs_fastest_peer": 2.0,
+            "threads_1": {"efm": {"total_s": 0.375}, "pysdtw": {"total_s": 1.125}, "speedup_vs_fastest_peer": 3.0}}}))
     v2s = {"fixture": "test", "dynamics_rmse": {h: {m: {"epochs_1": {"mean": 0.1234, "se": 0.0012, "n_seeds": 2}}
                                                     for m in ("dnn", "video2skill")} for h in ("step_2", "step_5", "full")},
            "analogy_score": {"video2skill": 0.321, "shuffled_baseline": 0.01, "measures": "fixture measure"},
@@ -200,7 +204,8 @@ def test_fixture_values_appear_in_tables(fixture_report):
     assert "12.34 ± 0.56" in s["sherlock"] and "45.67 ± 1.00" in s["sherlock"]
     assert "7.77" in s["sherlock"] and "7.77 ±" not in s["sherlock"]  # one seed: no spread shown
     assert "47.44 ± 1.64" in s["sherlock"] and "paper, reported (not this run)" in s["sherlock"]  # conf paper_reference
-    assert "61.50" in s["sherlock"] and "2.00×" in s["sherlock"]
+    assert "61.50" in s["sherlock"] and "2.00×" in s["sherlock"] and "3.00×" in s["sherlock"]
+    assert "0.3750" in s["sherlock"] and "12.5" in s["sherlock"] and "exact DTW only" in s["sherlock"]
     assert "0.1234 ± 0.0012" in s["video2skill"] and "0.0511" in s["video2skill"] and "0.3210" in s["video2skill"]
     assert "50.0 [40.0, 60.0]" in s["robot"] and "100.0 [90.0, 110.0]" in s["robot"]
     assert "40 (n=2)" in s["robot"]  # per-task mean over training seeds
@@ -261,7 +266,7 @@ def test_partial_and_odd_json_never_crash(cfg, tmp_path):
     (rep / "bc_eval").mkdir()
     (rep / "bc_eval" / "metrics.json").write_text(json.dumps({"bc_success": {"demos_1": {"scratch": "?"}}}))
     (rep / "bc_eval" / "per_task.csv").write_text("demos,method\n1,scratch\n")
-    (rep / "soft_dtw_bench.json").write_text(json.dumps({"cases": [{"seconds": {"efm": "slow"}}, 3]}))
+    (rep / "soft_dtw_bench.json").write_text(json.dumps({"b1_n2_m2_d1": {"efm": {"total_s": "slow"}}, "cases": 3}))
     (rep / "robogpt").mkdir()
     (rep / "robogpt" / "metrics.json").write_text(json.dumps({"robogpt": ["odd"]}))
     (rep / "eval_bench.json").write_text(json.dumps([1, 2]))

@@ -136,3 +136,166 @@ def test_bad_arguments():
         soft_dtw_from_cost(torch.zeros(1, 2, 2), gamma=0)
     with pytest.raises(ValueError, match="lengths must be"):
         soft_dtw_from_cost(torch.zeros(1, 2, 2), x_lengths=[3])
+
+
+# ---------------------------------------------------------------------------------------------
+# The stored-weight CPU kernel against the previous kernel (R stored, three exps per cell in the
+# backward), kept here as the reference it replaced.
+# ---------------------------------------------------------------------------------------------
+import numba  # noqa: E402
+
+from models import soft_dtw as sd  # noqa: E402
+
+
+@numba.njit(cache=True)
+def _ref_forward(D, nx, ny, gamma, band):  # D (B, N, M) -> R (B, N+2, M+2)
+    B, N, M = D.shape
+    R = np.full((B, N + 2, M + 2), np.inf)
+    for b in range(B):
+        n, m = nx[b], ny[b]
+        R[b, 0, 0] = 0.0
+        for i in range(1, n + 1):
+            for j in range(1, m + 1):
+                if band > 0.0 and abs(i * m - j * n) > band * max(n, m):
+                    continue
+                r0, r1, r2 = R[b, i - 1, j - 1], R[b, i - 1, j], R[b, i, j - 1]
+                rmin = min(r0, min(r1, r2))
+                if rmin == np.inf:
+                    continue
+                s = math.exp((rmin - r0) / gamma) + math.exp((rmin - r1) / gamma) + math.exp((rmin - r2) / gamma)
+                R[b, i, j] = D[b, i - 1, j - 1] + rmin - gamma * math.log(s)
+    return R
+
+
+@numba.njit(cache=True)
+def _ref_backward(D, R, nx, ny, gamma, band):  # -> E (B, N, M) = d sdtw / d D
+    B, N, M = D.shape
+    E_out = np.zeros((B, N, M))
+    for b in range(B):
+        n, m = nx[b], ny[b]
+        if R[b, n, m] == np.inf:
+            continue
+        E = np.zeros((n + 2, m + 2))
+        Rb = np.full((n + 2, m + 2), -np.inf)
+        Db = np.zeros((n + 2, m + 2))
+        for i in range(1, n + 1):
+            for j in range(1, m + 1):
+                Rb[i, j] = R[b, i, j] if R[b, i, j] < np.inf else -np.inf
+                Db[i, j] = D[b, i - 1, j - 1]
+        Rb[n + 1, m + 1] = R[b, n, m]
+        E[n + 1, m + 1] = 1.0
+        for i in range(n, 0, -1):
+            for j in range(m, 0, -1):
+                r = Rb[i, j]
+                if r == -np.inf:
+                    continue
+                e = 0.0
+                for di, dj in ((1, 0), (0, 1), (1, 1)):
+                    if Rb[i + di, j + dj] > -np.inf:
+                        e += E[i + di, j + dj] * math.exp((Rb[i + di, j + dj] - r - Db[i + di, j + dj]) / gamma)
+                E[i, j] = e
+        for i in range(n):
+            for j in range(m):
+                E_out[b, i, j] = E[i + 1, j + 1]
+    return E_out
+
+
+def _new_kernel(D, nx, ny, gamma, band):
+    B, N, M = D.shape
+    W, LO, HI, OFF = sd._cpu_tables(B, N, M, store=True)
+    v = sd._forward_cpu(D, nx, ny, gamma, band, W, LO, HI, OFF)
+    G = np.zeros(D.shape)
+    sd._backward_cpu(W, v, nx, ny, LO, HI, OFF, np.ones(B), G)
+    Wv, LOv, HIv, OFFv = sd._cpu_tables(B, N, M, store=False)
+    return v, G, sd._forward_cpu(D, nx, ny, gamma, band, Wv, LOv, HIv, OFFv)
+
+
+def test_stored_weight_backward_and_value_only_mode_against_the_previous_kernel():
+    rng = np.random.default_rng(6)
+    for trial in range(240):
+        B = 3
+        N, M = (int(v) for v in rng.integers(1, 16, 2))
+        D = rng.uniform(0, 2, (B, N, M))
+        nx, ny = rng.integers(1, N + 1, B), rng.integers(1, M + 1, B)
+        gamma = (1e-3, 0.1, 1.0, 10.0)[trial % 4]
+        band = (0.0, 0.0, 1.0, 1.5, 0.3, 0.05)[trial % 6]  # 0.3 and 0.05 leave diagonals empty
+        R = _ref_forward(D, nx, ny, gamma, band)
+        ref_v, ref_g = R[np.arange(B), nx, ny], _ref_backward(D, R, nx, ny, gamma, band)
+        v, g, v_only = _new_kernel(D, nx, ny, gamma, band)
+        np.testing.assert_array_equal(np.isinf(v), np.isinf(ref_v))
+        np.testing.assert_allclose(v[np.isfinite(v)], ref_v[np.isfinite(v)], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(g, ref_g, rtol=0, atol=1e-10)
+        np.testing.assert_array_equal(v_only, v)  # the value-only sweep is the same arithmetic
+
+
+def test_inline_exp_and_log_match_libm():
+    @numba.njit
+    def both(a, s):
+        e, lg = np.empty_like(a), np.empty_like(s)
+        for k in range(a.shape[0]):
+            e[k] = sd._exp_neg(a[k])
+            lg[k] = sd._log_1_3(s[k])
+        return e, lg
+
+    rng = np.random.default_rng(7)
+    a = np.concatenate([[0.0, -1e-300, -49.999, -50.0, -60.0, -np.inf], -rng.uniform(0, 55, 20000)])
+    s = np.concatenate([[1.0, 1.5, 1.5000001, 3.0], rng.uniform(1, 3, 20000)])
+    e, lg = both(a, s)
+    ref = np.where(a > -50, np.exp(a), 0.0)
+    assert e[0] == 1.0 and e[4] == 0.0 and e[5] == 0.0
+    np.testing.assert_allclose(e, ref, rtol=2e-15, atol=0)
+    np.testing.assert_allclose(lg, np.log(s), rtol=2e-15, atol=1e-16)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_fused_squared_l2_path_equals_the_composed_one(dtype):
+    rng = np.random.default_rng(8)
+    x = torch.tensor(rng.normal(size=(4, 17, 6)), dtype=dtype, requires_grad=True)
+    y = torch.tensor(rng.normal(size=(4, 11, 6)), dtype=dtype, requires_grad=True)
+    y.data[0, 3] = x.data[0, 5]  # a cell whose cost rounds to <= 0: the clamp's gradient is exercised
+    lx, ly = [17, 9, 4, 12], [11, 11, 2, 7]
+    fused = soft_dtw(x, y, 0.5, lx, ly)
+    (fused * torch.arange(1, 5, dtype=dtype)).sum().backward()
+    gx, gy = x.grad.clone(), y.grad.clone()
+    x.grad = y.grad = None
+    composed = soft_dtw_from_cost(squared_l2(x, y), 0.5, lx, ly)
+    (composed * torch.arange(1, 5, dtype=dtype)).sum().backward()
+    tol = 1e-5 if dtype == torch.float32 else 1e-12
+    assert fused.dtype == dtype
+    torch.testing.assert_close(fused, composed, rtol=tol, atol=tol)
+    torch.testing.assert_close(gx, x.grad, rtol=tol, atol=tol)
+    torch.testing.assert_close(gy, y.grad, rtol=tol, atol=tol)
+    d, neg = sd._squared_l2_inplace(x, y)
+    assert torch.equal(d, squared_l2(x, y))  # bit for bit
+
+
+def test_no_grad_calls_take_the_value_only_path_and_agree():
+    rng = np.random.default_rng(9)
+    x = torch.tensor(rng.normal(size=(3, 20, 4)), requires_grad=True)
+    y = torch.tensor(rng.normal(size=(3, 15, 4)))
+    with_grad = soft_dtw(x, y, 0.8)
+    assert with_grad.grad_fn is not None
+    with torch.no_grad():
+        no_grad = soft_dtw(x, y, 0.8)
+    detached = soft_dtw(x.detach(), y, 0.8)
+    assert no_grad.grad_fn is None and detached.grad_fn is None
+    assert torch.equal(no_grad, with_grad.detach()) and torch.equal(detached, no_grad)
+
+
+def test_results_do_not_depend_on_the_number_of_threads():
+    rng = np.random.default_rng(10)
+    x = torch.tensor(rng.normal(size=(6, 40, 5)), dtype=torch.float32, requires_grad=True)
+    y = torch.tensor(rng.normal(size=(6, 33, 5)), dtype=torch.float32)
+    before = numba.get_num_threads()
+    out = []
+    try:
+        for k in sorted({1, before}):
+            numba.set_num_threads(k)
+            x.grad = None
+            v = soft_dtw(x, y, 0.4, band=1.5)
+            v.sum().backward()
+            out.append((v.detach().clone(), x.grad.clone()))
+    finally:
+        numba.set_num_threads(before)
+    for v, g in out[1:]:
+        assert torch.equal(v, out[0][0]) and torch.equal(g, out[0][1])

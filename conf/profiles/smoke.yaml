@@ -36,6 +36,7 @@ sherlock:
     frames_per_event: 4
 soft_dtw_bench:
   cases: [[4, 50, 40, 8]]
+  threads: [1]
   repeat: 1
 metaworld_videos:
   tasks: [drawer-close-v3, button-press-v3]
