@@ -384,7 +384,8 @@ def _squared_l2_inplace(x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor,
 
 class _SoftDTWSquaredL2CPU(torch.autograd.Function):
     """soft_dtw_from_cost(squared_l2(x, y)) with the cost matrix freed after the forward: the
-    backward needs only the stored weights, x and y (dx = 2 (x * rowsum(G) - G y), G = dsdtw/dD)."""
+    backward needs only the stored weights, x and y (dx = 2 (x * rowsum(G) - G y), G = dsdtw/dD),
+    each gradient built in one buffer."""
 
     @staticmethod
     def forward(ctx, x, y, nx, ny, gamma, band):  # x (B, N, d), y (B, M, d) -> (B,)
@@ -408,9 +409,11 @@ class _SoftDTWSquaredL2CPU(torch.autograd.Function):
         G = torch.from_numpy(G).to(x.dtype)  # (B, N, M)
         if neg is not None:
             G.masked_fill_(neg, 0.0)  # the clamp's gradient
-        dx = 2.0 * (x * G.sum(2, keepdim=True) - torch.bmm(G, y)) if ctx.needs_input_grad[0] else None
-        dy = (2.0 * (y * G.sum(1).unsqueeze(-1) - torch.bmm(G.transpose(1, 2), x))
-              if ctx.needs_input_grad[1] else None)
+        dx = dy = None
+        if ctx.needs_input_grad[0]:  # one (B, N, d) buffer
+            dx = torch.bmm(G, y).mul_(-2.0).addcmul_(x, G.sum(2, keepdim=True), value=2.0)
+        if ctx.needs_input_grad[1]:
+            dy = torch.bmm(G.transpose(1, 2), x).mul_(-2.0).addcmul_(y, G.sum(1).unsqueeze(-1), value=2.0)
         return dx, dy, None, None, None, None
 
 
