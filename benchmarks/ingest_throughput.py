@@ -40,7 +40,7 @@ def make_episode(rng: np.random.Generator, frames: int, size: int) -> dict[str, 
 
 
 def features(size: int) -> dict:
-    from pipelines.lerobot_writer import vector_feature, video_feature
+    from pipelines.data.lerobot_writer import vector_feature, video_feature
 
     return {"observation.state": vector_feature(39), "action": vector_feature(4),
             "observation.images.cam": video_feature(size, size)}
@@ -68,7 +68,7 @@ def bare_encoder_fps(episodes: list[dict], fps: int) -> float:
 
 
 def efm_fps(episodes: list[dict], fps: int, size: int) -> float:
-    from pipelines.lerobot_writer import EpisodeWriter
+    from pipelines.data.lerobot_writer import EpisodeWriter
 
     n = sum(len(ep["action"]) for ep in episodes)
     with tempfile.TemporaryDirectory() as tmp:
@@ -84,7 +84,7 @@ def memory_run(n_episodes: int, frames: int, size: int) -> None:
     """Write n episodes (generated one at a time); print peak RSS and RSS growth after episode 10, in MiB."""
     import psutil
 
-    from pipelines.lerobot_writer import EpisodeWriter
+    from pipelines.data.lerobot_writer import EpisodeWriter
 
     proc = psutil.Process()
     rng = np.random.default_rng(0)
@@ -111,7 +111,7 @@ def main() -> None:
     if args.memory_run:
         memory_run(args.memory_run, args.memory_frames, args.size)
         return
-    from pipelines.lerobot_writer import _quiet_libraries
+    from pipelines.data.lerobot_writer import _quiet_libraries
 
     _quiet_libraries()
     rng = np.random.default_rng(0)

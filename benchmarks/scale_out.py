@@ -48,13 +48,13 @@ def bench_ingest(annotations: Path, video_dir: Path, workers: int, n_frames: int
 
 
 def bench_eval(workers: int, jobs_n: int, max_steps: int) -> dict:
-    from pipelines.bc import policy_dir
     from pipelines.config import load_stage_config, stage_output
-    from pipelines.metaworld_eval import EvalJob, MetaworldEvaluator
+    from pipelines.data.bc_grid import policy_dir
+    from pipelines.evaluation.metaworld_eval import EvalJob, MetaworldEvaluator
 
     bc = load_stage_config("bc")
     task = bc["tasks_3_demos"][0]
-    folder = policy_dir(stage_output("checkpoints"), 3, "robogpt_2to1", task, bc["seeds"][0])
+    folder = policy_dir(stage_output("checkpoints") / "bc", 3, "robogpt_2to1", task, bc["seeds"][0])
     if not (folder / "meta.json").exists():
         return {"skipped": f"{folder}: no checkpoint (run stage bc first)"}
     jobs = [EvalJob(str(folder), task, [10 + (5 * i + k) % 40 for k in range(5)], max_steps) for i in range(jobs_n)]

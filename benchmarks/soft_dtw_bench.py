@@ -6,7 +6,7 @@
 import argparse
 
 from pipelines.config import load_stage_config
-from pipelines.soft_dtw_bench import run
+from pipelines.stages.soft_dtw_bench import run
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -10,7 +10,7 @@ from typing import Any
 
 import torch
 
-from pipelines.atomic_dir import building
+from models.atomic_io import atomic_file, building
 
 
 def save_checkpoint(folder: str | Path, tensors: dict[str, torch.Tensor], meta: dict[str, Any],
@@ -37,9 +37,8 @@ def save_tensor_file(path: str | Path, tensors: dict[str, torch.Tensor], meta: d
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    save_file(_cpu(tensors), str(tmp))
-    tmp.replace(path)
+    with atomic_file(path) as tmp:
+        save_file(_cpu(tensors), str(tmp))
     path.with_suffix(".json").write_text(json.dumps(meta, indent=2))
 
 

@@ -21,8 +21,8 @@ import torch
 import torch.nn as nn
 from sklearn.cluster import KMeans
 
-from pipelines.event_data import EventVideo
-from pipelines.segmentation_metrics import tw_iou
+from models.event_video import EventVideo
+from models.segmentation_metrics import tw_iou
 
 
 class SegmentationBaseline(Protocol):

@@ -19,9 +19,9 @@ import torch
 from tqdm import tqdm
 
 from models.checkpoint_io import save_tensor_file
+from models.event_video import EventVideo
 from models.sherlock import Sherlock, SherlockConfig
 from models.train_engine import TrainEngine
-from pipelines.event_data import EventVideo
 
 log = logging.getLogger(__name__)
 

@@ -20,20 +20,20 @@ for _var in ("HF_HUB_OFFLINE", "HF_DATASETS_OFFLINE", "TRANSFORMERS_OFFLINE"):
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 STAGES = {
-    "metaworld_demos": "pipelines.metaworld_demos",
-    "procedural_corpus": "pipelines.procedural_corpus",
-    "human_corpus": "pipelines.human_corpus",
-    "chess_openings": "pipelines.ingest.chess_openings",
-    "embeddings": "pipelines.embeddings",
-    "soft_dtw_bench": "pipelines.soft_dtw_bench",
-    "sherlock": "pipelines.sherlock",
-    "metaworld_videos": "pipelines.metaworld_videos",
-    "robogpt": "pipelines.robogpt",
-    "bc": "pipelines.bc",
-    "bc_eval": "pipelines.bc_eval",
-    "eval_bench": "pipelines.eval_bench",
-    "video2skill": "pipelines.video2skill",
-    "report": "pipelines.report",
+    "metaworld_demos": "pipelines.stages.metaworld_demos",
+    "procedural_corpus": "pipelines.stages.procedural_corpus",
+    "human_corpus": "pipelines.stages.human_corpus",
+    "chess_openings": "pipelines.stages.chess_openings",
+    "embeddings": "pipelines.stages.embeddings",
+    "soft_dtw_bench": "pipelines.stages.soft_dtw_bench",
+    "sherlock": "pipelines.stages.sherlock",
+    "metaworld_videos": "pipelines.stages.metaworld_videos",
+    "robogpt": "pipelines.stages.robogpt",
+    "bc": "pipelines.stages.bc",
+    "bc_eval": "pipelines.stages.bc_eval",
+    "eval_bench": "pipelines.stages.eval_bench",
+    "video2skill": "pipelines.stages.video2skill",
+    "report": "pipelines.stages.report",
 }
 # Stages whose one large training loop runs data-parallel under `accelerate launch` (the others run
 # many small independent jobs, which scale over their process pool instead).
@@ -42,13 +42,9 @@ DATA_PARALLEL_STAGES = ("robogpt",)
 SHARDED_STAGES = ("bc_eval",)
 
 
-class UserError(Exception):
-    """An error caused by the user's input: printed as one line, exit status 2."""
-
-
 def _stage(args: argparse.Namespace) -> None:
     from models.train_engine import launched
-    from pipelines.config import load_stage_config, stage_output
+    from pipelines.config import Outputs, UserError, load_stage_config, stage_output
 
     if launched() and args.name not in DATA_PARALLEL_STAGES:
         raise UserError(f"stage {args.name} is not data-parallel: it runs independent jobs over a process pool "
@@ -56,21 +52,24 @@ def _stage(args: argparse.Namespace) -> None:
                         f"Data-parallel stages: {', '.join(DATA_PARALLEL_STAGES)}")
     module = importlib.import_module(STAGES[args.name])
     cfg = load_stage_config(args.name, profile=args.profile)
+    # --output redirects everything the stage writes (its checkpoints too: <output>/checkpoints)
+    outputs = Outputs.under(args.output) if args.output else Outputs.default(args.name)
     if args.shard:
-        from pipelines.shards import Shard
+        from pipelines.data.shards import Shard
 
         if args.name not in SHARDED_STAGES:
             raise UserError(f"stage {args.name} has no --shard (stages with one: {', '.join(SHARDED_STAGES)})")
-        module.run(cfg, args.output or stage_output(args.name), shard=Shard.parse(args.shard))
+        module.run(cfg, outputs, shard=Shard.parse(args.shard))
     elif args.item:  # a per-dataset stage (e.g. embeddings): its output is a folder per item
-        output = args.output or stage_output(args.name) / args.item
-        module.run(cfg, output, item=args.item)
+        if not args.output:
+            outputs = Outputs(stage_output(args.name) / args.item, outputs.checkpoints)
+        module.run(cfg, outputs, item=args.item)
     else:
-        module.run(cfg, args.output or stage_output(args.name))
+        module.run(cfg, outputs)
 
 
 def _export(args: argparse.Namespace) -> None:
-    from pipelines import export_formats
+    from pipelines.data import export_formats
 
     if args.format == "d4rl":
         print(f"wrote {export_formats.export_d4rl(args.dataset, args.out)}")
@@ -80,9 +79,9 @@ def _export(args: argparse.Namespace) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from pipelines import report_compare
     from pipelines.ingest import cli as ingest_cli
     from pipelines.inspect import cli as inspect_cli
+    from pipelines.report import compare as report_compare
 
     parser = argparse.ArgumentParser(prog="efm", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
@@ -91,7 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("stage", help="run one pipeline stage (what dvc repro calls)")
     p.add_argument("name", choices=sorted(STAGES))
     p.add_argument("--profile", choices=["default", "smoke", "paper"], help="override conf/profile.yaml")
-    p.add_argument("--output", help="write here instead of the path in conf/paths.yaml")
+    p.add_argument("--output", help="write here instead of the paths in conf/paths.yaml (checkpoints "
+                                    "go to OUTPUT/checkpoints)")
     p.add_argument("--item", help="for per-dataset stages (embeddings): the dataset name in conf/paths.yaml")
     p.add_argument("--shard", metavar="K/N", help=f"for {', '.join(SHARDED_STAGES)}: run only block K of N of the "
                                                   "job grid (an array-job task); the unsharded run merges them")
@@ -115,15 +115,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from pipelines.config import ConfigError
-    from pipelines.ingest.common import IngestError
-    from pipelines.inspect.v3_layout import LayoutError
-    from pipelines.lerobot_writer import EpisodeError
+    from pipelines.config import EfmError
 
     try:
         result = args.func(args)
-    except (UserError, ConfigError, EpisodeError, IngestError, LayoutError, FileNotFoundError, KeyError,
-            ImportError) as e:
+    except (EfmError, FileNotFoundError, KeyError, ImportError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"efm: error: {msg}", file=sys.stderr)
         return 2

@@ -1,4 +1,5 @@
-"""Stage configuration: `conf/<stage>.yaml` overlaid by the active profile's overrides.
+"""Stage configuration: `conf/<stage>.yaml` overlaid by the active profile's overrides; where
+stages write (`Outputs`); the one error base the CLI reports as a one-line message (`EfmError`).
 
 One setting lives in one place: the default is in `conf/<stage>.yaml`; a profile file
 (`conf/profiles/<name>.yaml`) holds only what that profile changes, keyed by stage. The active
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +34,16 @@ CONF_DIR = REPO_ROOT / "conf"
 PROFILES = ("default", "smoke", "paper")
 
 
-class ConfigError(ValueError):
+class EfmError(Exception):
+    """The base of every error caused by the user's input or data (a config, a dataset, a command
+    line): `efm` prints it as one line and exits with status 2. Library code raises a subclass."""
+
+
+class UserError(EfmError):
+    """A command-line argument or request that cannot be carried out."""
+
+
+class ConfigError(EfmError, ValueError):
     """A configuration file or override is invalid; the message names the file and key."""
 
 
@@ -100,3 +111,29 @@ def stage_output(name: str, conf_dir: Path = CONF_DIR, root: Path = REPO_ROOT) -
     if "datasets" not in paths:
         raise ConfigError(f"{conf_dir / 'paths.yaml'}: no path for {name!r} and no 'datasets' folder")
     return root / paths["datasets"] / name
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """Where one stage writes: `main` (its dataset, report folder or file, as dvc.yaml lists it) and
+    `checkpoints` (its model checkpoints). `efm stage NAME --output DIR` redirects both: DIR and
+    DIR/checkpoints."""
+
+    main: Path
+    checkpoints: Path
+
+    @classmethod
+    def default(cls, stage: str) -> Outputs:
+        """The paths conf/paths.yaml (and so dvc.yaml) gives the stage."""
+        return cls(stage_output(stage), stage_output("checkpoints") / stage)
+
+    @classmethod
+    def under(cls, output: str | Path) -> Outputs:
+        """Everything under `output` (the --output of the CLI, a test's tmp folder)."""
+        output = Path(output)
+        return cls(output, output / "checkpoints")
+
+
+def as_outputs(outputs: Outputs | str | Path) -> Outputs:
+    """A stage's `outputs` argument: an Outputs, or one path to write everything under."""
+    return outputs if isinstance(outputs, Outputs) else Outputs.under(outputs)

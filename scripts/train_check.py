@@ -60,7 +60,7 @@ def _crash_after(epochs: int):
 
 
 def _videos(rng, n, s):
-    from pipelines.event_data import EventVideo
+    from models.event_video import EventVideo
 
     out = []
     for i in range(n):

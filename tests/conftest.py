@@ -22,7 +22,7 @@ def smoke_cfg():
 @pytest.fixture(scope="session")
 def smoke_demos(tmp_path_factory, smoke_cfg):
     """The smoke profile's Metaworld demonstrations (2 tasks x 4 episodes, 2 cameras, 48x48)."""
-    from pipelines.metaworld_demos import run
+    from pipelines.evaluation.expert_demos import record_dataset as run
 
     out = tmp_path_factory.mktemp("demos") / "metaworld_demos"
     summary = run(smoke_cfg, out)

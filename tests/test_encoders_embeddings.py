@@ -93,8 +93,8 @@ def _cfg():
 def test_embedding_stage_deterministic_and_resumable(smoke_demos, tmp_path, monkeypatch):
     from safetensors.numpy import load_file
 
-    from pipelines import embeddings
-    from pipelines.inspect.v3_layout import V3Dataset
+    from pipelines.data.v3_layout import V3Dataset
+    from pipelines.stages import embeddings
 
     root, _ = smoke_demos
     a = tmp_path / "a"

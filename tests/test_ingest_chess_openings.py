@@ -9,18 +9,18 @@ import pytest
 chess = pytest.importorskip("chess")
 
 from pipelines.config import ConfigError, load_stage_config  # noqa: E402
+from pipelines.data.lerobot_writer import read_card, read_efm_episodes, read_segments  # noqa: E402
+from pipelines.data.v3_layout import V3Dataset  # noqa: E402
 from pipelines.ingest.chess_board import render_board  # noqa: E402
 from pipelines.ingest.chess_openings import (  # noqa: E402
     default_table_dir,
     ingest_chess_openings,
     load_table,
-    run,
     select_lines,
 )
 from pipelines.ingest.common import IngestError  # noqa: E402
-from pipelines.inspect.v3_layout import V3Dataset  # noqa: E402
 from pipelines.inspect.validate import validate  # noqa: E402
-from pipelines.lerobot_writer import read_card, read_efm_episodes, read_segments  # noqa: E402
+from pipelines.stages.chess_openings import run  # noqa: E402
 
 try:
     TABLE = default_table_dir()

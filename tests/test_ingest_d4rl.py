@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 from pipelines.cli import main as efm
-from pipelines.export_formats import export_d4rl
+from pipelines.data.export_formats import export_d4rl
+from pipelines.data.lerobot_writer import EpisodeError
+from pipelines.data.v3_layout import V3Dataset
 from pipelines.ingest.common import IngestError
 from pipelines.ingest.d4rl import KITCHEN_STATE_NAMES, episode_bounds, ingest_d4rl
-from pipelines.inspect.v3_layout import V3Dataset
 from pipelines.inspect.validate import validate
-from pipelines.lerobot_writer import EpisodeError
 
 
 def test_round_trip_metaworld_demos(smoke_demos, tmp_path, read_lerobot):

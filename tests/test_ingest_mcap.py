@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from pipelines.export_formats import T0_NS, export_mcap, mcap_mapping
+from pipelines.data.export_formats import T0_NS, export_mcap, mcap_mapping
 from pipelines.ingest.common import IngestError
 from pipelines.ingest.mcap_logs import ingest_mcap
 from pipelines.inspect.validate import validate

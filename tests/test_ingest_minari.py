@@ -4,8 +4,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from pipelines.data.v3_layout import V3Dataset
 from pipelines.ingest.minari_dir import ingest_minari
-from pipelines.inspect.v3_layout import V3Dataset
 from pipelines.inspect.validate import validate
 
 

@@ -6,12 +6,12 @@ import av
 import numpy as np
 import pytest
 
+from pipelines.data.lerobot_writer import read_efm_episodes, read_segments
 from pipelines.ingest.common import IngestError
 from pipelines.ingest.ssv2 import ingest_ssv2
 from pipelines.ingest.video_frames import resampled_frames, target_times
 from pipelines.ingest.youcook2 import ingest_youcook2
 from pipelines.inspect.validate import validate
-from pipelines.lerobot_writer import read_efm_episodes, read_segments
 
 
 def write_video(path, n_frames, fps=10, size=(48, 64), codec=None):

@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from pipelines.demo_subsets import load_subset, read_subsets
-from pipelines.inspect.v3_layout import V3Dataset
+from pipelines.data.demo_subsets import load_subset, read_subsets
+from pipelines.data.lerobot_writer import read_efm_episodes
+from pipelines.data.v3_layout import V3Dataset
+from pipelines.evaluation.metaworld_env import MetaworldEnv, expert_policy, task_sentences
 from pipelines.inspect.validate import validate
-from pipelines.lerobot_writer import read_efm_episodes
-from pipelines.metaworld_env import MetaworldEnv, expert_policy, task_sentences
 
 
 def test_dataset_contents(smoke_demos, smoke_cfg, read_lerobot):
@@ -90,7 +90,7 @@ def test_subsets_nested_disjoint_and_seeded(smoke_demos, smoke_cfg):
 
 
 def test_failed_expert_episodes_are_dropped_and_counted(tmp_path, smoke_cfg):
-    from pipelines.metaworld_demos import run
+    from pipelines.evaluation.expert_demos import record_dataset as run
 
     # 20 steps are too few for the drawer-open expert: every episode fails and is dropped.
     cfg = {**smoke_cfg, "tasks": ["reach-v3", "drawer-open-v3"], "episodes_per_task": 2, "max_steps": 20,
@@ -101,7 +101,7 @@ def test_failed_expert_episodes_are_dropped_and_counted(tmp_path, smoke_cfg):
 
 
 def test_same_config_same_data_any_worker_count(tmp_path, smoke_cfg):
-    from pipelines.metaworld_demos import run
+    from pipelines.evaluation.expert_demos import record_dataset as run
 
     cfg = {**smoke_cfg, "tasks": ["reach-v3"], "episodes_per_task": 2, "cameras": [], "subsets": {"seed": 0, "demos": [1]}}
     run({**cfg, "workers": 1}, tmp_path / "a")

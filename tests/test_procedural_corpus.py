@@ -8,8 +8,8 @@ import av
 import numpy as np
 import pytest
 
-from pipelines import procedural_scenes as scenes
-from pipelines.procedural_corpus import ACTIONS, RECIPES, check_config, food_colour, recipe_book, run
+from pipelines.data import procedural_scenes as scenes
+from pipelines.stages.procedural_corpus import ACTIONS, RECIPES, check_config, food_colour, recipe_book, run
 
 CFG = dict(seed=0, n_videos=4, n_recipes=2, fps=10, frames_per_video=[30, 40], image_size=[48, 64],
            validation_fraction=0.2, crf=23, profile="smoke")

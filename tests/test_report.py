@@ -21,8 +21,8 @@ import pytest
 from PIL import Image
 
 from pipelines.config import load_stage_config
-from pipelines.report import ReportInputs, build_report
-from pipelines.report_compare import compare, flatten, read_folder, render
+from pipelines.report.compare import compare, flatten, read_folder, render
+from pipelines.stages.report import ReportInputs, build_report
 
 ROOT = Path(__file__).resolve().parent.parent
 VOID = {"img", "br", "meta", "link", "input", "hr", "source", "col", "area", "base", "embed", "track", "wbr"}

@@ -12,9 +12,9 @@ import torch
 from models.bc_policy import BCPolicy, EfficientNetParts, PolicyConfig
 from models.bc_training import norm_stats, train_bc
 from models.checkpoint_io import load_checkpoint, prefixed, save_checkpoint
-from models.policy_runner import load_policy
 from models.robogpt import InverseDynamics, RoboGPT, RoboGPTConfig
 from models.robogpt_training import WindowSampler, load_robogpt, train_robogpt
+from pipelines.evaluation.policy_runner import load_policy
 
 TINY = dict(image_size=16, emb_dim=16, width=8, d_model=16, n_heads=2, n_layers=1, text_dim=8)
 
@@ -129,7 +129,7 @@ def test_bc_checkpoint_round_trip_without_pickle(tmp_path):
     runner = load_policy(tmp_path / "p")
     obs = np.zeros((8, 39))
     got = runner.act(frames, obs)
-    from models.policy_runner import _images
+    from pipelines.evaluation.policy_runner import _images
 
     with torch.no_grad():
         ref = policy(_images(frames, 16)).numpy() * np.asarray(stats["std"]) + np.asarray(stats["mean"])
@@ -160,7 +160,7 @@ def test_idm_policy_uses_the_previous_frame(tmp_path):
 
 
 def test_evaluation_is_deterministic_and_worker_count_free(tmp_path):
-    from pipelines.metaworld_eval import EvalJob, MetaworldEvaluator
+    from pipelines.evaluation.metaworld_eval import EvalJob, MetaworldEvaluator
 
     policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32)).eval()
     save_checkpoint(tmp_path / "p", policy.state_dict(), _meta(policy, {"mean": [0.0] * 4, "std": [1.0] * 4}))
@@ -177,8 +177,8 @@ def test_evaluation_is_deterministic_and_worker_count_free(tmp_path):
 
 
 def test_sharded_evaluation_merges_to_the_unsharded_results(tmp_path):
-    from pipelines.metaworld_eval import EvalJob, MetaworldEvaluator
-    from pipelines.shards import Shard
+    from pipelines.data.shards import Shard
+    from pipelines.evaluation.metaworld_eval import EvalJob, MetaworldEvaluator
 
     policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32)).eval()
     save_checkpoint(tmp_path / "p", policy.state_dict(), _meta(policy, {"mean": [0.0] * 4, "std": [1.0] * 4}))
@@ -205,8 +205,8 @@ def test_sharded_evaluation_merges_to_the_unsharded_results(tmp_path):
 
 
 def test_bootstrap_interval_and_protocol_checks():
-    from pipelines.bc_eval import bootstrap_ci, eval_placements
     from pipelines.config import ConfigError
+    from pipelines.stages.bc_eval import bootstrap_ci, eval_placements
 
     assert bootstrap_ci([np.ones(5), np.ones(5)], 200, 0.95, 0) == (1.0, 1.0, 1.0)
     mean, lo, hi = bootstrap_ci([np.array([1, 0, 1, 0.0]), np.array([1, 1, 1, 0.0])], 500, 0.95, 0)
@@ -218,8 +218,8 @@ def test_bootstrap_interval_and_protocol_checks():
 
 def test_pretraining_tasks_must_not_be_bc_tasks():
     from pipelines.config import ConfigError, load_stage_config
-    from pipelines.metaworld_demos import features
-    from pipelines.metaworld_videos import check_disjoint_from_bc
+    from pipelines.evaluation.expert_demos import features
+    from pipelines.stages.metaworld_videos import check_disjoint_from_bc
 
     bc_task = load_stage_config("bc")["tasks_1_demo"][0]
     with pytest.raises(ConfigError, match=bc_task):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from models.event_video import EventVideo
 from models.segmentation_baselines import (
     GRUChangePoint,
     GRUSupervisedSegments,
@@ -11,8 +12,7 @@ from models.segmentation_baselines import (
     UniformSegmentation,
     best_k_kmeans,
 )
-from pipelines.event_data import EventVideo
-from pipelines.segmentation_metrics import tw_iou
+from models.segmentation_metrics import tw_iou
 
 torch.set_num_threads(1)
 PROTOTYPES = np.random.default_rng(123).normal(0, 2.0, (6, 16))  # 6 event types, D = 16

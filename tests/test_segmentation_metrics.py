@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pipelines.segmentation_metrics import (
+from models.segmentation_metrics import (
     boundary_f1,
     dtw_alignment,
     labels_from_ends,

@@ -10,11 +10,11 @@ import pytest
 from test_ingest_d4rl import write_h5
 from test_ingest_video_corpora import write_video, youcook  # noqa: F401 (youcook is a fixture)
 
+from pipelines.data.lerobot_writer import EFM_META, read_efm_episodes, read_segments
 from pipelines.ingest.common import IngestError, Shard
 from pipelines.ingest.sharded import ingest_sharded, shards_root
 from pipelines.ingest.youcook2 import ingest_youcook2
 from pipelines.inspect.validate import validate
-from pipelines.lerobot_writer import EFM_META, read_efm_episodes, read_segments
 
 
 def test_shard_blocks_cover_in_order():
@@ -149,7 +149,7 @@ def test_more_shards_than_records(tmp_path, read_lerobot):
 
 def test_human_corpus_stage_with_shards(youcook, tmp_path, read_lerobot):  # noqa: F811
     from pipelines.config import load_stage_config
-    from pipelines.human_corpus import run
+    from pipelines.stages.human_corpus import run
 
     ann, vdir, _ = youcook
     cfg = {**load_stage_config("human_corpus"), "n_frames": 6, "image_size": [48, 64],

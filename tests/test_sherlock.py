@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
+from models.event_video import EventVideo
 from models.sherlock import Sherlock, SherlockConfig
 from models.sherlock_training import FrameSpace, predict_ends, train_sherlock
-from pipelines.event_data import EventVideo
 
 torch.set_num_threads(1)
 

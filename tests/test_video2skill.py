@@ -9,14 +9,14 @@ import torch
 
 from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism, resample
 from models.video2skill_training import load_backbone, load_cyclic, save_backbone, save_cyclic, train_adapters
-from pipelines import video2skill_eval as ev
-from pipelines.robot_windows import (
+from pipelines.data.robot_windows import (
     Normaliser,
     RobotEpisode,
     load_robot_episodes,
     make_windows,
     split_episodes,
 )
+from pipelines.evaluation import video2skill_eval as ev
 
 torch.set_num_threads(1)
 numba.set_num_threads(1)  # idle numba workers spin-wait and slow torch ops
@@ -148,7 +148,7 @@ def test_windows_and_episode_split():
 
 
 def test_robot_episodes_from_a_lerobot_dataset(tmp_path):
-    from pipelines.lerobot_writer import EpisodeWriter, vector_feature
+    from pipelines.data.lerobot_writer import EpisodeWriter, vector_feature
 
     feats = {"observation.state": vector_feature(3), "action": vector_feature(2)}
     g = np.random.default_rng(0)
@@ -183,7 +183,7 @@ def test_retrieval_consistency():
 
 def test_nearest_dtw_matches_dtw_path():
     from models.soft_dtw import dtw_path
-    from pipelines.video2skill_zero_shot import nearest_dtw
+    from pipelines.evaluation.video2skill_zero_shot import nearest_dtw
 
     g = np.random.default_rng(0)
     traj, bank = g.normal(size=(7, 3)), g.normal(size=(4, 7, 3))

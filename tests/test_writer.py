@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from pipelines.inspect.v3_layout import V3Dataset
-from pipelines.lerobot_writer import EpisodeError, EpisodeWriter, vector_feature, video_feature
+from pipelines.data.lerobot_writer import EpisodeError, EpisodeWriter, vector_feature, video_feature
+from pipelines.data.v3_layout import V3Dataset
 
 FEATS = {"observation.state": vector_feature(3), "action": vector_feature(2),
          "observation.images.cam": video_feature(16, 16)}
@@ -90,8 +90,8 @@ def test_bad_frame_mid_stream_discards_only_that_episode(tmp_path):
         w.add_episode_stream(frames(8), "ep2")
     ds = V3Dataset(tmp_path / "out")
     assert ds.info["total_episodes"] == 2 and ds.info["total_frames"] == 14
+    from pipelines.data.lerobot_writer import read_segments
     from pipelines.inspect.validate import validate
-    from pipelines.lerobot_writer import read_segments
 
     assert all(c.ok for c in validate(tmp_path / "out"))
     assert read_segments(tmp_path / "out")["sentence"].tolist() == ["a"]

@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
+from pipelines.data.lerobot_writer import vector_feature, video_feature
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
-from pipelines.lerobot_writer import vector_feature, video_feature
 
 log = logging.getLogger(__name__)
 LICHESS_SRC = "eco_tsv"
@@ -317,16 +317,3 @@ def ingest_chess_openings(
                              vcodec=vcodec, total=len(chosen))
     # every episode is its plies plus the initial position
     return {**summary, "plies": summary["frames"] - summary["episodes"], "lines_in_table": len(lines)}
-
-
-def run(cfg: dict[str, Any], output: str | Path) -> dict[str, Any]:
-    """The `chess_openings` stage: ingest with conf/chess_openings.yaml's settings ("profile" ignored)."""
-    from pipelines.config import ConfigError
-
-    unknown = sorted(set(cfg) - set(CONFIG_KEYS) - {"profile"})
-    if unknown:
-        raise ConfigError(f"chess_openings: unknown config keys {unknown} (known: {list(CONFIG_KEYS)})")
-    summary = ingest_chess_openings(output, **{k: cfg[k] for k in CONFIG_KEYS if k in cfg})
-    log.info("chess_openings: %d episodes, %d frames, %d skipped", summary["episodes"], summary["frames"],
-             len(summary["skipped"]))
-    return summary

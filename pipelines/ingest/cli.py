@@ -22,8 +22,8 @@ def _common(p: argparse.ArgumentParser) -> None:
 def _run(args, fmt: str, kwargs: dict) -> int:
     """One process; or --shard K/N (this shard only, e.g. an array-job task); or --shards N (local
     workers, then LeRobot's aggregation into OUTPUT)."""
+    from pipelines.data.shards import Shard
     from pipelines.ingest.sharded import ingest_sharded, ingester
-    from pipelines.shards import Shard
 
     kwargs = {**kwargs, "skip_bad": args.skip_bad_episodes, "vcodec": args.vcodec}
     if args.shard:

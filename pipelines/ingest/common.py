@@ -11,13 +11,14 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from pipelines.lerobot_writer import EpisodeError, EpisodeWriter
-from pipelines.shards import Shard  # noqa: F401 (the ingesters' shard argument)
+from pipelines.config import EfmError
+from pipelines.data.lerobot_writer import EpisodeError, EpisodeWriter
+from pipelines.data.shards import Shard  # noqa: F401 (the ingesters' shard argument)
 
 log = logging.getLogger(__name__)
 
 
-class IngestError(ValueError):
+class IngestError(EfmError, ValueError):
     """Bad input: the message names the file, the key/topic and the record."""
 
 

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from pipelines.data.lerobot_writer import vector_feature, video_feature
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
-from pipelines.lerobot_writer import vector_feature, video_feature
 
 REQUIRED = ("observations", "actions", "rewards", "terminals")
 

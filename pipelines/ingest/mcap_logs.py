@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from pipelines.data.lerobot_writer import vector_feature, video_feature
 from pipelines.ingest.common import Episode, IngestError, NoEpisodes, Shard, write_episodes
-from pipelines.lerobot_writer import vector_feature, video_feature
 
 
 @dataclass

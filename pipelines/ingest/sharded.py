@@ -24,14 +24,13 @@ import hashlib
 import importlib
 import json
 import logging
-import multiprocessing as mp
 import shutil
 from pathlib import Path
 from typing import Any
 
-from pipelines.atomic_dir import building, partial_dir, replace_dir
+from models.atomic_io import building, partial_dir, replace_dir
+from pipelines.data.lerobot_writer import EFM_META
 from pipelines.ingest.common import IngestError, NoEpisodes, Shard, check_output_dir
-from pipelines.lerobot_writer import EFM_META
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +72,7 @@ def _complete(path: Path) -> bool:
 
 def _run_shard(args: tuple[str, dict, str, int, int]) -> dict[str, Any]:
     fmt, kwargs, path, k, n = args
-    from pipelines.lerobot_writer import _quiet_libraries
+    from pipelines.data.lerobot_writer import _quiet_libraries
 
     _quiet_libraries()
     try:
@@ -102,7 +101,7 @@ def _input_stamp(kwargs: dict[str, Any]) -> dict[str, Any]:
 def ingest_sharded(fmt: str, kwargs: dict[str, Any], output: str | Path, shards: int, workers: int = 0) -> dict:
     """Ingest in `shards` shards over `workers` processes (0 = one per core), then merge into
     `output`. Returns the merged summary (episodes, frames, skipped, shards, reused_shards)."""
-    from pipelines.metaworld_demos import n_workers
+    from pipelines.job_pool import n_workers, spawn_pool
 
     output = Path(output).absolute()
     check_output_dir(output)
@@ -128,7 +127,7 @@ def ingest_sharded(fmt: str, kwargs: dict[str, Any], output: str | Path, shards:
         for j in jobs:
             summaries.append(_run_shard(j))
     elif jobs:
-        with mp.get_context("spawn").Pool(w) as pool:
+        with spawn_pool(w) as pool:
             for res in pool.imap_unordered(_run_shard, jobs):
                 log.info("shard %d/%d: %d episodes", res["shard"], shards, res["episodes"])
                 summaries.append(res)
@@ -205,7 +204,7 @@ def merge_shards(shard_dirs: list[str | Path], output: str | Path) -> dict[str, 
     import pandas as pd
     from lerobot.datasets.aggregate import aggregate_datasets
 
-    from pipelines.lerobot_writer import _quiet_libraries
+    from pipelines.data.lerobot_writer import _quiet_libraries
 
     _quiet_libraries()
     output = Path(output).absolute()

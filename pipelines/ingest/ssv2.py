@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from pipelines.data.lerobot_writer import vector_feature, video_feature
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.ingest.video_frames import (
     index_videos,
@@ -24,7 +25,6 @@ from pipelines.ingest.video_frames import (
     target_times,
 )
 from pipelines.ingest.youcook2 import load_json
-from pipelines.lerobot_writer import vector_feature, video_feature
 
 
 def ingest_ssv2(

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from pipelines.data.lerobot_writer import vector_feature, video_feature
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.ingest.video_frames import (
     index_videos,
@@ -33,7 +34,6 @@ from pipelines.ingest.video_frames import (
     safe_id,
     target_times,
 )
-from pipelines.lerobot_writer import vector_feature, video_feature
 
 LEVELS = (("annotations", "step"), ("low_level_annotations", "primitive"))
 DURATION_SLACK_S = 0.5  # a segment may end this much after the stated duration (rounding in the files)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipelines.inspect.v3_layout import V3Dataset
+from pipelines.data.v3_layout import V3Dataset
 
 
 def show_episode(root: str | Path, episode: int, out_png: str | Path, n_frames: int = 8,

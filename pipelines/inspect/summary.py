@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from pipelines.demo_subsets import read_subsets
-from pipelines.inspect.v3_layout import V3Dataset
-from pipelines.lerobot_writer import read_card
+from pipelines.data.demo_subsets import read_subsets
+from pipelines.data.lerobot_writer import read_card
+from pipelines.data.v3_layout import V3Dataset
 
 
 def dataset_info(root: str | Path) -> dict[str, Any]:

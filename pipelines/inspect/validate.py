@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipelines.inspect.v3_layout import LayoutError, V3Dataset
+from pipelines.data.v3_layout import LayoutError, V3Dataset
 
 REQUIRED_INFO = ("codebase_version", "fps", "features", "total_episodes", "total_frames", "data_path")
 DEFAULT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")

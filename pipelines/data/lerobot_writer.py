@@ -1,0 +1,293 @@
+"""The one place that writes LeRobot v3.0 datasets.
+
+`EpisodeWriter` wraps LeRobot's own `LeRobotDataset.create -> add_frame -> save_episode ->
+finalize` and adds what conversions need:
+  * atomic output: everything is written into a hidden sibling folder and moved into place
+    only after `finalize()`; an exception or interrupt removes it, so the output path holds
+    either the previous complete dataset or the new complete one, never a half-written one;
+  * reruns start clean: a stale partial folder from a crashed run is removed first, and an
+    existing output is replaced whole (never appended to), so episodes are never duplicated;
+  * validation of every episode before any frame reaches LeRobot (lengths, NaN/Inf, empty);
+  * project metadata beside LeRobot's (`meta/efm/`): per-episode records, named demo subsets,
+    and a provenance card.
+Video frames are encoded while they arrive (LeRobot's streaming encoder), so memory does not
+grow with the number of episodes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import shutil
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from models.atomic_io import partial_dir, replace_dir
+from pipelines.config import EfmError
+
+log = logging.getLogger(__name__)
+EFM_META = Path("meta") / "efm"
+
+
+class EpisodeError(EfmError, ValueError):
+    """An episode's data is invalid; the message names the record and what is wrong."""
+
+
+def _quiet_libraries() -> None:
+    import av
+
+    import datasets
+
+    datasets.disable_progress_bars()  # one bar per save_episode otherwise; ours shows episodes
+
+    # LeRobot restores FFmpeg's own terminal logger after each encode; its level is libav's.
+    av.logging.set_libav_level(av.logging.ERROR)
+
+
+def vector_feature(dim: int, names: Sequence[str] | None = None, dtype: str = "float32") -> dict:
+    if names is not None and len(names) != dim:
+        raise ValueError(f"{len(names)} names for a feature of size {dim}")
+    return {"dtype": dtype, "shape": (dim,), "names": list(names) if names is not None else None}
+
+
+def video_feature(height: int, width: int) -> dict:
+    return {"dtype": "video", "shape": (height, width, 3), "names": ["height", "width", "channels"]}
+
+
+def check_episode(frames: Mapping[str, np.ndarray], features: Mapping[str, dict], record: str) -> int:
+    """Validate one episode's arrays against `features`; returns its length.
+
+    Raises EpisodeError naming `record` and the key for: a missing or unexpected key, an empty
+    episode, lengths that differ between keys, a wrong per-frame shape, NaN/Inf in numbers.
+    """
+    missing = sorted(set(features) - set(frames))
+    extra = sorted(set(frames) - set(features))
+    if missing or extra:
+        raise EpisodeError(f"{record}: missing keys {missing}, unexpected keys {extra}")
+    lengths = {k: len(v) for k, v in frames.items()}
+    if set(lengths.values()) == {0}:
+        raise EpisodeError(f"{record}: empty episode (0 frames)")
+    if len(set(lengths.values())) != 1:
+        raise EpisodeError(f"{record}: keys have different numbers of frames: {lengths}")
+    n = next(iter(lengths.values()))
+    for key, spec in features.items():
+        arr = frames[key]
+        want = tuple(spec["shape"])
+        if tuple(arr.shape[1:]) != want:
+            raise EpisodeError(f"{record}: {key}: per-frame shape {tuple(arr.shape[1:])}, expected {want}")
+        if spec["dtype"] in ("float32", "float64") and not np.isfinite(arr).all():
+            bad = np.argwhere(~np.isfinite(arr.reshape(n, -1)))[0]
+            raise EpisodeError(f"{record}: {key}: non-finite value {arr.reshape(n, -1)[tuple(bad)]} at frame {bad[0]}")
+    return n
+
+
+class EpisodeWriter:
+    """Write episodes into a new LeRobot dataset at `output_dir`, atomically.
+
+    Use as a context manager; the dataset appears at `output_dir` when the block exits
+    without an exception.
+    """
+
+    def __init__(
+        self,
+        output_dir: str | Path,
+        fps: int,
+        features: dict[str, dict],
+        repo_id: str | None = None,
+        robot_type: str | None = None,
+        vcodec: str = "h264",
+        crf: int = 18,
+        card: dict[str, Any] | None = None,
+    ):
+        self.output_dir = Path(output_dir).absolute()
+        self.stage_dir = partial_dir(self.output_dir)
+        self.fps, self.features = int(fps), features
+        self.repo_id = repo_id or f"efm/{self.output_dir.name}"
+        self.robot_type, self.vcodec, self.crf = robot_type, vcodec, crf
+        self.card = dict(card or {})
+        self.episodes: list[dict[str, Any]] = []
+        self.subsets: dict[str, Any] = {}
+        self.segments: list[dict[str, Any]] = []
+        self._ds = None
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def __enter__(self) -> EpisodeWriter:
+        from lerobot.configs.video import RGBEncoderConfig
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        _quiet_libraries()
+        if self.stage_dir.exists():
+            log.info("removing partial output of an earlier, interrupted run: %s", self.stage_dir)
+            shutil.rmtree(self.stage_dir)
+        self.output_dir.parent.mkdir(parents=True, exist_ok=True)
+        has_video = any(f["dtype"] == "video" for f in self.features.values())
+        self._ds = LeRobotDataset.create(
+            repo_id=self.repo_id,
+            fps=self.fps,
+            features=self.features,
+            root=self.stage_dir,
+            robot_type=self.robot_type,
+            use_videos=True,
+            rgb_encoder=RGBEncoderConfig(vcodec=self.vcodec, crf=self.crf),
+            streaming_encoding=has_video,
+        )
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            self._abort()
+            return
+        try:
+            self._ds.finalize()
+            self._write_efm_meta()
+        except BaseException:
+            self._abort()
+            raise
+        self._move_into_place()
+
+    def _abort(self) -> None:
+        # LeRobot's writer finalizes itself on garbage collection, which would write metadata into
+        # (and so recreate) the removed folder later; finalize it now, then remove everything.
+        try:
+            if self._ds is not None:
+                self._ds.writer.cancel_pending_videos()
+                with contextlib.suppress(Exception):
+                    self._ds.finalize()
+        finally:
+            shutil.rmtree(self.stage_dir, ignore_errors=True)
+
+    def _move_into_place(self) -> None:
+        replace_dir(self.stage_dir, self.output_dir)
+        log.info("wrote %d episodes to %s", len(self.episodes), self.output_dir)
+
+    # -- writing ---------------------------------------------------------------------------
+    def add_episode(
+        self,
+        frames: Mapping[str, np.ndarray],
+        task: str | Sequence[str],
+        record: str,
+        metadata: Mapping[str, Any] | None = None,
+        segments: Sequence[Mapping[str, Any]] = (),
+    ) -> int:
+        """Validate and write one episode held in memory; returns its episode index.
+
+        `frames` maps every feature to an array of shape (T, *feature_shape); `task` is one
+        instruction for the whole episode or one per frame. Invalid data raises EpisodeError
+        before anything is written. `segments` are rows of the episode's segment table
+        (e.g. {"level": 0, "start_s": ..., "end_s": ..., "sentence": ...}).
+        """
+        n = check_episode(frames, self.features, record)
+        tasks = [task] * n if isinstance(task, str) else list(task)
+        if len(tasks) != n or not all(isinstance(t, str) and t for t in tasks):
+            raise EpisodeError(f"{record}: need one non-empty task string per frame ({n}), got {len(tasks)}")
+        casted = {k: np.asarray(v, dtype=np.uint8 if self.features[k]["dtype"] == "video" else self.features[k]["dtype"])
+                  for k, v in frames.items()}
+        stream = ({**{k: v[i] for k, v in casted.items()}, "task": tasks[i]} for i in range(n))
+        return self.add_episode_stream(stream, record, metadata, segments, validated=True)
+
+    def add_episode_stream(
+        self,
+        frames: Iterable[Mapping[str, Any]],
+        record: str,
+        metadata: Mapping[str, Any] | None = None,
+        segments: Sequence[Mapping[str, Any]] = (),
+        validated: bool = False,
+    ) -> int:
+        """Write one episode from an iterator of per-frame dicts (every feature plus "task").
+        (`validated`: the frames were already checked whole, by add_episode.)
+
+        Memory stays at one frame (videos are encoded as frames arrive), so an episode may be
+        longer than memory. A frame that fails validation, or an exception raised by the
+        iterator, discards the whole episode (nothing of it is written) and propagates.
+        """
+        index = len(self.episodes)
+        n = 0
+        try:
+            for n, frame in enumerate(frames, start=1):
+                if not validated:
+                    self._check_frame(frame, record, n - 1)
+                self._wait_for_encoder()
+                self._ds.add_frame(dict(frame))
+            if n == 0:
+                raise EpisodeError(f"{record}: empty episode (0 frames)")
+            if n == 1 and any(f["dtype"] == "video" for f in self.features.values()):
+                # LeRobot 0.6.1 fails at finalize (stats shapes / video concatenation) on these.
+                raise EpisodeError(f"{record}: a 1-frame episode with video is not supported by LeRobot 0.6.1")
+            dropped = dict(getattr(self._encoder, "_dropped_frames", {}) or {})
+            if dropped:
+                raise EpisodeError(f"{record}: the video encoder dropped frames {dropped}; nothing was written")
+        except BaseException:
+            if n:
+                self._ds.writer.clear_episode_buffer()
+            raise
+        self._ds.save_episode()
+        self.episodes.append({"episode_index": index, "record": record, "length": n, **(metadata or {})})
+        self.segments.extend({"episode_index": index, **seg} for seg in segments)
+        return index
+
+    def _check_frame(self, frame: Mapping[str, Any], record: str, i: int) -> None:
+        task = frame.get("task")
+        if not isinstance(task, str) or not task:
+            raise EpisodeError(f"{record}: frame {i}: needs a non-empty 'task' string, got {task!r}")
+        for key, spec in self.features.items():
+            if key not in frame:
+                raise EpisodeError(f"{record}: frame {i}: missing key {key!r}")
+            v = frame[key]
+            if spec["dtype"] == "video":
+                if getattr(v, "shape", None) != tuple(spec["shape"]):
+                    raise EpisodeError(f"{record}: frame {i}: {key}: image shape {getattr(v, 'shape', None)}, "
+                                       f"expected {tuple(spec['shape'])}")
+            elif spec["dtype"] in ("float32", "float64") and not np.isfinite(v).all():
+                raise EpisodeError(f"{record}: {key}: non-finite value at frame {i}")
+
+    @property
+    def _encoder(self):
+        return getattr(self._ds.writer, "_streaming_encoder", None)
+
+    def _wait_for_encoder(self) -> None:
+        """Backpressure: LeRobot's streaming encoder drops a frame when its queue is full (made
+        for live recording); offline conversion instead waits until the encoder has room."""
+        enc = self._encoder
+        queues = getattr(enc, "_frame_queues", None) or {}
+        while any(q.full() for q in queues.values()):
+            time.sleep(0.002)
+
+    def set_subsets(self, subsets: dict[str, Any]) -> None:
+        self.subsets = subsets
+
+    def _write_efm_meta(self) -> None:
+        import pandas as pd
+
+        meta = self.stage_dir / EFM_META
+        meta.mkdir(parents=True, exist_ok=True)
+        pd.DataFrame(self.episodes).to_parquet(meta / "episodes.parquet", index=False)
+        if self.segments:
+            pd.DataFrame(self.segments).to_parquet(meta / "segments.parquet", index=False)
+        (meta / "subsets.json").write_text(json.dumps(self.subsets, indent=2, sort_keys=True))
+        (meta / "card.json").write_text(json.dumps(self.card, indent=2, sort_keys=True, default=str))
+
+
+def read_efm_episodes(root: str | Path):
+    """The per-episode records written beside a dataset (a DataFrame), or None for foreign datasets."""
+    import pandas as pd
+
+    path = Path(root) / EFM_META / "episodes.parquet"
+    return pd.read_parquet(path) if path.exists() else None
+
+
+def read_segments(root: str | Path):
+    """The segment table beside a dataset (episode_index, level, start_s, end_s, sentence, ...) or None."""
+    import pandas as pd
+
+    path = Path(root) / EFM_META / "segments.parquet"
+    return pd.read_parquet(path) if path.exists() else None
+
+
+def read_card(root: str | Path) -> dict[str, Any]:
+    path = Path(root) / EFM_META / "card.json"
+    return json.loads(path.read_text()) if path.exists() else {}

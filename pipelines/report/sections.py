@@ -1,0 +1,393 @@
+"""The result sections of the offline report: SHERLock, Video2Skill, RoboGPT / behaviour cloning.
+
+Each reads only what its upstream stage wrote (metrics JSON, CSV, figures, videos) and returns a
+`Section` (HTML and a Markdown summary). A missing file says "not run"; a missing key shows as
+`—`; nothing is computed that the stage did not measure. The paper's numbers come from
+conf/report.yaml `paper_reference` and are always in their own, labelled columns or blocks.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pipelines.report.html import (
+    Html,
+    MediaBudget,
+    dig,
+    esc,
+    figure_png,
+    fmt,
+    img,
+    img_file,
+    mapping,
+    md_table,
+    not_run,
+    note,
+    num,
+    table,
+    videos,
+)
+
+
+@dataclass
+class Section:
+    id: str
+    title: str
+    html: str
+    md: str
+
+
+def load_json(path: Path) -> tuple[Any, str | None]:
+    """(data, None), or (None, why) when the file is missing or not valid JSON."""
+    if not path.is_file():
+        return None, f"no {path}"
+    try:
+        return json.loads(path.read_text()), None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        return None, f"{path}: unreadable JSON ({e})"
+
+
+def pm_text(entry: Any, err: str = "std", scale: float = 1.0, digits: int = 2) -> str | None:
+    """'mean ± err' of a {mean, err, ...} entry, or None when it has no numeric mean."""
+    m = num(dig(entry, "mean"))
+    if m is None:
+        return None
+    e = num(dig(entry, err)) if dig(entry, "n_seeds") != 1 else None  # one seed has no spread
+    return fmt(m * scale, digits) + (f" ± {fmt(e * scale, digits)}" if e is not None else "")
+
+
+def pm_html(entry: Any, err: str = "std", scale: float = 1.0, digits: int = 2) -> Html | None:
+    text = pm_text(entry, err, scale, digits)
+    if text is None:
+        return None
+    n = dig(entry, "n_seeds")
+    return Html(esc(text) + (f' <span class="n">n={esc(n)}</span>' if n is not None else ""))
+
+
+def paper_pm(value: Any, digits: int = 2) -> str | None:
+    """A paper value from conf/report.yaml: a number, or [mean, std/se]."""
+    if isinstance(value, list | tuple) and value and num(value[0]) is not None:
+        return fmt(float(value[0]), digits) + (f" ± {fmt(float(value[1]), digits)}" if len(value) > 1 else "")
+    return fmt(float(value), digits) if num(value) is not None else None
+
+
+def ordered(found: Any, preferred: list[str]) -> list[str]:
+    """Keys of `found` (a dict) in `preferred` order, the rest after them sorted."""
+    keys = list(found) if isinstance(found, dict) else []
+    return [k for k in preferred if k in keys] + sorted(k for k in keys if k not in preferred)
+
+
+def figures(folder: Path, patterns: tuple[str, ...] = ("*.png", "*.gif", "*.jpg"), width: int | None = 620) -> Html:
+    paths = sorted({p for pat in patterns for p in folder.rglob(pat) if p.is_file()})
+    return Html("".join(img_file(p, caption=str(p.relative_to(folder)), width=width) for p in paths))
+
+
+def seconds_note(value: Any) -> Html:
+    if isinstance(value, dict):
+        parts = [f"{k} {fmt(num(v), 1)} s" for k, v in value.items() if num(v) is not None]
+        return note("Stage wall time: " + ", ".join(parts)) if parts else Html("")
+    return note(f"Stage wall time: {fmt(num(value), 1)} s") if num(value) is not None else Html("")
+
+
+# -- SHERLock ---------------------------------------------------------------------------------
+SHERLOCK_ROWS = ["non_hierarchical", "non_hierarchical_with_comment", "gru_change_point", "uniform", "kmeans_k4",
+                 "kmeans_best", "sherlock_gru_without_comment", "sherlock_without_comment", "sherlock_with_comment",
+                 "gru_supervised_segments"]
+ABLATION_ROWS = ["sherlock_with_comment", "sherlock_without_l2", "sherlock_without_cross_decoding",
+                 "sherlock_single_level_decoding", "sherlock_without_low_align_loss", "sherlock_three_levels",
+                 "sherlock_with_comment_64_frames", "sherlock_with_comment_32_frames"]
+CORPUS_LABELS = {"human_corpus": "generated tutorials (human_corpus)", "chess_openings": "chess openings"}
+
+
+def is_ablation(name: str) -> bool:
+    return name in ABLATION_ROWS[1:] or re.fullmatch(r"sherlock_with_comment_\d+_frames", name) is not None
+
+
+def sherlock_section(sherlock_dir: Path, bench_path: Path, paper: dict) -> Section:
+    metrics, why = load_json(sherlock_dir / "metrics.json")
+    body, md = [], ["## SHERLock"]
+    if metrics is None:
+        body.append(not_run("stage sherlock", why or ""))
+        md.append(f"not run ({why})")
+    else:
+        tw = mapping(dig(metrics, "tw_iou"))
+        corpora = ordered(tw, list(CORPUS_LABELS))
+        methods = ordered({m: 1 for c in corpora for m in mapping(tw.get(c)) if not is_ablation(m)}, SHERLOCK_ROWS)
+        ref, vqa = mapping(dig(paper, "table_5_1")), mapping(dig(paper, "table_5_3"))
+        extra = [k for k in ref if k not in methods]  # paper rows without a counterpart here
+        rows, mrows = [], []
+        for m in methods + extra:
+            ours = [pm_html(dig(tw, c, m)) for c in corpora]
+            rows.append([Html(f"<code>{esc(m)}</code>"), *ours, dig(ref, m, "row"),
+                         paper_pm(dig(ref, m, "tw_iou")), paper_pm(dig(vqa, m, "tw_iou"))])
+            if m in methods:
+                mrows.append([m, *[pm_text(dig(tw, c, m)) or "—" for c in corpora]])
+        n = len(corpora)
+        body += ["<h3>Table 5.1 shape: TW-IoU ×100, mean ± std over seeds (test split)</h3>",
+                 table(["method", *[CORPUS_LABELS.get(c, c) for c in corpora], "paper's row", "YouCook2", "TutorialVQA"],
+                       rows, groups=[("", 1, ""), ("this run", n, ""), ("paper, reported (not this run)", 3, "paper")],
+                       col_class=[""] * (n + 1) + ["paper l", "paper", "paper"]),
+                 note(dig(paper, "note") or "")]
+        md += ["TW-IoU ×100, mean ± std (this run):", "", md_table(["method", *corpora], mrows)]
+        abl = mapping(dig(paper, "table_5_2"))
+        names = ordered({m: 1 for c in corpora for m in mapping(tw.get(c)) if is_ablation(m)}, ABLATION_ROWS)
+        names = ["sherlock_with_comment", *names] if names else []
+        acorp = [c for c in corpora if any(is_ablation(m) for m in mapping(tw.get(c)))]
+        if names:
+            arows = [[Html(f"<code>{esc(m)}</code>"), *[pm_html(dig(tw, c, m)) for c in acorp],
+                      dig(abl, m, "row"), paper_pm(dig(abl, m, "tw_iou"))] for m in names]
+            body += ["<h3>Table 5.2 shape: ablations, TW-IoU ×100</h3>",
+                     table(["variant", *[CORPUS_LABELS.get(c, c) for c in acorp], "paper's row", "YouCook2"], arows,
+                           groups=[("", 1, ""), ("this run", len(acorp), ""), ("paper, reported (not this run)", 2, "paper")],
+                           col_class=[""] * (len(acorp) + 1) + ["paper l", "paper"]),
+                     note("This run ablates the with-comment model (first row); the paper's rows name the variant it "
+                          "ablated (w/o comment for most).")]
+        else:
+            body.append(not_run("Table 5.2 ablations", "no ablation entries in metrics.json"))
+        other, block = [], {k: mapping(dig(metrics, k)) for k in ("mof", "boundary_f1")}
+        for m in methods + [x for x in names if x not in methods]:
+            vals = [pm_html(dig(block[k], c, m)) for k in block for c in corpora]
+            if any(vals):
+                other.append([Html(f"<code>{esc(m)}</code>"), *vals])
+        if other:
+            body += ["<h3>Mean over frames and boundary F1 (×100), this run</h3>",
+                     table(["method", *[CORPUS_LABELS.get(c, c) for _ in block for c in corpora]], other,
+                           groups=[("", 1, ""), ("mean over frames", n, ""), ("boundary F1", n, "")])]
+        k = dig(metrics, "kmeans_best_k")
+        if isinstance(k, dict):
+            body.append(note("k-means K chosen on validation, per seed: "
+                             + "; ".join(f"{c}: {v}" for c, v in k.items())))
+        body.append(seconds_note(dig(metrics, "seconds")))
+        figs = figures(sherlock_dir, ("timelines_*.png", "tsne_*.png"))
+        body += ["<h3>Timelines and t-SNE of low-level events</h3>", figs or not_run("figures", "no PNG files")]
+    body += ["<h3>Soft-DTW benchmark (forward + backward, CPU)</h3>", soft_dtw_table(bench_path, md)]
+    return Section("sherlock", "SHERLock", "\n".join(body), "\n\n".join(x for x in md if x))
+
+
+def soft_dtw_table(path: Path, md: list[str]) -> Html:
+    bench, why = load_json(path)
+    cases = dig(bench, "cases")
+    if not isinstance(cases, list) or not cases:
+        return not_run("stage soft_dtw_bench", why or "no cases")
+    impls = ordered({k: 1 for c in cases for k in (mapping(dig(c, "seconds")))}, ["efm"])
+    others = [i for i in impls if i != "efm"]
+    rows = [[dig(c, "batch"), f"{dig(c, 'n')}×{dig(c, 'm')}", dig(c, "dim"),
+             *[fmt(num(dig(c, "seconds", i)), 3) if num(dig(c, "seconds", i)) is not None else None for i in impls],
+             *[(fmt(num(dig(c, "speedup_vs", i)), 2) + "×") if num(dig(c, "speedup_vs", i)) else None for i in others]]
+            for c in cases]
+    head = ["batch", "n×m", "dim", *[f"{i} s" for i in impls], *[f"vs {i}" for i in others]]
+    md += ["", "Soft-DTW benchmark (s, median):", "", md_table(head, rows)]
+    return Html(table(head, rows, left=0) + note(f"torch threads {dig(bench, 'threads')}; ratio = baseline time / efm time."))
+
+
+# -- Video2Skill ------------------------------------------------------------------------------
+V2S_METHODS = ["pnn", "dnn", "de", "pe", "video2skill", "video2skill_random_backbone"]
+HORIZONS = ["step_2", "step_5", "full"]
+
+
+def _epochs(name: str) -> int:
+    m = re.fullmatch(r"epochs_(\d+)", name)
+    return int(m.group(1)) if m else 10**9
+
+
+def video2skill_section(folder: Path, paper: dict, budget: MediaBudget, max_videos: int) -> Section:
+    metrics, why = load_json(folder / "metrics.json")
+    md = ["## Video2Skill"]
+    if metrics is None:
+        md.append(f"not run ({why})")
+        return Section("video2skill", "Video2Skill", not_run("stage video2skill", why or ""), "\n\n".join(x for x in md if x))
+    body = []
+    rmse = mapping(dig(metrics, "dynamics_rmse"))
+    horizons = ordered(rmse, HORIZONS)
+    methods = ordered({m: 1 for h in horizons for m in mapping(rmse.get(h))}, V2S_METHODS)
+    ref = mapping(dig(paper, "table_6_1"))
+    ours_epochs = {e for h in horizons for m in methods for e in (mapping(dig(rmse, h, m)))}
+    epochs = sorted(ours_epochs | {e for m in ref for e in (mapping(dig(ref, m)))}, key=_epochs)
+    rows, mrows = [], []
+    for m in ordered({k: 1 for k in [*methods, *ref]}, V2S_METHODS):
+        for e in epochs:
+            if dig(ref, m, e) is None and not any(dig(rmse, h, m, e) for h in horizons):
+                continue
+            ours = [pm_html(dig(rmse, h, m, e), err="se", digits=4) for h in horizons]
+            theirs = [paper_pm(dig(ref, m, e, h), 4) for h in HORIZONS]
+            rows.append([Html(f"<code>{esc(m)}</code>"), e.replace("epochs_", ""), *ours, *theirs])
+            if e in ours_epochs:
+                mrows.append([m, e, *[pm_text(dig(rmse, h, m, e), err="se", digits=4) or "—" for h in horizons]])
+    if rows:
+        body += ["<h3>Table 6.1 shape: long-horizon dynamics RMSE, mean ± standard error over seeds (lower is better)</h3>",
+                 table(["method", "epochs", *horizons, "2-step", "5-step", "full (180)"], rows,
+                       groups=[("", 2, ""), ("this run", len(horizons), ""),
+                               ("paper, reported (not this run; Franka Kitchen)", 3, "paper")],
+                       left=2, col_class=[""] * (2 + len(horizons)) + ["paper"] * 3),
+                 note(f"RMSE space here: {dig(metrics, 'rmse_space') or 'not recorded'}. "
+                      + (dig(paper, "note") or ""))]
+        md += ["Dynamics RMSE (this run):", "", md_table(["method", "epochs", *horizons], mrows)]
+    else:
+        body.append(not_run("dynamics RMSE", "no dynamics_rmse entries"))
+    for key, title in (("analogy_score", "Unsupervised analogies"), ("zero_shot_dtw", "Zero-shot skills (DTW to experts)")):
+        block = dig(metrics, key)
+        if not isinstance(block, dict):
+            body += [f"<h3>{esc(title)}</h3>", not_run(key, "not in metrics.json")]
+            continue
+        flat = flatten_numbers(block)
+        body += [f"<h3>{esc(title)}</h3>", table(["entry", "value"], [[k, fmt(v, 4)] for k, v in flat]),
+                 note(str(block.get("measures", "")))]
+    body.append(note(dig(paper, "zero_shot") or ""))
+    body.append(seconds_note(dig(metrics, "seconds")))
+    body += ["<h3>Figures and videos</h3>", figures(folder),
+             videos(sorted(folder.rglob("*.mp4")), budget, max_videos)]
+    return Section("video2skill", "Video2Skill", "\n".join(body), "\n\n".join(x for x in md if x))
+
+
+def flatten_numbers(data: Any, prefix: str = "", limit: int = 60) -> list[tuple[str, float]]:
+    """Dotted keys of the numeric leaves of nested dicts (lists are skipped), at most `limit`."""
+    out: list[tuple[str, float]] = []
+    if isinstance(data, dict):
+        for k, v in data.items():
+            key = f"{prefix}.{k}" if prefix else str(k)
+            if num(v) is not None:
+                out.append((key, float(v)))
+            elif isinstance(v, dict):
+                out += flatten_numbers(v, key, limit)
+    return out[:limit]
+
+
+# -- RoboGPT / behaviour cloning --------------------------------------------------------------
+BC_METHODS = ["scratch", "imagenet_frozen", "imagenet_finetuned", "robogpt_2to1", "robogpt_2to18", "robogpt_idm",
+              "expert"]
+
+
+def _demos(name: str) -> int:
+    m = re.fullmatch(r"demos_(\d+)", str(name))
+    return int(m.group(1)) if m else 10**9
+
+
+def bc_section(bc_eval: Path, robogpt: Path, eval_bench: Path, paper: dict, budget: MediaBudget,
+               max_videos: int) -> Section:
+    body, md = [], ["## RoboGPT / behaviour cloning"]
+    metrics, why = load_json(bc_eval / "metrics.json")
+    success = dig(metrics, "bc_success")
+    if not isinstance(success, dict) or not success:
+        body.append(not_run("stage bc_eval", why or "no bc_success in metrics.json"))
+        md.append(f"behaviour cloning: not run ({why or 'no bc_success'})")
+    else:
+        groups = sorted(success, key=_demos)
+        methods = ordered({m: 1 for g in groups for m in mapping(success.get(g))}, BC_METHODS)
+        methods = [m for m in methods if m != "expert"] + (["expert"] if "expert" in methods else [])
+
+        def ci(e: Any) -> str | None:
+            m, lo, hi = (num(dig(e, k)) for k in ("mean", "ci95_low", "ci95_high"))
+            if m is None:
+                return None
+            return f"{100 * m:.1f}" + (f" [{100 * lo:.1f}, {100 * hi:.1f}]" if lo is not None and hi is not None else "")
+
+        rows = [[m, *[x for g in groups for x in (ci(dig(success, g, m)), dig(success, g, m, "n_tasks"),
+                                                    dig(success, g, m, "n_episodes"))]] for m in methods]
+        head = ["method", *[x for _ in groups for x in ("success % [95% CI]", "tasks", "episodes")]]
+        body += ["<h3>Success rate, aggregated over tasks (95% interval)</h3>",
+                 table(head, rows, groups=[("", 1, ""), *[(g.replace("_", " "), 3, "") for g in groups]],
+                       row_class=["ceiling" if m == "expert" else "" for m in methods]),
+                 note("Last row: the scripted expert on the same placements and step limits (the ceiling). "
+                      + str(dig(metrics, "protocol", "ci") or ""))]
+        md += ["Behaviour-cloning success % [95% CI] (this run):", "",
+               md_table(["method", *groups], [[m, *[ci(dig(success, g, m)) or "—" for g in groups]] for m in methods])]
+        body.append(per_task_tables(bc_eval / "per_task.csv"))
+        body.append(seconds_note(dig(metrics, "seconds")))
+    rollouts = sorted((bc_eval / "videos").glob("*.mp4"), key=lambda p: (not p.name.startswith("expert"), p.name))
+    body += [figures(bc_eval, ("*.png", "*.gif")), videos(rollouts, budget, max_videos)]  # expert's video first
+    body += ["<h3>RoboGPT pretraining</h3>", robogpt_block(robogpt, md)]
+    body += ["<h3>Evaluation-harness throughput</h3>", eval_bench_block(eval_bench)]
+    refs = dig(paper, "points") or []
+    if refs:
+        body += ["<h3>Reference points from the paper and peers (not this run)</h3>",
+                 table(["what", "reported", "source"], [[dig(r, "what"), dig(r, "value"), dig(r, "source")] for r in refs],
+                       left=3, col_class=["paper"] * 3)]
+    return Section("robot", "RoboGPT / behaviour cloning", "\n".join(body), "\n\n".join(x for x in md if x))
+
+
+def per_task_tables(path: Path) -> Html:
+    """Per demos count: task × method mean success % over training seeds, from per_task.csv."""
+    if not path.is_file():
+        return not_run("per-task success", f"no {path}")
+    cells: dict[tuple[str, str, str], list[float]] = {}
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            try:
+                cells.setdefault((r["demos"], r["method"], r["task"]), []).append(float(r["success"]))
+            except (KeyError, TypeError, ValueError):
+                continue  # a malformed row shows as a missing cell, the rest still renders
+    expert = {t: v for (d, m, t), v in cells.items() if m == "expert"}
+    out = []
+    for d in sorted({d for d, m, _ in cells if m != "expert"}, key=lambda x: int(x) if x.isdigit() else 10**9):
+        methods = ordered({m: 1 for dd, m, _ in cells if dd == d and m != "expert"}, BC_METHODS)
+        tasks = sorted({t for dd, m, t in cells if dd == d and m != "expert"})
+        rows = [[t, *[cells.get((d, m, t)) for m in methods], expert.get(t)] for t in tasks]
+        rows = [[r[0], *[(f"{100 * sum(v) / len(v):.0f}" + (f" (n={len(v)})" if len(v) > 1 else "")) if v else None
+                         for v in r[1:]]] for r in rows]
+        out += [f"<h3>Success % per task, {esc(d)} demo(s) (mean over training seeds)</h3>",
+                table(["task", *methods, "expert"], rows, col_class=[""] * (len(methods) + 1) + ["expert"])]
+    return Html("\n".join(out) if out else not_run("per-task success", "per_task.csv has no rows"))
+
+
+def robogpt_block(folder: Path, md: list[str]) -> Html:
+    metrics, why = load_json(folder / "metrics.json")
+    block = dig(metrics, "robogpt")
+    curves = sorted(folder.glob("curve_*.csv")) if folder.is_dir() else []
+    if not isinstance(block, dict) and not curves:
+        md.append(f"RoboGPT pretraining: not run ({why})")
+        return not_run("stage robogpt", why or "")
+    out = []
+    if isinstance(block, dict):
+        variants = [k for k, v in block.items() if isinstance(v, dict)]
+        cols = ["best_val_mse", "best_epoch", "final_train_mse", "epochs", "n_future", "train_seconds"]
+        rows = [[v, *[fmt(dig(block, v, c), 5) if isinstance(dig(block, v, c), float) else dig(block, v, c)
+                      for c in cols]] for v in variants]
+        out.append(table(["variant", *cols], rows))
+        if "dataset" in block:
+            out.append(note(f"pretrained on dataset {block.get('dataset')}: {block.get('n_train_episodes', '?')} "
+                            f"training / {block.get('n_val_episodes', '?')} validation episodes"))
+        out.append(seconds_note(block.get("seconds")))
+        md += ["", "RoboGPT best validation MSE: "
+               + ", ".join(f"{v} {fmt(dig(block, v, 'best_val_mse'), 5)}" for v in variants)]
+    if curves:
+        out.append(img(curve_figure(curves), "pretraining curves", "train / validation MSE per epoch (curve_*.csv)"))
+    out.append(figures(folder, ("*.png",)))
+    return Html("\n".join(out))
+
+
+def curve_figure(paths: list[Path]) -> bytes:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3), sharex=True)
+    for p in paths:
+        with open(p, newline="") as f:
+            rows = list(csv.DictReader(f))
+        name = p.stem.removeprefix("curve_")
+        for ax, col in zip(axes, ("train_mse", "val_mse"), strict=True):
+            pts = [(float(r["epoch"]), float(r[col])) for r in rows if r.get(col) not in (None, "")]
+            if pts:
+                ax.plot(*zip(*pts, strict=True), marker="o", ms=3, label=name)
+    for ax, title in zip(axes, ("training MSE", "validation MSE"), strict=True):
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("epoch")
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=8)
+    return figure_png(fig)
+
+
+def eval_bench_block(path: Path) -> Html:
+    data, why = load_json(path)
+    block = dig(data, "eval_bench")
+    if not isinstance(block, dict):
+        return not_run("stage eval_bench", why or "no eval_bench key")
+    rows = [[k, fmt(v, 3) if isinstance(v, float) else json.dumps(v) if isinstance(v, list | dict) else v]
+            for k, v in block.items()]
+    return Html(table(["measure", "value"], rows))

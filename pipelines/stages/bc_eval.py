@@ -1,0 +1,207 @@
+"""DVC stage `bc_eval`: rendered Metaworld evaluation of every BC checkpoint and the scripted expert.
+
+Needs: checkpoints/bc (stage bc), datasets/metaworld_demos (for the demos' placements and
+durations), conf/bc_eval.yaml, conf/bc.yaml. Writes reports/bc_eval/:
+    metrics.json   bc_success.demos_<n>.<method> = {mean, ci95_low, ci95_high, n_tasks, n_episodes}
+                   (`expert` = the scripted ceiling on the same placements), per-task success, protocol
+    runs/demos_<n>/<method>/<task>/seed_<s>.json   one metrics file per (task, demos, method, seed)
+    per_task.csv, per_episode.csv, success.png (like Fig. 7.5/7.6), per_task.png, videos/*.mp4
+    efm stage bc_eval
+    efm stage bc_eval --shard 3/8     # one block of the job grid (an array-job task); a later
+                                      # `efm stage bc_eval` merges the shards and runs what is missing
+
+Evaluation placements (MT1 seed `env_seed`, placements first_placement..+episodes-1) are checked
+disjoint from every demonstration's placement. 95% intervals: stratified bootstrap over episodes
+within tasks (tasks fixed), of the mean over tasks of per-task success.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from models.atomic_io import atomic_file, write_atomic
+from pipelines.config import ConfigError, Outputs, as_outputs, load_stage_config, stage_output
+from pipelines.data.bc_grid import jobs_of, policy_dir
+from pipelines.data.lerobot_writer import read_efm_episodes
+from pipelines.data.shards import Shard
+from pipelines.evaluation.metaworld_eval import EvalJob, MetaworldEvaluator
+
+log = logging.getLogger(__name__)
+
+
+def eval_placements(cfg: dict, demo_placements: dict[str, set[int]]) -> list[int]:
+    placements = list(range(cfg["first_placement"], cfg["first_placement"] + cfg["episodes"]))
+    if placements[-1] >= 50:
+        raise ConfigError(f"conf/bc_eval.yaml: placements up to {placements[-1]}; MT1 has 50 (0..49)")
+    for task, used in demo_placements.items():
+        if used & set(placements):
+            raise ConfigError(f"conf/bc_eval.yaml: evaluation placements {sorted(used & set(placements))} of "
+                              f"{task} were demonstration placements")
+    return placements
+
+
+def step_limits(cfg: dict, episodes, tasks: list[str]) -> dict[str, int]:
+    """Per task: max_steps, or `time_limit_factor` x the longest expert demonstration (capped)."""
+    limits = {}
+    for t in tasks:
+        if cfg["time_limit_factor"] is None:
+            limits[t] = cfg["max_steps"]
+            continue
+        ok = episodes[(episodes["task"] == t) & episodes["success"]]
+        longest = int(ok["first_success_step"].max()) + 1 if len(ok) else cfg["max_steps"]
+        limits[t] = min(cfg["max_steps"], math.ceil(cfg["time_limit_factor"] * longest))
+    return limits
+
+
+def bootstrap_ci(per_task: list[np.ndarray], n: int, level: float, seed: int) -> tuple[float, float, float]:
+    """(mean, low, high) of the mean over tasks of per-task success; episodes resampled within tasks."""
+    rng = np.random.default_rng(seed)
+    mean = float(np.mean([x.mean() for x in per_task]))
+    boots = np.mean([rng.choice(x, (n, len(x))).mean(1) for x in per_task], axis=0)  # (n,)
+    lo, hi = np.quantile(boots, [(1 - level) / 2, 1 - (1 - level) / 2])
+    return mean, float(lo), float(hi)
+
+
+def shards_dir(output: Path) -> Path:
+    return output.parent / f".{output.name}.shards"
+
+
+def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None = None) -> dict[str, Any]:
+    """The stage; with `shard` (K/N), only that block of the job grid, written to the shards folder
+    for a later unsharded run to merge (which runs any shard still missing)."""
+    outputs = as_outputs(outputs)
+    output = outputs.main
+    t0 = time.time()
+    output = Path(output)
+    bc = load_stage_config("bc", cfg.get("profile"))
+    root = stage_output(bc["dataset"])
+    episodes = read_efm_episodes(root)
+    if episodes is None:
+        raise ConfigError(f"{root}: no meta/efm/episodes.parquet (placements of the demonstrations)")
+    tasks = sorted(set(bc["tasks_1_demo"]) | set(bc["tasks_3_demos"]))
+    demo_pl = {t: set(episodes.loc[episodes["task"] == t, "placement"].astype(int)) for t in tasks}
+    placements = eval_placements(cfg, demo_pl)
+    limits = step_limits(cfg, episodes, tasks)
+    ckpts = stage_output("checkpoints") / "bc"
+    camera = bc["camera"].rsplit(".", 1)[-1]
+    size = tuple(json.loads((root / "meta" / "info.json").read_text())["features"][bc["camera"]]["shape"][:2])
+    video_task = cfg["video_task"] or tasks[0]
+    chunks = [placements[i: i + cfg["lockstep"]] for i in range(0, len(placements), cfg["lockstep"])]
+    jobs = []
+    for t in tasks:  # the scripted expert: the ceiling, on the same placements and limits
+        for c in chunks:
+            jobs.append(EvalJob(f"expert:{t}", t, c, limits[t], [c[0]] if t == video_task and c is chunks[0] else [],
+                                {"demos": 0, "method": "expert", "seed": 0}, camera, size))
+    for j in jobs_of(bc):
+        folder = policy_dir(ckpts, j["demos"], j["method"], j["task"], j["seed"])
+        if not (folder / "meta.json").exists():
+            raise FileNotFoundError(f"{folder}: no checkpoint (run stage bc first)")
+        want_video = j["task"] == video_task and j["demos"] in cfg["video_demos"] and j["seed"] == bc["seeds"][0]
+        for c in chunks:
+            jobs.append(EvalJob(str(folder), j["task"], c, limits[j["task"]],
+                                [c[0]] if want_video and c is chunks[0] else [],
+                                {"demos": j["demos"], "method": j["method"], "seed": j["seed"]}, camera, size))
+    log.info("bc_eval: %d jobs, %d episodes, placements %s, step limits %s", len(jobs),
+             sum(len(j.placements) for j in jobs), placements, limits)
+    evaluator = MetaworldEvaluator(cfg["env_seed"], cfg["workers"])
+    if shard is not None:
+        folder = evaluator.run_shard(jobs, shard, shards_dir(output), desc="metaworld rollouts")
+        log.info("bc_eval: wrote shard %d/%d to %s; run the stage without --shard to merge", shard.index,
+                 shard.count, folder)
+        return {"shard": str(folder)}
+    results = evaluator.run(jobs, desc="metaworld rollouts", shards_dir=shards_dir(output))
+    output.mkdir(parents=True, exist_ok=True)
+    _write_videos(results, output / "videos", fps=cfg["video_fps"])
+    metrics = aggregate(results, bc, cfg)
+    metrics["protocol"] = {"placements": placements, "step_limits": limits, "env_seed": cfg["env_seed"],
+                           "camera": camera, "resolution": list(size), "episodes_per_policy": len(placements),
+                           "ci": f"stratified bootstrap over episodes within tasks, {cfg['bootstrap']} resamples"}
+    metrics["seconds"] = round(time.time() - t0, 1)
+    _write_runs(results, output / "runs")
+    _write_csv(results, output)
+    write_atomic(output / "metrics.json", json.dumps(metrics, indent=2))
+    from pipelines.report.bc_figures import per_task_figure, success_figure
+
+    success_figure(metrics, output / "success.png")
+    per_task_figure(metrics, output / "per_task.png")
+    shutil.rmtree(shards_dir(output), ignore_errors=True)
+    log.info("bc_eval: %s", json.dumps(metrics["bc_success"]))
+    return metrics
+
+
+def aggregate(results: list[dict], bc: dict, cfg: dict) -> dict[str, Any]:
+    out: dict[str, Any] = {"bc_success": {}, "per_task": {}}
+    for n, tasks in ((1, bc["tasks_1_demo"]), (3, bc["tasks_3_demos"])):
+        group = f"demos_{n}"
+        methods = sorted({r["method"] for r in results if r["demos"] == n}) + ["expert"]
+        for m in methods:
+            rs = [r for r in results if r["method"] == m and (m == "expert" or r["demos"] == n) and r["task"] in tasks]
+            per_task = [np.array([r["success"] for r in rs if r["task"] == t], float) for t in tasks]
+            mean, lo, hi = bootstrap_ci(per_task, cfg["bootstrap"], cfg["ci_level"], cfg["bootstrap_seed"])
+            out["bc_success"].setdefault(group, {})[m] = {
+                "mean": round(mean, 4), "ci95_low": round(lo, 4), "ci95_high": round(hi, 4),
+                "n_tasks": len(tasks), "n_episodes": len(rs)}
+            out["per_task"].setdefault(group, {})[m] = {t: round(float(x.mean()), 4) for t, x in zip(tasks, per_task,
+                                                                                                  strict=True)}
+            out.setdefault("mean_return", {}).setdefault(group, {})[m] = round(float(np.mean([r["return"] for r in rs])), 2)
+    return out
+
+
+def _write_runs(results: list[dict], folder: Path) -> None:
+    groups: dict[tuple, list[dict]] = {}
+    for r in results:
+        groups.setdefault((r["demos"], r["method"], r["task"], r["seed"]), []).append(r)
+    for (n, m, t, s), rs in groups.items():
+        path = folder / (f"expert/{t}.json" if m == "expert" else f"demos_{n}/{m}/{t}/seed_{s}.json")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({
+            "task": t, "demos": n, "method": m, "seed": s, "success": float(np.mean([r["success"] for r in rs])),
+            "mean_return": float(np.mean([r["return"] for r in rs])),
+            "episodes": [{k: v for k, v in r.items() if k != "video"} for r in rs]}, indent=1))
+
+
+def _write_csv(results: list[dict], output: Path) -> None:
+    cols = ["demos", "method", "task", "seed", "placement", "success", "first_success_step", "return", "steps",
+            "max_steps"]
+    with open(output / "per_episode.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(results)
+    groups: dict[tuple, list[dict]] = {}
+    for r in results:
+        groups.setdefault((r["demos"], r["method"], r["task"], r["seed"]), []).append(r)
+    with open(output / "per_task.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["demos", "method", "task", "seed", "success", "n_episodes", "mean_return"])
+        for (n, m, t, s), rs in sorted(groups.items()):
+            w.writerow([n, m, t, s, round(float(np.mean([r["success"] for r in rs])), 4), len(rs),
+                        round(float(np.mean([r["return"] for r in rs])), 2)])
+
+
+def _write_videos(results: list[dict], folder: Path, fps: int) -> None:
+    import av
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for r in results:
+        frames = r.pop("video", None)
+        if frames is None:
+            continue
+        name = "expert" if r["method"] == "expert" else f"demos_{r['demos']}_{r['method']}"
+        path = folder / f"{name}_{r['task']}_placement_{r['placement']}.mp4"
+        with atomic_file(path) as tmp, av.open(str(tmp), "w", format="mp4") as out:
+            stream = out.add_stream("libx264", rate=fps)
+            stream.width, stream.height, stream.pix_fmt = frames.shape[2], frames.shape[1], "yuv420p"
+            for img in frames:
+                for packet in stream.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
+                    out.mux(packet)
+            for packet in stream.encode():
+                out.mux(packet)

@@ -1,0 +1,146 @@
+"""DVC stage `robogpt`: pretrain RoboGPT's future predictors ("2 in 1 out", "2 in 18 out").
+
+Needs: a video dataset (conf/robogpt.yaml `dataset`; the default is the action-free
+datasets/metaworld_videos, whose tasks are disjoint from the behaviour-cloning tasks) and the
+packaged MiniLM text encoder. Writes checkpoints/robogpt/<variant>/{best,last}/ and
+reports/robogpt/: metrics.json, curve_<variant>.csv (epoch, train_mse, val_mse),
+samples_<variant>.png (input, predicted and true frames of validation windows).
+    efm stage robogpt
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from models.encoders import TextEncoder, TextEncoderConfig
+from models.robogpt import RoboGPTConfig
+from models.robogpt_training import WindowSampler, load_robogpt, train_robogpt
+from models.train_engine import is_main_process, launched
+from pipelines.config import ConfigError, Outputs, as_outputs, load_stage_config, stage_output
+from pipelines.data.episode_arrays import load_episodes
+from pipelines.job_pool import n_workers, spawn_pool
+
+log = logging.getLogger(__name__)
+
+
+def split_episodes(n: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
+    """Seeded split of episode positions into (train, val); val has at least one episode."""
+    order = np.random.default_rng(seed).permutation(n)
+    n_val = max(1, int(round(n * val_fraction)))
+    return sorted(order[n_val:].tolist()), sorted(order[:n_val].tolist())
+
+
+def check_no_bc_tasks(tasks: set[str], profile: str | None) -> None:
+    from pipelines.evaluation.metaworld_env import task_sentences
+
+    bc = load_stage_config("bc", profile)
+    sentences = task_sentences()
+    bc_sentences = {sentences[t] for t in [*bc["tasks_1_demo"], *bc["tasks_3_demos"]]}
+    leaked = sorted(tasks & bc_sentences)
+    if leaked:
+        raise ConfigError(f"conf/robogpt.yaml: the pretraining dataset holds behaviour-cloning tasks {leaked}")
+
+
+def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
+    outputs = as_outputs(outputs)
+    output = outputs.main
+    t_start = time.time()
+    torch.set_num_threads(cfg["threads"] or torch.get_num_threads())
+    output = Path(output)
+    root = stage_output(cfg["dataset"])
+    size = cfg["model"]["image_size"]
+    episodes = load_episodes(root, cfg["camera"], size, desc=f"decoding {cfg['dataset']}")
+    check_no_bc_tasks({e.task for e in episodes}, cfg.get("profile"))
+    texts = TextEncoder(TextEncoderConfig(name=cfg["text_encoder"])).encode(sorted({e.task for e in episodes}))
+    text_of = dict(zip(sorted({e.task for e in episodes}), texts["pooled"].numpy(), strict=True))
+    tr, va = split_episodes(len(episodes), cfg["val_fraction"], cfg["seed"])
+    log.info("robogpt: %d train / %d validation episodes of %s (%d frames at %dx%d)", len(tr), len(va), root,
+             sum(len(e.frames) for e in episodes), size, size)
+    ckpt_root = outputs.checkpoints
+    main = is_main_process()  # under `accelerate launch` every process trains, the main one writes
+    if main:
+        output.mkdir(parents=True, exist_ok=True)
+    metrics: dict[str, Any] = {"dataset": cfg["dataset"], "n_train_episodes": len(tr), "n_val_episodes": len(va)}
+    samplers, jobs = {}, []
+    for name, overrides in cfg["variants"].items():
+        mcfg = RoboGPTConfig(**{**cfg["model"], **overrides, "text_dim": texts["pooled"].shape[1]})
+        train = WindowSampler([episodes[i].frames for i in tr], [text_of[episodes[i].task] for i in tr],
+                              mcfg.n_past, mcfg.n_future)
+        val = WindowSampler([episodes[i].frames for i in va], [text_of[episodes[i].task] for i in va],
+                            mcfg.n_past, mcfg.n_future)
+        samplers[name] = val
+        jobs.append((name, mcfg, train, val, str(ckpt_root / name), cfg))
+    # the variants are independent: one process each (one torch thread), unless launched data-parallel
+    workers = 1 if launched() else min(n_workers(cfg.get("workers", 0)), len(jobs))
+    if workers > 1:
+        with spawn_pool(workers) as pool:
+            results = dict(pool.map(_train_variant, jobs))
+    else:
+        results = dict(map(_train_variant, jobs))
+    for name, mcfg, *_ in jobs:
+        result = results[name]
+        hist = result["history"]
+        if main:
+            with open(output / f"curve_{name}.csv", "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=["epoch", "train_mse", "val_mse"], extrasaction="ignore")
+                w.writeheader()
+                w.writerows(hist)
+        best_epoch = int(np.argmin([h["val_mse"] for h in hist])) + 1
+        metrics[name] = {"best_val_mse": round(result["best_val_mse"], 6), "best_epoch": best_epoch,
+                         "final_train_mse": round(hist[-1]["train_mse"], 6), "epochs": len(hist),
+                         "n_future": mcfg.n_future, "train_seconds": round(sum(h["seconds"] for h in hist), 1)}
+        if main:
+            sample_figure(ckpt_root / name / "best", samplers[name], output / f"samples_{name}.png", cfg["seed"])
+    log.info("robogpt: %d variant(s) trained in %d process(es)", len(jobs), workers)
+    metrics["seconds"] = round(time.time() - t_start, 1)
+    if main:
+        (output / "metrics.json").write_text(json.dumps({"robogpt": metrics}, indent=2))
+    log.info("robogpt: %s", metrics)
+    return metrics
+
+
+def _train_variant(job: tuple) -> tuple[str, dict]:
+    name, mcfg, train, val, ckpt, cfg = job
+    torch.set_num_threads(cfg["threads"] or torch.get_num_threads())
+    return name, train_robogpt(mcfg, train, val, ckpt, cfg["epochs"], cfg["steps_per_epoch"], cfg["batch_size"],
+                               cfg["lr"], cfg["weight_decay"], cfg["max_decoded_frames"], cfg["val_windows"],
+                               cfg["seed"], desc=name,
+                               extra_meta={"variant": name, "dataset": str(cfg["dataset"]), "camera": cfg["camera"],
+                                           "text_encoder": cfg["text_encoder"]})
+
+
+def sample_figure(ckpt: Path, val: WindowSampler, path: Path, seed: int, n: int = 4) -> None:
+    """Rows of validation windows: the K inputs, then predicted | true for up to 6 future frames."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    model, _ = load_robogpt(ckpt)
+    rng = np.random.default_rng(seed + 7)
+    b = val.batch(rng, n)
+    with torch.no_grad():
+        pred = model.decoder(model.predict(b["past"], b["text"]).flatten(0, 1)).view_as(b["future"])
+    shown = np.unique(np.linspace(0, b["future"].shape[1] - 1, min(6, b["future"].shape[1])).astype(int))
+    cols = b["past"].shape[1] + 2 * len(shown)
+    fig, axes = plt.subplots(n, cols, figsize=(1.3 * cols, 1.4 * n), squeeze=False)
+    for r in range(n):
+        images = [(b["past"][r, k], f"in t-{b['past'].shape[1] - 1 - k}") for k in range(b["past"].shape[1])]
+        for j in shown:
+            images += [(pred[r, j], f"pred t+{j + 1}"), (b["future"][r, j], f"true t+{j + 1}")]
+        for c, (img, title) in enumerate(images):
+            axes[r, c].imshow(img.permute(1, 2, 0).clamp(0, 1).numpy())
+            axes[r, c].set_axis_off()
+            if r == 0:
+                axes[r, c].set_title(title, fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
