@@ -1,26 +1,31 @@
 # The efm pipeline. Stage paths come from conf/paths.yaml; settings from conf/<stage>.yaml plus the
-# active profile (conf/profile.yaml). Run with ./run.sh repro (or `dvc repro` inside .venv).
+# active profile's overlay, conf/profiles/${profile}.yaml (the profile is named in conf/profile.yaml;
+# only that overlay is tracked, so editing another profile leaves these stages up to date).
+# deps: every project module the stage module imports (transitively, tests/test_dvc_deps.py checks
+# it), the conf files it reads, and its input data. Run with ./run.sh repro (or `dvc repro` in .venv).
 vars:
   - conf/paths.yaml
+  - conf/profile.yaml
   - conf/human_corpus.yaml:input
   - conf/embeddings.yaml:datasets
-
 stages:
   metaworld_demos:
     cmd: efm stage metaworld_demos
     deps:
-      - pipelines/metaworld_demos.py
-      - pipelines/metaworld_env.py
-      - pipelines/lerobot_writer.py
-      - pipelines/demo_subsets.py
+      - models/atomic_io.py
+      - pipelines/config.py
+      - pipelines/data/demo_subsets.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/evaluation/expert_demos.py
+      - pipelines/evaluation/metaworld_env.py
+      - pipelines/job_pool.py
+      - pipelines/stages/metaworld_demos.py
       - conf/metaworld_tasks.yaml
     params:
       - conf/profile.yaml:
           - profile
       - conf/metaworld_demos.yaml:
-      - conf/profiles/smoke.yaml:
-          - metaworld_demos
-      - conf/profiles/paper.yaml:
+      - conf/profiles/${profile}.yaml:
           - metaworld_demos
     outs:
       - ${paths.datasets}/metaworld_demos
@@ -28,15 +33,16 @@ stages:
   procedural_corpus:
     cmd: efm stage procedural_corpus
     deps:
-      - pipelines/procedural_corpus.py
-      - pipelines/procedural_scenes.py
+      - models/atomic_io.py
+      - pipelines/config.py
+      - pipelines/data/procedural_scenes.py
+      - pipelines/job_pool.py
+      - pipelines/stages/procedural_corpus.py
     params:
       - conf/profile.yaml:
           - profile
       - conf/procedural_corpus.yaml:
-      - conf/profiles/smoke.yaml:
-          - procedural_corpus
-      - conf/profiles/paper.yaml:
+      - conf/profiles/${profile}.yaml:
           - procedural_corpus
     outs:
       - ${paths.procedural_corpus}
@@ -44,23 +50,29 @@ stages:
   human_corpus:
     cmd: efm stage human_corpus
     deps:
-      - pipelines/human_corpus.py
-      - pipelines/ingest/youcook2.py
+      - models/atomic_io.py
+      - pipelines/config.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/shards.py
+      - pipelines/ingest/chess_board.py
+      - pipelines/ingest/chess_openings.py
+      - pipelines/ingest/common.py
+      - pipelines/ingest/d4rl.py
+      - pipelines/ingest/mcap_logs.py
+      - pipelines/ingest/minari_dir.py
+      - pipelines/ingest/sharded.py
       - pipelines/ingest/ssv2.py
       - pipelines/ingest/video_frames.py
-      - pipelines/ingest/sharded.py
-      - pipelines/shards.py
-      - pipelines/ingest/common.py
-      - pipelines/lerobot_writer.py
+      - pipelines/ingest/youcook2.py
+      - pipelines/job_pool.py
+      - pipelines/stages/human_corpus.py
       - ${input.annotations}
       - ${input.video_dir}
     params:
       - conf/profile.yaml:
           - profile
       - conf/human_corpus.yaml:
-      - conf/profiles/smoke.yaml:
-          - human_corpus
-      - conf/profiles/paper.yaml:
+      - conf/profiles/${profile}.yaml:
           - human_corpus
     outs:
       - ${paths.datasets}/human_corpus
@@ -68,17 +80,19 @@ stages:
   chess_openings:
     cmd: efm stage chess_openings
     deps:
-      - pipelines/ingest/chess_openings.py
+      - models/atomic_io.py
+      - pipelines/config.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/shards.py
       - pipelines/ingest/chess_board.py
+      - pipelines/ingest/chess_openings.py
       - pipelines/ingest/common.py
-      - pipelines/lerobot_writer.py
+      - pipelines/stages/chess_openings.py
     params:
       - conf/profile.yaml:
           - profile
       - conf/chess_openings.yaml:
-      - conf/profiles/smoke.yaml:
-          - chess_openings
-      - conf/profiles/paper.yaml:
+      - conf/profiles/${profile}.yaml:
           - chess_openings
     outs:
       - ${paths.datasets}/chess_openings
@@ -88,16 +102,18 @@ stages:
     do:
       cmd: efm stage embeddings --item ${item}
       deps:
-        - pipelines/embeddings.py
+        - models/atomic_io.py
         - models/encoders.py
+        - pipelines/config.py
+        - pipelines/data/lerobot_writer.py
+        - pipelines/data/v3_layout.py
+        - pipelines/stages/embeddings.py
         - ${paths.datasets}/${item}
       params:
         - conf/profile.yaml:
             - profile
         - conf/embeddings.yaml:
-        - conf/profiles/smoke.yaml:
-            - embeddings
-        - conf/profiles/paper.yaml:
+        - conf/profiles/${profile}.yaml:
             - embeddings
       outs:
         - ${paths.embeddings}/${item}
@@ -105,13 +121,14 @@ stages:
   soft_dtw_bench:
     cmd: efm stage soft_dtw_bench
     deps:
-      - pipelines/soft_dtw_bench.py
       - models/soft_dtw.py
+      - pipelines/config.py
+      - pipelines/stages/soft_dtw_bench.py
     params:
       - conf/profile.yaml:
           - profile
       - conf/soft_dtw_bench.yaml:
-      - conf/profiles/smoke.yaml:
+      - conf/profiles/${profile}.yaml:
           - soft_dtw_bench
     metrics:
       - ${paths.soft_dtw_bench}:
@@ -120,16 +137,22 @@ stages:
   sherlock:
     cmd: efm stage sherlock
     deps:
-      - pipelines/sherlock.py
-      - pipelines/sherlock_figures.py
-      - pipelines/event_data.py
-      - pipelines/segmentation_metrics.py
-      - models/sherlock.py
-      - models/train_engine.py
+      - models/atomic_io.py
       - models/checkpoint_io.py
-      - models/sherlock_training.py
+      - models/event_video.py
       - models/segmentation_baselines.py
+      - models/segmentation_metrics.py
+      - models/sherlock.py
+      - models/sherlock_training.py
       - models/soft_dtw.py
+      - models/train_engine.py
+      - pipelines/config.py
+      - pipelines/data/event_data.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/v3_layout.py
+      - pipelines/job_pool.py
+      - pipelines/report/sherlock_figures.py
+      - pipelines/stages/sherlock.py
       - ${paths.datasets}/human_corpus
       - ${paths.datasets}/chess_openings
       - ${paths.embeddings}/human_corpus
@@ -139,9 +162,7 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/sherlock.yaml:
-      - conf/profiles/smoke.yaml:
-          - sherlock
-      - conf/profiles/paper.yaml:
+      - conf/profiles/${profile}.yaml:
           - sherlock
     outs:
       - ${paths.checkpoints}/sherlock
@@ -161,10 +182,14 @@ stages:
   metaworld_videos:
     cmd: efm stage metaworld_videos
     deps:
-      - pipelines/metaworld_videos.py
-      - pipelines/metaworld_demos.py
-      - pipelines/metaworld_env.py
-      - pipelines/lerobot_writer.py
+      - models/atomic_io.py
+      - pipelines/config.py
+      - pipelines/data/demo_subsets.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/evaluation/expert_demos.py
+      - pipelines/evaluation/metaworld_env.py
+      - pipelines/job_pool.py
+      - pipelines/stages/metaworld_videos.py
       - conf/metaworld_tasks.yaml
     params:
       - conf/profile.yaml:
@@ -173,32 +198,40 @@ stages:
       - conf/bc.yaml:
           - tasks_1_demo
           - tasks_3_demos
-      - conf/profiles/smoke.yaml:
+      - conf/profiles/${profile}.yaml:
           - metaworld_videos
-      - conf/profiles/paper.yaml:
-          - metaworld_videos
+          - bc
     outs:
       - ${paths.datasets}/metaworld_videos
 
   robogpt:
     cmd: efm stage robogpt
     deps:
-      - pipelines/robogpt.py
-      - pipelines/episode_arrays.py
-      - models/robogpt.py
-      - models/train_engine.py
-      - models/robogpt_training.py
+      - models/atomic_io.py
       - models/checkpoint_io.py
       - models/encoders.py
+      - models/robogpt.py
+      - models/robogpt_training.py
+      - models/train_engine.py
+      - pipelines/config.py
+      - pipelines/data/episode_arrays.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/v3_layout.py
+      - pipelines/evaluation/metaworld_env.py
+      - pipelines/job_pool.py
+      - pipelines/stages/robogpt.py
+      - conf/metaworld_tasks.yaml
       - ${paths.datasets}/metaworld_videos
     params:
       - conf/profile.yaml:
           - profile
       - conf/robogpt.yaml:
-      - conf/profiles/smoke.yaml:
+      - conf/bc.yaml:
+          - tasks_1_demo
+          - tasks_3_demos
+      - conf/profiles/${profile}.yaml:
           - robogpt
-      - conf/profiles/paper.yaml:
-          - robogpt
+          - bc
     outs:
       - ${paths.checkpoints}/robogpt
     metrics:
@@ -223,15 +256,25 @@ stages:
   bc:
     cmd: efm stage bc
     deps:
-      - pipelines/bc.py
-      - pipelines/episode_arrays.py
-      - pipelines/demo_subsets.py
+      - models/atomic_io.py
       - models/bc_policy.py
-      - models/train_engine.py
       - models/bc_training.py
-      - models/robogpt.py
-      - models/policy_runner.py
       - models/checkpoint_io.py
+      - models/encoders.py
+      - models/robogpt.py
+      - models/robogpt_training.py
+      - models/train_engine.py
+      - pipelines/config.py
+      - pipelines/data/bc_grid.py
+      - pipelines/data/demo_subsets.py
+      - pipelines/data/episode_arrays.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/v3_layout.py
+      - pipelines/evaluation/metaworld_env.py
+      - pipelines/evaluation/policy_runner.py
+      - pipelines/job_pool.py
+      - pipelines/stages/bc.py
+      - conf/metaworld_tasks.yaml
       - ${paths.datasets}/metaworld_demos
       - ${paths.checkpoints}/robogpt
     params:
@@ -240,10 +283,9 @@ stages:
       - conf/bc.yaml:
       - conf/robogpt.yaml:
           - model
-      - conf/profiles/smoke.yaml:
+      - conf/profiles/${profile}.yaml:
           - bc
-      - conf/profiles/paper.yaml:
-          - bc
+          - robogpt
     outs:
       - ${paths.checkpoints}/bc
     metrics:
@@ -253,12 +295,24 @@ stages:
   bc_eval:
     cmd: efm stage bc_eval
     deps:
-      - pipelines/bc_eval.py
-      - pipelines/bc_figures.py
-      - pipelines/metaworld_eval.py
-      - pipelines/shards.py
-      - pipelines/metaworld_env.py
-      - models/policy_runner.py
+      - models/atomic_io.py
+      - models/bc_policy.py
+      - models/checkpoint_io.py
+      - models/encoders.py
+      - models/robogpt.py
+      - pipelines/config.py
+      - pipelines/data/bc_grid.py
+      - pipelines/data/episode_arrays.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/shards.py
+      - pipelines/data/v3_layout.py
+      - pipelines/evaluation/metaworld_env.py
+      - pipelines/evaluation/metaworld_eval.py
+      - pipelines/evaluation/policy_runner.py
+      - pipelines/job_pool.py
+      - pipelines/report/bc_figures.py
+      - pipelines/stages/bc_eval.py
+      - conf/metaworld_tasks.yaml
       - ${paths.checkpoints}/bc
       - ${paths.datasets}/metaworld_demos
     params:
@@ -266,10 +320,9 @@ stages:
           - profile
       - conf/bc_eval.yaml:
       - conf/bc.yaml:
-      - conf/profiles/smoke.yaml:
+      - conf/profiles/${profile}.yaml:
           - bc_eval
-      - conf/profiles/paper.yaml:
-          - bc_eval
+          - bc
     outs:
       - ${paths.bc_eval}/runs:
           cache: false
@@ -294,18 +347,34 @@ stages:
   eval_bench:
     cmd: efm stage eval_bench
     deps:
-      - pipelines/eval_bench.py
-      - pipelines/metaworld_eval.py
-      - pipelines/shards.py
-      - pipelines/metaworld_env.py
-      - models/policy_runner.py
+      - models/atomic_io.py
+      - models/bc_policy.py
+      - models/checkpoint_io.py
+      - models/encoders.py
+      - models/robogpt.py
+      - pipelines/config.py
+      - pipelines/data/bc_grid.py
+      - pipelines/data/episode_arrays.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/shards.py
+      - pipelines/data/v3_layout.py
+      - pipelines/evaluation/metaworld_env.py
+      - pipelines/evaluation/metaworld_eval.py
+      - pipelines/evaluation/policy_runner.py
+      - pipelines/job_pool.py
+      - pipelines/stages/eval_bench.py
+      - conf/metaworld_tasks.yaml
       - ${paths.checkpoints}/bc
     params:
       - conf/profile.yaml:
           - profile
       - conf/eval_bench.yaml:
-      - conf/profiles/smoke.yaml:
+      - conf/bc.yaml:
+          - tasks_3_demos
+          - seeds
+      - conf/profiles/${profile}.yaml:
           - eval_bench
+          - bc
     metrics:
       - ${paths.eval_bench}:
           cache: false
@@ -313,11 +382,15 @@ stages:
   report:
     cmd: efm stage report
     deps:
-      - pipelines/report.py
-      - pipelines/report_sections.py
-      - pipelines/report_html.py
+      - models/atomic_io.py
+      - pipelines/config.py
+      - pipelines/data/demo_subsets.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/v3_layout.py
       - pipelines/inspect/summary.py
-      - pipelines/inspect/v3_layout.py
+      - pipelines/report/html.py
+      - pipelines/report/sections.py
+      - pipelines/stages/report.py
       - ${paths.datasets}/metaworld_demos
       - ${paths.datasets}/metaworld_videos
       - ${paths.datasets}/human_corpus
@@ -345,28 +418,34 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/report.yaml:
+      - conf/profiles/${profile}.yaml:
+          - report
     outs:
       - ${paths.report}:
           cache: false
-
   video2skill:
     cmd: efm stage video2skill
     deps:
-      - pipelines/video2skill.py
-      - pipelines/video2skill_eval.py
-      - pipelines/video2skill_zero_shot.py
-      - pipelines/robot_windows.py
-      - pipelines/event_data.py
-      - pipelines/metaworld_env.py
-      - pipelines/inspect/v3_layout.py
-      - models/video2skill.py
-      - models/video2skill_training.py
-      - models/dynamics_baselines.py
-      - models/train_engine.py
+      - models/atomic_io.py
       - models/checkpoint_io.py
+      - models/dynamics_baselines.py
+      - models/event_video.py
       - models/sherlock.py
       - models/sherlock_training.py
       - models/soft_dtw.py
+      - models/train_engine.py
+      - models/video2skill.py
+      - models/video2skill_training.py
+      - pipelines/config.py
+      - pipelines/data/event_data.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/robot_windows.py
+      - pipelines/data/v3_layout.py
+      - pipelines/evaluation/metaworld_env.py
+      - pipelines/evaluation/video2skill_eval.py
+      - pipelines/evaluation/video2skill_zero_shot.py
+      - pipelines/stages/video2skill.py
+      - conf/metaworld_tasks.yaml
       - ${paths.datasets}/metaworld_demos
       - ${paths.datasets}/human_corpus
       - ${paths.embeddings}/human_corpus
@@ -374,9 +453,7 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/video2skill.yaml:
-      - conf/profiles/smoke.yaml:
-          - video2skill
-      - conf/profiles/paper.yaml:
+      - conf/profiles/${profile}.yaml:
           - video2skill
     outs:
       - ${paths.checkpoints}/video2skill

@@ -31,3 +31,14 @@ def test_bad_yaml_names_the_file(tmp_path):
 
 def test_deep_merge():
     assert deep_merge({"a": {"b": 1, "c": 2}, "d": [1]}, {"a": {"b": 3}, "d": [2]}) == {"a": {"b": 3, "c": 2}, "d": [2]}
+
+
+def test_default_profile_overlay_is_empty():
+    """conf/profiles/default.yaml only gives dvc.yaml a file to track for the default profile:
+    load_stage_config never reads it, so it must hold no overrides (they would silently not apply)."""
+    from pathlib import Path
+
+    import yaml
+
+    sections = yaml.safe_load((Path(__file__).resolve().parent.parent / "conf/profiles/default.yaml").read_text())
+    assert sections and all(v == {} for v in sections.values()), sections

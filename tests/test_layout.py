@@ -43,3 +43,86 @@ def test_cli_help_on_every_subcommand():
 def test_dvc_telemetry_off():
     text = (ROOT / ".dvc" / "config").read_text()
     assert "analytics = false" in text
+
+
+# ---- the plan of the house (static import graph, tests/import_graph.py) ----
+
+def _graph():
+    from import_graph import import_graph
+
+    return import_graph()
+
+
+def test_models_never_import_pipelines():
+    bad = {m: sorted(d for d in deps if d.startswith("pipelines")) for m, deps in _graph().items()
+           if m.startswith("models")}
+    assert not {m: d for m, d in bad.items() if d}, bad
+
+
+def test_no_import_circle_anywhere():
+    from import_graph import cycles
+
+    assert cycles(_graph()) == []
+
+
+def test_only_the_cli_imports_stage_modules():
+    """pipelines/ and models/ by the import graph; benchmarks/ and scripts/ by their import lines."""
+    from import_graph import imports_of, project_modules
+
+    graph = _graph()
+    importers = {m: sorted(d for d in deps if d.startswith("pipelines.stages")) for m, deps in graph.items()
+                 if m != "pipelines.cli"}
+    assert not {m: d for m, d in importers.items() if d}, importers
+    modules = project_modules()
+    # benchmarks/soft_dtw_bench.py times the soft_dtw_bench stage's own code by design (left as it is
+    # while the soft-DTW kernel work on main touches it)
+    allowed = {"benchmarks/soft_dtw_bench.py"}
+    for folder in ("benchmarks", "scripts"):
+        for path in sorted((ROOT / folder).glob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            stages = sorted(d for d in imports_of(path, modules) if d.startswith("pipelines.stages"))
+            assert not stages or rel in allowed, (rel, stages)
+
+
+def test_one_stage_module_per_dvc_stage_each_with_run():
+    import importlib
+    import inspect
+
+    import yaml
+
+    from pipelines.cli import STAGES
+
+    stages = set(yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"])
+    files = {p.stem for p in (ROOT / "pipelines" / "stages").glob("*.py") if p.stem != "__init__"}
+    assert stages == files == set(STAGES), (stages ^ files, files ^ set(STAGES))
+    for name, module in STAGES.items():
+        assert module == f"pipelines.stages.{name}"
+        params = list(inspect.signature(importlib.import_module(module).run).parameters)
+        assert params[:2] == ["cfg", "outputs"], (name, params)
+
+
+def test_stages_do_not_import_each_other_and_arrows_run_one_way():
+    """cli -> stages -> {evaluation, report, ingest, inspect} -> data -> config, job_pool -> models."""
+    def floor(m: str) -> int:
+        if m.startswith("models"):
+            return 0
+        if m in ("pipelines.config", "pipelines.job_pool"):
+            return 1
+        if m.startswith("pipelines.data"):
+            return 2
+        if m.startswith("pipelines.stages"):
+            return 4
+        return 5 if m == "pipelines.cli" else 3
+
+    up = [(m, d) for m, deps in _graph().items() for d in deps if floor(d) > floor(m)
+          or (floor(m) == floor(d) == 4)]
+    assert not up, up
+
+
+def test_package_inits_hold_no_code():
+    """The import graph (and so the dvc.yaml deps check) leaves package __init__ files out."""
+    import ast
+
+    for init in sorted((ROOT / "pipelines").rglob("__init__.py")) + [ROOT / "models" / "__init__.py"]:
+        body = ast.parse(init.read_text()).body
+        assert all(isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant) for n in body), init

@@ -88,3 +88,4 @@ video2skill:
   baselines: {hidden: 32, n_layers: 2}
   analogies: {tsne_points: 200}
   zero_shot: {n_samples: 2, videos: 1, image_size: [48, 48]}
+report: {}
