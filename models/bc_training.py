@@ -7,14 +7,15 @@ demos and are stored with the checkpoint.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 import torch.nn.functional as F
-from tqdm import tqdm
 
 from models.bc_policy import BCPolicy
 from models.robogpt import InverseDynamics, RoboGPT
-from models.train_engine import TrainEngine
+from models.train_engine import TrainConfig, TrainEngine, fit
 
 
 class _BCObjective(torch.nn.Module):
@@ -63,73 +64,85 @@ def precompute(fn, images: torch.Tensor, copies: int, pad: int, gen: torch.Gener
     return torch.stack(out)
 
 
+@dataclass
+class BCTraining:
+    """One behaviour-cloning (or inverse-dynamics) fit: `steps` AdamW steps on seeded batches."""
+
+    steps: int
+    batch_size: int                 # the global batch
+    lr: float                       # the head's (and Omega's) learning rate
+    weight_decay: float
+    shift: int                      # random-shift augmentation, pixels
+    aug_copies: int                 # precomputed augmented copies of a frozen prefix's outputs
+    seed: int
+    backbone_lr: float | None = None  # the trained part of the backbone (BC only; None: lr)
+    desc: str = "bc"
+
+
 def train_bc(policy: BCPolicy, frames: np.ndarray, proprio: np.ndarray | None, actions: np.ndarray,
-             steps: int, batch_size: int, lr: float, backbone_lr: float, weight_decay: float, shift: int,
-             aug_copies: int, seed: int, desc: str = "bc") -> list[float]:
-    """Fit normalised actions with MSE; returns the loss of every step. The backbone is trained
-    jointly except its frozen prefix, whose outputs are precomputed over `aug_copies` shifts."""
-    torch.manual_seed(seed)
-    gen = torch.Generator().manual_seed(seed)
+             run: BCTraining) -> list[float]:
+    """Fit normalised actions with MSE through `fit` (one step per "epoch"); returns the loss of every
+    step. The backbone is trained jointly except its frozen prefix, whose outputs are precomputed
+    over `aug_copies` shifts."""
+    torch.manual_seed(run.seed)
+    gen = torch.Generator().manual_seed(run.seed)
     images = to_float(frames)
     y = torch.from_numpy(actions.astype(np.float32))
     p = None if proprio is None else torch.from_numpy(proprio.astype(np.float32))
     engine = TrainEngine()
     policy.to(engine.device).train()
     prefix = lambda x: policy.prefix(engine.to_device(x))  # noqa: E731
-    cached = precompute(prefix, images, aug_copies, shift, gen) if policy.has_frozen_prefix else None
+    cached = precompute(prefix, images, run.aug_copies, run.shift, gen) if policy.has_frozen_prefix else None
     head = list(policy.norm.parameters()) + list(policy.head.parameters())
     head_ids = {id(q) for q in head}
     body = [q for q in policy.parameters() if q.requires_grad and id(q) not in head_ids]
-    groups = [{"params": head, "lr": lr}] + ([{"params": body, "lr": backbone_lr}] if body else [])
-    objective, opt = engine.prepare(_BCObjective(policy), torch.optim.AdamW(groups, weight_decay=weight_decay))
-    part = engine.part(batch_size)
-    losses = []
-    bar = tqdm(range(steps), desc=desc, unit="step", leave=False, disable=not engine.is_main)
-    for _ in bar:
+    backbone_lr = run.lr if run.backbone_lr is None else run.backbone_lr
+    groups = [{"params": head, "lr": run.lr}] + ([{"params": body, "lr": backbone_lr}] if body else [])
+    part = engine.part(run.batch_size)
+
+    def step(_, objective, opt, engine):
         # the global batch is drawn identically on every process; each trains on its slice
-        idx = torch.randint(0, len(y), (batch_size,), generator=gen)
+        idx = torch.randint(0, len(y), (run.batch_size,), generator=gen)
         if cached is not None:
-            copy = torch.randint(0, aug_copies, (batch_size,), generator=gen)
+            copy = torch.randint(0, run.aug_copies, (run.batch_size,), generator=gen)
             x = cached[copy, idx]
         else:
-            x = random_shift(images[idx], shift, gen)
+            x = random_shift(images[idx], run.shift, gen)
         q = None if p is None else engine.to_device(p[idx][part.slice])
         loss = objective(engine.to_device(x[part.slice]), q, engine.to_device(y[idx][part.slice]))
-        losses.append(engine.step(loss, opt, part))
-        if len(losses) % 20 == 0:
-            bar.set_postfix(loss=f"{np.mean(losses[-20:]):.4f}")
-    engine.release()
+        return {"loss": engine.step(loss, opt, part)}
+
+    result = fit(_BCObjective(policy), torch.optim.AdamW(groups, weight_decay=run.weight_decay),
+                 TrainConfig(run.steps, desc=run.desc), step, engine=engine)
     policy.cpu().eval()
-    return losses
+    return [h["loss"] for h in result.history]
 
 
 def train_inverse_dynamics(omega: InverseDynamics, predictor: RoboGPT, frames: list[np.ndarray],
-                           proprio: list[np.ndarray] | None, actions: list[np.ndarray], steps: int,
-                           batch_size: int, lr: float, weight_decay: float, shift: int, aug_copies: int,
-                           seed: int, desc: str = "idm") -> list[float]:
-    """Fit Omega(h(x_t), h(x_{t+1})) -> a_t on the demos' consecutive frame pairs; h (the
+                           proprio: list[np.ndarray] | None, actions: list[np.ndarray], run: BCTraining) -> list[float]:
+    """Fit Omega(h(x_t), h(x_{t+1})) -> a_t on the demos' consecutive frame pairs through `fit`; h (the
     predictor's encoder) stays frozen, its embeddings precomputed over `aug_copies` shifts."""
-    torch.manual_seed(seed)
-    gen = torch.Generator().manual_seed(seed)
+    torch.manual_seed(run.seed)
+    gen = torch.Generator().manual_seed(run.seed)
     engine = TrainEngine()
     encoder = predictor.encoder.to(engine.device).eval()
-    z = [precompute(lambda x: encoder(engine.to_device(x)), to_float(f), aug_copies, shift, gen)
+    z = [precompute(lambda x: encoder(engine.to_device(x)), to_float(f), run.aug_copies, run.shift, gen)
          for f in frames]  # each (C, T, emb)
     z_t = torch.cat([e[:, :-1] for e in z], 1)  # (C, N, emb): the last frame has no successor
     z_next = torch.cat([e[:, 1:] for e in z], 1)
     y = torch.from_numpy(np.concatenate([a[:-1] for a in actions]).astype(np.float32))
     p = None if proprio is None else torch.from_numpy(np.concatenate([q[:-1] for q in proprio]).astype(np.float32))
-    model, opt = engine.prepare(omega, torch.optim.AdamW(omega.parameters(), lr=lr, weight_decay=weight_decay))
-    part = engine.part(batch_size)
-    omega.train()
-    losses = []
-    for _ in tqdm(range(steps), desc=desc, unit="step", leave=False, disable=not engine.is_main):
-        idx = torch.randint(0, len(y), (batch_size,), generator=gen)
-        c = torch.randint(0, aug_copies, (batch_size,), generator=gen)
+    part = engine.part(run.batch_size)
+
+    def step(_, model, opt, engine):
+        idx = torch.randint(0, len(y), (run.batch_size,), generator=gen)
+        c = torch.randint(0, run.aug_copies, (run.batch_size,), generator=gen)
         i, c = idx[part.slice], c[part.slice]  # this process's slice of the global batch
         pred = model(*engine.to_device((z_t[c, i], z_next[c, i], None if p is None else p[i])))
-        losses.append(engine.step(F.mse_loss(pred, engine.to_device(y[i])), opt, part))
-    engine.release()
+        return {"loss": engine.step(F.mse_loss(pred, engine.to_device(y[i])), opt, part)}
+
+    result = fit(omega, torch.optim.AdamW(omega.parameters(), lr=run.lr, weight_decay=run.weight_decay),
+                 TrainConfig(run.steps, desc=run.desc), step, engine=engine)
     omega.cpu().eval()
     predictor.cpu()
-    return losses
+    return [h["loss"] for h in result.history]

@@ -111,13 +111,9 @@ def train_epochs(model: DynamicsEnsemble, state: np.ndarray, action: np.ndarray,
     E, N = model.cfg.n_members, len(state)
     boot = np.stack([g.integers(0, N, N) for _ in range(E)]) if E > 1 else np.arange(N)[None]  # (E, N)
     S, A, S1 = (torch.from_numpy(np.asarray(x, np.float32)) for x in (state, action, next_state))
-    from models.train_engine import TrainEngine
+    from models.train_engine import TrainConfig, fit
 
-    engine = TrainEngine()  # data-parallel under `accelerate launch`
-    net, opt = engine.prepare(model, torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay))
-    history = []
-    for epoch in range(1, epochs + 1):
-        model.train()
+    def train_epoch(epoch, net, opt, engine):
         perm = boot[:, g.permutation(N)]  # (E, N): each member's bootstrap in a new order
         losses = []
         for b in range(0, N, batch_size):
@@ -126,10 +122,10 @@ def train_epochs(model: DynamicsEnsemble, state: np.ndarray, action: np.ndarray,
             i = idx[:, part.slice]  # (E, n_local): this process's slice
             loss, _ = net(engine.to_device({"state": S[i], "action": A[i], "next_state": S1[i]}))
             losses.append(engine.step(loss, opt, part))
-        history.append(float(np.mean(losses)))
-        model.eval()
-        if on_epoch is not None:
-            on_epoch(epoch, engine.on_cpu(model))
-    engine.release()
+        return {"train_loss": float(np.mean(losses))}
+
+    opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
+    result = fit(model, opt, TrainConfig(epochs, desc="dynamics", progress=False), train_epoch,
+                 on_epoch=on_epoch if on_epoch is not None else lambda *_: None)
     model.cpu()
-    return history
+    return [h["train_loss"] for h in result.history]

@@ -3,20 +3,17 @@ epoch, the best checkpoint kept, resumable from the last epoch."""
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
-import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from models.checkpoint_io import load_checkpoint, save_checkpoint
+from models.checkpoint_io import load_checkpoint
 from models.robogpt import RoboGPT, RoboGPTConfig
-from models.train_engine import TrainEngine
+from models.train_engine import TrainConfig, TrainEngine, fit
 
 log = logging.getLogger(__name__)
 
@@ -56,69 +53,60 @@ class WindowSampler:
                 "text": torch.from_numpy(np.stack(text)).float()}
 
 
-def config_fingerprint(obj) -> str:
-    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
+@dataclass
+class RoboGPTTraining:
+    """One RoboGPT pretraining run (the model config is a RoboGPTConfig)."""
+
+    epochs: int
+    steps_per_epoch: int
+    batch_size: int                   # the global batch
+    lr: float                         # AdamW
+    weight_decay: float
+    max_decoded_frames: int | None    # decode at most this many target frames per window (None: all)
+    val_windows: int                  # fixed validation windows (seeded by seed + 1)
+    seed: int
+    patience: int | None = None       # early stopping on the validation MSE
+    desc: str = "robogpt"
 
 
 def train_robogpt(cfg: RoboGPTConfig, train: WindowSampler, val: WindowSampler, ckpt_dir: str | Path,
-                  epochs: int, steps_per_epoch: int, batch_size: int, lr: float, weight_decay: float,
-                  max_decoded_frames: int | None, val_windows: int, seed: int, desc: str,
-                  extra_meta: dict | None = None) -> dict:
-    """Train (or resume from `<ckpt_dir>/last`) and keep the best-by-validation model in
-    `<ckpt_dir>/best`. Returns the history {epoch, train_mse, val_mse, seconds}."""
-    ckpt_dir = Path(ckpt_dir)
-    run_cfg = {"model": asdict(cfg), "epochs": epochs, "steps_per_epoch": steps_per_epoch, "batch_size": batch_size,
-               "lr": lr, "weight_decay": weight_decay, "max_decoded_frames": max_decoded_frames, "seed": seed,
-               "n_train_windows": len(train.starts), "n_val_windows": len(val.starts)}
-    fingerprint = config_fingerprint(run_cfg)
-    torch.manual_seed(seed)
+                  run: RoboGPTTraining, extra_meta: dict | None = None) -> dict:
+    """Train (or resume from `<ckpt_dir>/last`, or extend to more epochs) through `fit`, keeping the
+    best-by-validation model in `<ckpt_dir>/best`. Returns {"history": [{epoch, train_mse, val_mse,
+    seconds}], "best_val_mse"}."""
+    run_key = {"model": asdict(cfg), "steps_per_epoch": run.steps_per_epoch, "batch_size": run.batch_size,
+               "lr": run.lr, "weight_decay": run.weight_decay, "max_decoded_frames": run.max_decoded_frames,
+               "seed": run.seed, "n_train_windows": len(train.starts), "n_val_windows": len(val.starts)}
+    torch.manual_seed(run.seed)
     model = RoboGPT(cfg)
-    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=weight_decay)
-    history: list[dict] = []
-    start_epoch, best = 0, float("inf")
-    if (ckpt_dir / "last" / "meta.json").exists():
-        tensors, meta, opt_state = load_checkpoint(ckpt_dir / "last", with_optimizer=True)
-        if meta.get("fingerprint") == fingerprint and opt_state is not None:
-            model.load_state_dict(tensors)
-            opt.load_state_dict(opt_state)
-            history, start_epoch, best = meta["history"], meta["epoch"] + 1, meta["best_val_mse"]
-            log.info("%s: resuming after epoch %d", desc, meta["epoch"])
-        else:
-            log.info("%s: checkpoint in %s is for another config; starting clean", desc, ckpt_dir)
-    val_rng = np.random.default_rng(seed + 1)
-    val_picks = val_rng.integers(len(val.starts), size=val_windows)
-    engine = TrainEngine()  # data-parallel under `accelerate launch`; only the main process writes
-    start_epoch = engine.agree(start_epoch, "the epoch to resume from")
-    net, opt = engine.prepare(model, opt)
-    part = engine.part(batch_size)
-    for epoch in range(start_epoch, epochs):
-        t0 = time.time()
-        rng = np.random.default_rng([seed, epoch])  # resuming gives the same windows as an unbroken run
-        model.train()
+    opt = torch.optim.AdamW(model.parameters(), lr=run.lr, weight_decay=run.weight_decay)
+    val_picks = np.random.default_rng(run.seed + 1).integers(len(val.starts), size=run.val_windows)
+
+    def train_epoch(epoch, net, opt, engine):
+        rng = np.random.default_rng([run.seed, epoch])  # resuming gives the same windows as an unbroken run
+        part = engine.part(run.batch_size)
         losses = []
-        bar = tqdm(range(steps_per_epoch), desc=f"{desc} epoch {epoch + 1}/{epochs}", unit="step", leave=False,
-                   disable=not engine.is_main)
+        bar = tqdm(range(run.steps_per_epoch), desc=f"{run.desc} epoch {epoch + 1}/{run.epochs}", unit="step",
+                   leave=False, disable=not engine.is_main)
         for _ in bar:
-            batch = train.batch(rng, batch_size, max_decoded_frames)  # the same global batch on every process
+            batch = train.batch(rng, run.batch_size, run.max_decoded_frames)  # the same global batch on every process
             loss, metrics = net(engine.to_device({k: v[part.slice] for k, v in batch.items()}))
             engine.step(loss, opt, part, model.parameters(), clip=1.0)
             losses.append(engine.mean(metrics["mse"], part))
             bar.set_postfix(mse=f"{np.mean(losses[-20:]):.4f}")
-        val_mse = evaluate_mse(model, val, val_picks, batch_size, engine)
-        history.append({"epoch": epoch + 1, "train_mse": float(np.mean(losses)), "val_mse": val_mse,
-                        "seconds": round(time.time() - t0, 2)})
-        log.info("%s epoch %d: train mse %.5f, val mse %.5f", desc, epoch + 1, history[-1]["train_mse"], val_mse)
-        meta = {"kind": "robogpt", "config": asdict(cfg), "fingerprint": fingerprint, "epoch": epoch,
-                "history": history, "best_val_mse": min(best, val_mse), **(extra_meta or {})}
-        if val_mse < best:
-            best = val_mse
-            if engine.is_main:
-                save_checkpoint(ckpt_dir / "best", model.state_dict(), {**meta, "best_epoch": epoch + 1})
-        if engine.is_main:
-            save_checkpoint(ckpt_dir / "last", model.state_dict(), meta, optimizer=opt.state_dict())
-        engine.wait()
-    engine.release()
-    return {"history": history, "best_val_mse": best, "fingerprint": fingerprint}
+        return {"train_mse": float(np.mean(losses))}
+
+    def validate(model, engine):
+        val_mse = evaluate_mse(model, val, val_picks, run.batch_size, engine)
+        log.info("%s: val mse %.5f", run.desc, val_mse)
+        return {"val_mse": val_mse}
+
+    result = fit(model, opt, TrainConfig(run.epochs, monitor="val_mse", patience=run.patience, ckpt_dir=ckpt_dir,
+                                         desc=run.desc, progress=False), train_epoch, validate, run_key=run_key,
+                 meta={"kind": "robogpt", "config": asdict(cfg), **(extra_meta or {})})
+    if result.start_epoch:
+        log.info("%s: resumed after epoch %d", run.desc, result.start_epoch)
+    return {"history": result.history, "best_val_mse": result.best}
 
 
 @torch.no_grad()

@@ -1,27 +1,24 @@
 """Training and inference for SHERLock on EventVideos: batching, PCA input space, checkpoints.
 
-`train_sherlock(cfg, train, val, ckpt_dir, ...)` trains with Adam, reports validation loss per
-epoch, keeps the best state (by validation loss) and resumes from `ckpt_dir/last.safetensors`
-when a run with the same config was interrupted. Checkpoints are safetensors (weights) plus
-JSON (config, epoch, history); optimizer state is saved with torch.save and loaded with
-`weights_only=True`.
+`train_sherlock(cfg, train, val, space, ckpt_dir, SherlockTraining(...))` trains with Adam through
+`models.train_engine.fit`: validation loss per epoch, the best state in `ckpt_dir/best`, resume (or
+extension to more epochs) from `ckpt_dir/last` (checkpoint_io folders: safetensors weights, JSON
+meta, optimiser and RNG state loaded with `weights_only=True`).
 """
 
 from __future__ import annotations
 
-import json
 import logging
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
-from models.checkpoint_io import save_tensor_file
+from models.checkpoint_io import load_checkpoint
 from models.event_video import EventVideo
 from models.sherlock import Sherlock, SherlockConfig
-from models.train_engine import TrainEngine
+from models.train_engine import TrainConfig, fit
 
 log = logging.getLogger(__name__)
 
@@ -64,71 +61,61 @@ def make_batch(videos: list[EventVideo], space: FrameSpace, n_frames: int | None
             "words": torch.from_numpy(words), "word_len": torch.tensor([len(w) for w in wd])}
 
 
-def load_sherlock(path: str | Path) -> Sherlock:
-    """A model from a checkpoint written by train_sherlock (no code is unpickled)."""
-    from safetensors.torch import load_file
-
-    path = Path(path)
-    meta = json.loads(path.with_suffix(".json").read_text())
+def load_sherlock(folder: str | Path) -> Sherlock:
+    """A model from a checkpoint folder written by train_sherlock (no code is unpickled)."""
+    tensors, meta, _ = load_checkpoint(folder)
     model = Sherlock(SherlockConfig(**meta["config"]))
-    model.load_state_dict(load_file(str(path)))
+    model.load_state_dict(tensors)
     return model.eval()
 
 
-def train_sherlock(cfg: SherlockConfig, train: list[EventVideo], val: list[EventVideo], space: FrameSpace,
-                   ckpt_dir: str | Path, epochs: int, batch_size: int, lr: float, seed: int,
-                   n_frames: int | None = None, desc: str = "sherlock") -> tuple[Sherlock, dict]:
-    """Train (or resume) one model; returns the best-by-validation model and its history."""
-    ckpt_dir = Path(ckpt_dir)
-    torch.manual_seed(seed)
-    model = Sherlock(cfg)
-    opt = torch.optim.Adam(model.parameters(), lr=lr)
-    run_key = {"config": asdict(cfg), "epochs": epochs, "batch_size": batch_size, "lr": lr, "seed": seed,
-               "n_frames": n_frames, "train": [v.episode_index for v in train]}
-    history, start = {"train_loss": [], "val_loss": []}, 0
-    last = ckpt_dir / "last.safetensors"
-    if last.exists():
-        meta = json.loads(last.with_suffix(".json").read_text())
-        if meta.get("run_key") == run_key:
-            from safetensors.torch import load_file
+@dataclass
+class SherlockTraining:
+    """One SHERLock training run (the model config is a SherlockConfig)."""
 
-            model.load_state_dict(load_file(str(last)))
-            opt.load_state_dict(torch.load(ckpt_dir / "optimizer.pt", map_location="cpu", weights_only=True))
-            torch.set_rng_state(torch.load(ckpt_dir / "rng.pt", map_location="cpu", weights_only=True))
-            history, start = meta["history"], meta["epoch"]
-            log.info("%s: resuming at epoch %d", desc, start)
-    engine = TrainEngine()  # data-parallel under `accelerate launch`; only the main process writes
-    start = engine.agree(start, "the epoch to resume from")
-    net, opt = engine.prepare(model, opt)
-    val_batch = engine.to_device(make_batch(val, space, n_frames))
-    best = min(history["val_loss"]) if history["val_loss"] else float("inf")
-    bar = tqdm(range(start, epochs), desc=desc, unit="epoch", leave=False, disable=not engine.is_main)
-    for epoch in bar:
-        model.train()
-        order = np.random.default_rng([seed, epoch]).permutation(len(train))  # the same after a resume
+    epochs: int
+    batch_size: int
+    lr: float                      # Adam
+    seed: int                      # model initialisation and the per-epoch order
+    n_frames: int | None = None    # frames per video (None: all)
+    patience: int | None = None    # early stopping on the validation loss
+    desc: str = "sherlock"
+
+
+def train_sherlock(cfg: SherlockConfig, train: list[EventVideo], val: list[EventVideo], space: FrameSpace,
+                   ckpt_dir: str | Path, run: SherlockTraining) -> tuple[Sherlock, dict]:
+    """Train (or resume, or extend) one model through `fit`; returns the best-by-validation model
+    (`<ckpt_dir>/best`) and its history {"train_loss": [...], "val_loss": [...]}."""
+    torch.manual_seed(run.seed)
+    model = Sherlock(cfg)
+    opt = torch.optim.Adam(model.parameters(), lr=run.lr)
+    run_key = {"config": asdict(cfg), "batch_size": run.batch_size, "lr": run.lr, "seed": run.seed,
+               "n_frames": run.n_frames, "train": [v.episode_index for v in train]}
+    val_batch: dict = {}
+
+    def train_epoch(epoch, net, opt, engine):
+        order = np.random.default_rng([run.seed, epoch]).permutation(len(train))  # the same after a resume
         losses = []
-        for b in range(0, len(order), batch_size):
-            videos = [train[i] for i in order[b : b + batch_size]]  # the global batch, on every process
+        for b in range(0, len(order), run.batch_size):
+            videos = [train[i] for i in order[b : b + run.batch_size]]  # the global batch, on every process
             part = engine.part(len(videos))
-            loss, _ = net(engine.to_device(make_batch(videos[part.slice], space, n_frames)))
+            loss, _ = net(engine.to_device(make_batch(videos[part.slice], space, run.n_frames)))
             losses.append(engine.step(loss, opt, part, model.parameters(), clip=1.0))
-        model.eval()
+        return {"train_loss": float(np.mean(losses))}
+
+    def validate(model, engine):
+        if not val_batch:
+            val_batch.update(engine.to_device(make_batch(val, space, run.n_frames)))
         with torch.no_grad(), engine.autocast():
-            val_loss = float(model(val_batch)[0])
-        history["train_loss"].append(float(np.mean(losses)))
-        history["val_loss"].append(val_loss)
-        bar.set_postfix(train=f"{np.mean(losses):.3f}", val=f"{val_loss:.3f}")
-        meta = {"config": asdict(cfg), "run_key": run_key, "epoch": epoch + 1, "history": history}
-        if engine.is_main:
-            if val_loss < best:
-                save_tensor_file(ckpt_dir / "best.safetensors", model.state_dict(), meta)
-            save_tensor_file(last, model.state_dict(), meta)
-            torch.save(opt.state_dict(), ckpt_dir / "optimizer.pt")
-            torch.save(torch.get_rng_state(), ckpt_dir / "rng.pt")
-        best = min(best, val_loss)
-        engine.wait()
-    engine.release()
-    return load_sherlock(ckpt_dir / "best.safetensors"), history
+            return {"val_loss": float(model(val_batch)[0])}
+
+    result = fit(model, opt, TrainConfig(run.epochs, monitor="val_loss", patience=run.patience, ckpt_dir=ckpt_dir,
+                                         desc=run.desc), train_epoch, validate, run_key=run_key,
+                 meta={"kind": "sherlock", "config": asdict(cfg)})
+    if result.start_epoch:
+        log.info("%s: resumed after epoch %d", run.desc, result.start_epoch)
+    history = {k: [h[k] for h in result.history] for k in ("train_loss", "val_loss")}
+    return load_sherlock(Path(ckpt_dir) / "best"), history
 
 
 def predict_ends(model: Sherlock, video: EventVideo, space: FrameSpace, n_frames: int | None = None) -> dict:

@@ -28,9 +28,11 @@ Promises:
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -178,3 +180,119 @@ class TrainEngine:
             self.acc.unwrap_model(m, keep_fp32_wrapper=False)
         self._models.clear()
         self.acc.free_memory()
+
+
+# ---- the one epoch loop ------------------------------------------------------------------------
+
+@dataclass
+class TrainConfig:
+    """How `fit` runs a model's epochs (the model, optimiser and batching stay with the caller)."""
+
+    epochs: int                          # epochs in total; a resumed run continues up to this number
+    monitor: str | None = None           # the validation metric kept lowest ("val_loss"); None: no validation
+    patience: int | None = None          # early stopping: stop after this many epochs without a lower `monitor`
+    ckpt_dir: str | Path | None = None   # <ckpt_dir>/last (resume) and <ckpt_dir>/best; None: best kept in memory
+    keep_best: bool = True               # in memory: load the best epoch's weights back at the end
+    desc: str = "train"                  # progress-bar label
+    progress: bool = True                # one bar over the epochs (off for loops with many cheap "epochs")
+
+
+@dataclass
+class FitResult:
+    history: list[dict[str, float]]      # one row per epoch: {"epoch": k (1-based), **train, **validation, "seconds"}
+    best: float                          # the lowest `monitor` value (inf without validation)
+    best_epoch: int | None               # its epoch (1-based)
+    start_epoch: int                     # epochs already done when this call began (0 = a fresh run)
+    stopped_early: bool
+
+
+def _jsonable(obj: Any) -> Any:
+    import json
+
+    return json.loads(json.dumps(obj, sort_keys=True, default=str))
+
+
+def fit(model: torch.nn.Module, optimizer: torch.optim.Optimizer, cfg: TrainConfig,
+        train_epoch: Callable[[int, torch.nn.Module, torch.optim.Optimizer, TrainEngine], dict[str, float]],
+        validate: Callable[[torch.nn.Module, TrainEngine], dict[str, float]] | None = None,
+        run_key: dict | None = None, meta: dict | None = None,
+        on_epoch: Callable[[int, torch.nn.Module], None] | None = None,
+        engine: TrainEngine | None = None) -> FitResult:
+    """Run `cfg.epochs` epochs of `train_epoch(epoch, net, opt, engine) -> train metrics` (epoch is
+    0-based; it draws its own seeded order from (seed, epoch), so a resumed run sees the same batches),
+    then `validate(model, engine) -> metrics` and `on_epoch(epoch (1-based), model on the CPU)`.
+
+    Checkpoints (`cfg.ckpt_dir`): after every epoch the main process writes `last/` (weights, meta,
+    optimiser and torch RNG state) and, when `monitor` improved, `best/` (checkpoint_io format; meta =
+    `meta` + run_key, epoch, history, best_epoch, best_<monitor>). A call whose `run_key` (the model,
+    data and optimiser settings: never the epoch budget) matches `last/` resumes from it, so a
+    finished run can be extended by raising `epochs`. Without `ckpt_dir` the best epoch's weights
+    are kept in memory and loaded back at the end (`keep_best`)."""
+    import copy
+    import time
+
+    from models.checkpoint_io import load_checkpoint, save_checkpoint
+
+    ckpt_dir = Path(cfg.ckpt_dir) if cfg.ckpt_dir is not None else None
+    key = _jsonable(run_key or {})
+    history: list[dict[str, float]] = []
+    if ckpt_dir is not None and (ckpt_dir / "last" / "meta.json").exists():
+        tensors, last_meta, state = load_checkpoint(ckpt_dir / "last", with_optimizer=True)
+        if last_meta.get("run_key") == key and state is not None:
+            model.load_state_dict(tensors)
+            optimizer.load_state_dict(state["optimizer"])
+            torch.set_rng_state(state["torch_rng"])
+            history = last_meta["history"]
+    engine = engine or TrainEngine()  # data-parallel under `accelerate launch`; only the main process writes
+    start = engine.agree(len(history), "the epoch to resume from")
+    net, optimizer = engine.prepare(model, optimizer)
+    values = [h[cfg.monitor] for h in history] if cfg.monitor else []
+    best = min(values) if values else float("inf")
+    best_epoch = values.index(best) + 1 if values else None
+    best_state = None
+
+    def stale() -> bool:
+        return (cfg.patience is not None and best_epoch is not None
+                and len(history) - best_epoch >= cfg.patience)
+
+    stopped = stale()
+    epochs = range(start, cfg.epochs) if not stopped else range(0)
+    if cfg.progress:
+        from tqdm import tqdm
+
+        epochs = tqdm(epochs, desc=cfg.desc, unit="epoch", leave=False, disable=not engine.is_main)
+    for epoch in epochs:
+        t0 = time.time()
+        model.train()
+        row = {"epoch": epoch + 1, **train_epoch(epoch, net, optimizer, engine)}
+        if validate is not None or on_epoch is not None:
+            model.eval()
+        if validate is not None:
+            row.update(validate(model, engine))
+        row["seconds"] = round(time.time() - t0, 2)
+        history.append(row)
+        improved = cfg.monitor is not None and row[cfg.monitor] < best
+        if improved:
+            best, best_epoch = row[cfg.monitor], epoch + 1
+        if ckpt_dir is not None:
+            m = {**(meta or {}), "run_key": key, "epoch": epoch + 1, "history": history,
+                 "best_epoch": best_epoch, **({f"best_{cfg.monitor}": best} if cfg.monitor else {})}
+            if engine.is_main:
+                if improved:
+                    save_checkpoint(ckpt_dir / "best", model.state_dict(), m)
+                save_checkpoint(ckpt_dir / "last", model.state_dict(), m,
+                                optimizer={"optimizer": optimizer.state_dict(), "torch_rng": torch.get_rng_state()})
+            engine.wait()
+        elif improved and cfg.keep_best:
+            best_state = copy.deepcopy(model.state_dict())
+        if cfg.progress:
+            epochs.set_postfix({k: f"{v:.4g}" for k, v in row.items() if k not in ("epoch", "seconds")})
+        if on_epoch is not None:
+            on_epoch(epoch + 1, engine.on_cpu(model))
+        if stale():
+            stopped = True
+            break
+    engine.release()
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    return FitResult(history, best, best_epoch, start, stopped)

@@ -17,11 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from models.checkpoint_io import save_tensor_file
 from models.sherlock_training import FrameSpace, make_batch
-from models.train_engine import TrainEngine
+from models.train_engine import TrainConfig, fit
 from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
 
 log = logging.getLogger(__name__)
@@ -33,12 +32,9 @@ def pretrain_backbone(cfg: BackboneConfig, train, val, space: FrameSpace, epochs
     """L_pretrain on human videos (EventVideos); returns the best-by-validation-loss backbone, frozen."""
     torch.manual_seed(seed)
     model = Backbone(cfg)
-    engine = TrainEngine()  # data-parallel under `accelerate launch`
-    net, opt = engine.prepare(model, torch.optim.Adam(model.parameters(), lr=lr))
-    val_batch = engine.to_device(make_batch(val, space))
-    best, best_state, history = float("inf"), None, {"train_loss": [], "val_loss": []}
-    for epoch in tqdm(range(epochs), desc=desc, unit="epoch", leave=False, disable=not engine.is_main):
-        model.train()
+    val_batch: dict = {}
+
+    def train_epoch(epoch, net, opt, engine):
         order = np.random.default_rng([seed, epoch]).permutation(len(train))
         losses = []
         for b in range(0, len(order), batch_size):
@@ -46,17 +42,19 @@ def pretrain_backbone(cfg: BackboneConfig, train, val, space: FrameSpace, epochs
             part = engine.part(len(videos))
             loss, _ = net(engine.to_device(make_batch(videos[part.slice], space)))
             losses.append(engine.step(loss, opt, part, model.parameters(), clip=1.0))
-        model.eval()
+        return {"train_loss": float(np.mean(losses))}
+
+    def validate(model, engine):
+        if not val_batch:
+            val_batch.update(engine.to_device(make_batch(val, space)))
         with torch.no_grad(), engine.autocast():
             val_loss, terms = model(val_batch)
-        history["train_loss"].append(float(np.mean(losses)))
-        history["val_loss"].append(float(val_loss))
-        log.info("%s epoch %d: train %.4f val %.4f %s", desc, epoch + 1, np.mean(losses), float(val_loss), terms)
-        if float(val_loss) < best:
-            best, best_state = float(val_loss), {k: v.clone() for k, v in model.state_dict().items()}
-    engine.release()
-    if best_state is not None:
-        model.load_state_dict(best_state)
+        log.info("%s: val %.4f %s", desc, float(val_loss), terms)
+        return {"val_loss": float(val_loss)}
+
+    result = fit(model, torch.optim.Adam(model.parameters(), lr=lr),
+                 TrainConfig(epochs, monitor="val_loss", desc=desc), train_epoch, validate)  # best kept in memory
+    history = {k: [h[k] for h in result.history] for k in ("train_loss", "val_loss")}
     return model.cpu().freeze(), history
 
 
@@ -67,24 +65,20 @@ def train_adapters(model: CyclicHomomorphism, states: np.ndarray, actions: np.nd
     torch.manual_seed(seed)
     g = np.random.default_rng(seed)
     S, A = torch.from_numpy(np.asarray(states, np.float32)), torch.from_numpy(np.asarray(actions, np.float32))
-    engine = TrainEngine()  # data-parallel under `accelerate launch`
-    net, opt = engine.prepare(model, torch.optim.Adam(model.adapter_parameters(), lr=lr))
-    history = []
-    for epoch in tqdm(range(1, epochs + 1), desc=desc, unit="epoch", leave=False, disable=not engine.is_main):
-        model.train()
+
+    def train_epoch(epoch, net, opt, engine):
         losses = []
         for idx in np.array_split(g.permutation(len(S)), max(1, int(np.ceil(len(S) / batch_size)))):
             part = engine.part(len(idx))  # idx: the global batch; this process trains on its slice
             i = idx[part.slice]
             loss, _ = net(engine.to_device({"states": S[i], "actions": A[i]}))
             losses.append(engine.step(loss, opt, part, list(model.adapter_parameters()), clip=1.0))
-        history.append(float(np.mean(losses)))
-        model.eval()
-        if on_epoch is not None:
-            on_epoch(epoch, engine.on_cpu(model))
-    engine.release()
+        return {"train_loss": float(np.mean(losses))}
+
+    result = fit(model, torch.optim.Adam(model.adapter_parameters(), lr=lr), TrainConfig(epochs, desc=desc),
+                 train_epoch, on_epoch=on_epoch if on_epoch is not None else lambda *_: None)
     model.cpu()
-    return history
+    return [h["train_loss"] for h in result.history]
 
 
 def _write(tensors: dict[str, torch.Tensor], path: Path, meta: dict) -> None:

@@ -78,7 +78,7 @@ def _timed(t0: float, loss: list[float], samples: int, **extra) -> dict:
 
 def check_sherlock(s, steps, seed, ckpt):
     from models.sherlock import SherlockConfig
-    from models.sherlock_training import FrameSpace, train_sherlock
+    from models.sherlock_training import FrameSpace, SherlockTraining, train_sherlock
 
     rng = np.random.default_rng(seed)
     # one video more than whole batches: the last batch (1 video) leaves the other processes empty
@@ -87,7 +87,7 @@ def check_sherlock(s, steps, seed, ckpt):
     cfg = SherlockConfig(frame_dim=space.components.shape[0], word_dim=s["word_dim"], d_model=s["d_model"],
                          n_low=8, n_high=4, frames_per_event=6, dropout=0.0)
     t0 = time.perf_counter()
-    _, hist = train_sherlock(cfg, train, val, space, ckpt, epochs=3, batch_size=s["batch"], lr=3e-3, seed=seed)
+    _, hist = train_sherlock(cfg, train, val, space, ckpt, SherlockTraining(epochs=3, batch_size=s["batch"], lr=3e-3, seed=seed))
     return {"sherlock": _timed(t0, hist["train_loss"], 3 * len(train), val=hist["val_loss"])}
 
 
@@ -129,7 +129,7 @@ def _episodes(rng, n_eps, length, size):
 
 def check_robogpt(s, steps, seed, ckpt):
     from models.robogpt import RoboGPTConfig
-    from models.robogpt_training import WindowSampler, train_robogpt
+    from models.robogpt_training import RoboGPTTraining, WindowSampler, train_robogpt
 
     rng = np.random.default_rng(seed)
     cfg = RoboGPTConfig(image_size=s["image"], emb_dim=s["robogpt_emb"], width=s["robogpt_width"], text_dim=384,
@@ -139,15 +139,16 @@ def check_robogpt(s, steps, seed, ckpt):
     train = WindowSampler(eps[:3], texts[:3], 2, s["future"])
     val = WindowSampler(eps[3:], texts[3:], 2, s["future"])
     t0 = time.perf_counter()
-    res = train_robogpt(cfg, train, val, ckpt, epochs=3, steps_per_epoch=steps, batch_size=s["batch"], lr=1e-3,
-                        weight_decay=0.0, max_decoded_frames=2, val_windows=8, seed=seed, desc="robogpt")
+    res = train_robogpt(cfg, train, val, ckpt, RoboGPTTraining(
+        epochs=3, steps_per_epoch=steps, batch_size=s["batch"], lr=1e-3, weight_decay=0.0, max_decoded_frames=2,
+        val_windows=8, seed=seed, desc="robogpt"))
     return {"robogpt": _timed(t0, [h["train_mse"] for h in res["history"]], 3 * steps * s["batch"],
                               val=[h["val_mse"] for h in res["history"]])}
 
 
 def check_bc(s, steps, seed):
     from models.bc_policy import BCPolicy, PolicyConfig
-    from models.bc_training import train_bc, train_inverse_dynamics
+    from models.bc_training import BCTraining, train_bc, train_inverse_dynamics
     from models.robogpt import InverseDynamics, RoboGPT, RoboGPTConfig
 
     rng = np.random.default_rng(seed)
@@ -160,8 +161,8 @@ def check_bc(s, steps, seed):
     torch.manual_seed(seed)
     policy = BCPolicy(PolicyConfig(backbone="robogpt_cnn", image_size=s["image"], robogpt=rcfg, proprio_dim=4))
     t0 = time.perf_counter()
-    out["bc_robogpt_cnn"] = _timed(t0, train_bc(policy, frames, proprio, actions, steps, s["batch"], 1e-3, 3e-4,
-                                                1e-4, shift=4, aug_copies=2, seed=seed), steps * s["batch"])
+    out["bc_robogpt_cnn"] = _timed(t0, train_bc(policy, frames, proprio, actions, BCTraining(
+        steps, s["batch"], 1e-3, 1e-4, shift=4, aug_copies=2, seed=seed, backbone_lr=3e-4)), steps * s["batch"])
     try:
         policy = BCPolicy(PolicyConfig(backbone="efficientnet", image_size=s["effnet"], finetune_from_block=12))
     except Exception as e:  # the encoders extra is optional
@@ -172,14 +173,15 @@ def check_bc(s, steps, seed):
         net._global_params = net._global_params._replace(drop_connect_rate=0.0)
         big = np.concatenate(_episodes(rng, 1, 24, s["effnet"]))
         t0 = time.perf_counter()
-        out["bc_efficientnet"] = _timed(t0, train_bc(policy, big, None, actions[: len(big)], steps, s["batch"], 1e-3,
-                                                     3e-4, 1e-4, shift=4, aug_copies=2, seed=seed), steps * s["batch"])
+        out["bc_efficientnet"] = _timed(t0, train_bc(policy, big, None, actions[: len(big)], BCTraining(
+            steps, s["batch"], 1e-3, 1e-4, shift=4, aug_copies=2, seed=seed, backbone_lr=3e-4)), steps * s["batch"])
     torch.manual_seed(seed)
     predictor = RoboGPT(RoboGPTConfig(**rcfg))
     omega = InverseDynamics(s["robogpt_emb"], 4, 4)
     t0 = time.perf_counter()
     out["idm"] = _timed(t0, train_inverse_dynamics(omega, predictor, eps, [proprio[:40]] * 3, [actions[:40]] * 3,
-                                                   steps, s["batch"], 1e-3, 1e-4, shift=4, aug_copies=2, seed=seed),
+                                                   BCTraining(steps, s["batch"], 1e-3, 1e-4, shift=4, aug_copies=2,
+                                                              seed=seed)),
                         steps * s["batch"])
     return out
 

@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from models.atomic_io import write_atomic
 from models.bc_policy import BCPolicy, PolicyConfig
-from models.bc_training import norm_stats, normalise, train_bc, train_inverse_dynamics
+from models.bc_training import BCTraining, norm_stats, normalise, train_bc, train_inverse_dynamics
 from models.checkpoint_io import prefixed, save_checkpoint, unprefixed
 from models.robogpt import InverseDynamics
 from pipelines.config import Outputs, as_outputs, load_stage_config, stage_output
@@ -93,9 +93,10 @@ def train_job(args: tuple[dict, dict, Path]) -> dict[str, Any]:
         frames = np.concatenate([e.frames for e in eps])
         y = normalise(actions, a_stats).numpy()
         p = normalise(np.concatenate(proprio), p_stats).numpy() if proprio else None
-        losses = train_bc(policy, frames, p, y, cfg["steps"], cfg["batch_size"], cfg["lr"], cfg["backbone_lr"],
-                          cfg["weight_decay"], cfg["random_shift"], cfg["aug_copies"], train_seed,
-                          desc=f"{method} {task} {demos} demo(s)")
+        run = BCTraining(cfg["steps"], cfg["batch_size"], cfg["lr"], cfg["weight_decay"], cfg["random_shift"],
+                         cfg["aug_copies"], train_seed, backbone_lr=cfg["backbone_lr"],
+                         desc=f"{method} {task} {demos} demo(s)")
+        losses = train_bc(policy, frames, p, y, run)
         tensors = policy.state_dict()
         meta.update(kind="bc", policy=policy.config_dict(), init=init_meta)
     summary = {"first_loss": float(np.mean(losses[:20])), "final_loss": float(np.mean(losses[-20:])),
@@ -140,9 +141,9 @@ def _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, seed, meta):
     omega = InverseDynamics(**omega_cfg)
     ys = [normalise(e.action, a_stats).numpy() for e in eps]
     ps = [normalise(q, p_stats).numpy() for q in proprio] if proprio else None
-    losses = train_inverse_dynamics(omega, predictor, [e.frames for e in eps], ps, ys, cfg["steps"],
-                                    cfg["batch_size"], cfg["lr"], cfg["weight_decay"], cfg["random_shift"],
-                                    cfg["aug_copies"], seed, desc=f"idm {eps[0].meta.get('task', '')}")
+    run = BCTraining(cfg["steps"], cfg["batch_size"], cfg["lr"], cfg["weight_decay"], cfg["random_shift"],
+                     cfg["aug_copies"], seed, desc=f"idm {eps[0].meta.get('task', '')}")
+    losses = train_inverse_dynamics(omega, predictor, [e.frames for e in eps], ps, ys, run)
     tensors = {**prefixed("robogpt", predictor.state_dict()), **prefixed("omega", omega.state_dict()),
                "text": text}
     assert unprefixed("omega", tensors).keys() == omega.state_dict().keys()

@@ -22,7 +22,7 @@ import torch
 
 from models.encoders import TextEncoder, TextEncoderConfig
 from models.robogpt import RoboGPTConfig
-from models.robogpt_training import WindowSampler, load_robogpt, train_robogpt
+from models.robogpt_training import RoboGPTTraining, WindowSampler, load_robogpt, train_robogpt
 from models.train_engine import is_main_process, launched
 from pipelines.config import ConfigError, Outputs, as_outputs, load_stage_config, stage_output
 from pipelines.data.episode_arrays import load_episodes
@@ -110,9 +110,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
 def _train_variant(job: tuple) -> tuple[str, dict]:
     name, mcfg, train, val, ckpt, cfg = job
     torch.set_num_threads(cfg["threads"] or torch.get_num_threads())
-    return name, train_robogpt(mcfg, train, val, ckpt, cfg["epochs"], cfg["steps_per_epoch"], cfg["batch_size"],
-                               cfg["lr"], cfg["weight_decay"], cfg["max_decoded_frames"], cfg["val_windows"],
-                               cfg["seed"], desc=name,
+    run = RoboGPTTraining(cfg["epochs"], cfg["steps_per_epoch"], cfg["batch_size"], cfg["lr"], cfg["weight_decay"],
+                          cfg["max_decoded_frames"], cfg["val_windows"], cfg["seed"], desc=name)
+    return name, train_robogpt(mcfg, train, val, ckpt, run,
                                extra_meta={"variant": name, "dataset": str(cfg["dataset"]), "camera": cfg["camera"],
                                            "text_encoder": cfg["text_encoder"]})
 

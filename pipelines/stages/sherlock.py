@@ -26,7 +26,7 @@ from tqdm import tqdm
 from models.atomic_io import write_atomic
 from models.segmentation_metrics import boundary_f1, labels_from_ends, mean_over_frames, tw_iou
 from models.sherlock import SherlockConfig
-from models.sherlock_training import FrameSpace, predict_ends, train_sherlock
+from models.sherlock_training import FrameSpace, SherlockTraining, predict_ends, train_sherlock
 from pipelines.config import Outputs, as_outputs
 from pipelines.data.event_data import load_event_videos, split_videos
 
@@ -71,7 +71,8 @@ def evaluate_sherlock(cfg: dict, corpus: str, videos, seed: int, name: str, over
     mcfg = replace(SherlockConfig(**cfg["model"]), frame_dim=space.components.shape[0],
                    word_dim=videos[0].words.shape[1], **overrides)
     model, hist = train_sherlock(mcfg, train, val, space, ckpt_root / corpus / name / f"seed_{seed}",
-                                 cfg["epochs"], cfg["batch_size"], cfg["lr"], seed, n_frames, desc=f"{corpus}/{name}/{seed}")
+                                 SherlockTraining(cfg["epochs"], cfg["batch_size"], cfg["lr"], seed, n_frames,
+                                                  desc=f"{corpus}/{name}/{seed}"))
     scores, preds = [], {}
     for v in test:
         ends = predict_ends(model, v, space, n_frames)
@@ -223,7 +224,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         loaded, videos = _videos(cfg, corpus)
         train, _, _ = split_videos(videos, 0)
         space = FrameSpace(train, cfg["pca_dim"], 0)
-        model = load_sherlock(outputs.checkpoints / corpus / r["name"] / "seed_0" / "best.safetensors")
+        model = load_sherlock(outputs.checkpoints / corpus / r["name"] / "seed_0" / "best")
         timelines(loaded, r["preds"], cfg["corpora"][corpus]["level"], out / f"timelines_{corpus}.png", corpus)
         tsne_low_events(model, space, loaded, out / f"tsne_low_events_{corpus}.png", corpus)
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
