@@ -48,6 +48,7 @@ def one_process(tmp_path_factory):
     return run_check(d / "out.json", 1, "--ckpt", str(d / "ckpt"))
 
 
+@pytest.mark.heavy  # accelerate launch with 2 processes: minutes on 2 cores
 def test_two_processes_follow_the_one_process_curve(one_process, tmp_path):
     two = run_check(tmp_path / "out.json", 2, "--ckpt", str(tmp_path / "ckpt"))
     assert two["world_size"] == 2 and one_process["world_size"] == 1
@@ -61,6 +62,7 @@ def test_two_processes_follow_the_one_process_curve(one_process, tmp_path):
         assert a["loss"][-1] != a["loss"][0], f"{name}: the loss did not move, the check would be vacuous"
 
 
+@pytest.mark.heavy
 def test_distributed_checkpoint_resumes_in_one_process(one_process, tmp_path):
     ckpt = tmp_path / "ckpt"
     crashed = run_check(tmp_path / "crash.json", 2, "--only", "sherlock", "robogpt", "--ckpt", str(ckpt),

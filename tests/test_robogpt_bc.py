@@ -10,10 +10,10 @@ import pytest
 import torch
 
 from models.bc_policy import BCPolicy, EfficientNetParts, PolicyConfig
-from models.bc_training import norm_stats, train_bc
+from models.bc_training import BCTraining, norm_stats, train_bc
 from models.checkpoint_io import load_checkpoint, prefixed, save_checkpoint
 from models.robogpt import InverseDynamics, RoboGPT, RoboGPTConfig
-from models.robogpt_training import WindowSampler, load_robogpt, train_robogpt
+from models.robogpt_training import RoboGPTTraining, WindowSampler, load_robogpt, train_robogpt
 from pipelines.evaluation.policy_runner import load_policy
 
 TINY = dict(image_size=16, emb_dim=16, width=8, d_model=16, n_heads=2, n_layers=1, text_dim=8)
@@ -64,11 +64,18 @@ def test_robogpt_learns_and_resume_equals_unbroken_run(tmp_path):
     train, val = WindowSampler(eps[:3], texts[:3], 2, 1), WindowSampler(eps[3:], texts[3:], 2, 1)
     args = dict(steps_per_epoch=15, batch_size=8, lr=3e-3, weight_decay=0.0, max_decoded_frames=None,
                 val_windows=8, seed=0, desc="t")
-    full = train_robogpt(cfg, train, val, tmp_path / "a", epochs=3, **args)
-    train_robogpt(cfg, train, val, tmp_path / "b", epochs=2, **args)
-    resumed = train_robogpt(cfg, train, val, tmp_path / "b", epochs=3, **args)  # resumes after epoch 2
+    full = train_robogpt(cfg, train, val, tmp_path / "a", RoboGPTTraining(epochs=3, **args))
+    first = train_robogpt(cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=2, **args))  # a finished run
+    resumed = train_robogpt(cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=3, **args))  # extended to 3
+    # epochs 1-2 were read back from the checkpoint, not recomputed (their timings are the first run's) ...
+    assert resumed["history"][:2] == first["history"]
+    # ... and the extension equals the unbroken run (optimiser state and batches continued exactly)
     strip = [{k: v for k, v in h.items() if k != "seconds"} for h in full["history"]]
     assert strip == [{k: v for k, v in h.items() if k != "seconds"} for h in resumed["history"]]
+    for name in ("best", "last"):
+        a, _, _ = load_checkpoint(tmp_path / "a" / name)
+        b, _, _ = load_checkpoint(tmp_path / "b" / name)
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name
     a, _ = load_robogpt(tmp_path / "a" / "best")
     b, meta = load_robogpt(tmp_path / "b" / "best")
     for (k, va), vb in zip(a.state_dict().items(), b.state_dict().values(), strict=True):
@@ -110,8 +117,8 @@ def test_bc_learns_from_pixels():
     stats = norm_stats(actions, 0.05)
     y = ((actions - np.asarray(stats["mean"])) / np.asarray(stats["std"])).astype(np.float32)
     policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32))
-    losses = train_bc(policy, frames, None, y, steps=150, batch_size=16, lr=3e-3, backbone_lr=3e-3,
-                      weight_decay=0.0, shift=0, aug_copies=1, seed=0)
+    losses = train_bc(policy, frames, None, y, BCTraining(steps=150, batch_size=16, lr=3e-3, backbone_lr=3e-3,
+                                                          weight_decay=0.0, shift=0, aug_copies=1, seed=0))
     assert np.mean(losses[-10:]) < 0.25 * np.mean(losses[:10])
 
 

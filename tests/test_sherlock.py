@@ -1,12 +1,14 @@
 """SHERLock: losses fall on synthetic event data, boundaries are valid, checkpoints resume exactly."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
 
 from models.event_video import EventVideo
 from models.sherlock import Sherlock, SherlockConfig
-from models.sherlock_training import FrameSpace, predict_ends, train_sherlock
+from models.sherlock_training import FrameSpace, SherlockTraining, predict_ends, train_sherlock
 
 torch.set_num_threads(1)
 
@@ -39,7 +41,8 @@ def test_every_variant_trains_and_segments(tmp_path, overrides):
     videos = synthetic_videos()
     space = FrameSpace(videos[:16], 8)
     cfg = SherlockConfig(**{**CFG, **overrides})
-    model, hist = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path, epochs=6, batch_size=8, lr=3e-3, seed=0)
+    model, hist = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path,
+                                 SherlockTraining(epochs=6, batch_size=8, lr=3e-3, seed=0))
     assert hist["train_loss"][-1] < hist["train_loss"][0]
     assert np.isfinite(hist["val_loss"]).all()
     for v in videos[20:]:
@@ -48,32 +51,29 @@ def test_every_variant_trains_and_segments(tmp_path, overrides):
             assert level_ends == sorted(set(level_ends)) and level_ends[-1] == v.length and level_ends[0] >= 1
 
 
-def test_resume_after_interrupt_gives_the_same_model(tmp_path):
+def test_finished_run_extended_to_more_epochs_equals_an_unbroken_run(tmp_path):
     videos = synthetic_videos()
     space = FrameSpace(videos[:16], 8)
-    cfg = SherlockConfig(**CFG)
-    full, h_full = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "a", 4, 8, 3e-3, seed=1)
-    train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", 2, 8, 3e-3, seed=1)  # "interrupted" at 2
-    # same run key needs the same epoch budget: rewrite the budget in the saved key, as a crash would leave it
-    import json
-
-    meta_path = tmp_path / "b" / "last.json"
-    meta = json.loads(meta_path.read_text())
-    meta["run_key"]["epochs"] = 4
-    meta_path.write_text(json.dumps(meta))
-    resumed, h_res = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", 4, 8, 3e-3, seed=1)
-    assert len(h_res["val_loss"]) == 4
-    np.testing.assert_allclose(h_res["val_loss"], h_full["val_loss"], rtol=1e-6)
+    cfg = SherlockConfig(**{**CFG, "dropout": 0.1})  # dropout: the torch RNG state must be restored too
+    full, h_full = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "a", SherlockTraining(4, 8, 3e-3, 1))
+    _, h_first = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(2, 8, 3e-3, 1))
+    resumed, h_res = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(4, 8, 3e-3, 1))
+    meta = json.loads((tmp_path / "b" / "last" / "meta.json").read_text())
+    assert meta["epoch"] == 4 and "epochs" not in meta["run_key"]  # the budget is not part of the resume key
+    assert h_res == h_full and h_res["val_loss"][:2] == h_first["val_loss"]
     for (k, a), b in zip(full.state_dict().items(), resumed.state_dict().values(), strict=True):
-        torch.testing.assert_close(a, b, msg=k)
+        assert torch.equal(a, b), k
+    # another run (a different learning rate) over the same folder starts clean instead of resuming
+    _, h_other = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(2, 8, 1e-3, 1))
+    assert len(h_other["val_loss"]) == 2 and h_other["val_loss"] != h_full["val_loss"][:2]
 
 
 def test_same_seed_same_history(tmp_path):
     videos = synthetic_videos()
     space = FrameSpace(videos[:16], 8)
     cfg = SherlockConfig(**CFG)
-    _, h1 = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "a", 2, 8, 3e-3, seed=3)
-    _, h2 = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", 2, 8, 3e-3, seed=3)
+    _, h1 = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "a", SherlockTraining(2, 8, 3e-3, 3))
+    _, h2 = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(2, 8, 3e-3, 3))
     assert h1 == h2
 
 
