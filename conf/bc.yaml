@@ -1,4 +1,4 @@
-# Behaviour cloning from 1 or 3 demonstrations (pipelines/bc.py); evaluated by stage bc_eval.
+# Behaviour cloning from 1 or 3 demonstrations (pipelines/stages/bc.py); evaluated by stage bc_eval.
 dataset: metaworld_demos        # a robot LeRobot dataset with demo subsets ("1_demo", "3_demos")
 camera: observation.images.corner
 tasks_1_demo:                   # tasks cloned from the "1_demo" subset (must not be pretraining tasks)

@@ -1,4 +1,4 @@
-# Rendered Metaworld evaluation of the BC checkpoints (pipelines/bc_eval.py).
+# Rendered Metaworld evaluation of the BC checkpoints (pipelines/stages/bc_eval.py).
 env_seed: 0               # MT1 seed (the demonstrations' placement list)
 first_placement: 10       # evaluation placements first_placement..+episodes-1, disjoint from the demos'
 episodes: 10              # evaluation episodes per (task, demos, method, training seed)

@@ -1,4 +1,4 @@
-# Frozen-encoder embeddings of datasets' frames and sentences (pipelines/embeddings.py).
+# Frozen-encoder embeddings of datasets' frames and sentences (pipelines/stages/embeddings.py).
 datasets: [human_corpus, chess_openings]   # which datasets (names in conf/paths.yaml) DVC embeds
 camera: null              # video feature to embed; null = the dataset's first camera
 chunk_episodes: 16        # episodes per resumable chunk

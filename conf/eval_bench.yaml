@@ -1,4 +1,4 @@
-# Evaluation-harness throughput (pipelines/eval_bench.py).
+# Evaluation-harness throughput (pipelines/stages/eval_bench.py).
 task: null            # null = the first 3-demo BC task
 demos: 3
 method: robogpt_2to1  # the policy whose inference is timed

@@ -1,4 +1,4 @@
-# The human video + commentary corpus to ingest (pipelines/human_corpus.py).
+# The human video + commentary corpus to ingest (pipelines/stages/human_corpus.py).
 # Default: the generated tutorial corpus of stage procedural_corpus (YouCook2 format).
 # Your own data, e.g. YouCook2:
 #   input: {format: youcook2, annotations: /data/youcook2/youcookii_annotations_trainval.json,

@@ -1,4 +1,4 @@
-# The offline evaluation report (pipelines/report.py): one self-contained HTML page + a Markdown
+# The offline evaluation report (pipelines/stages/report.py): one self-contained HTML page + a Markdown
 # summary, built only from what the other stages wrote. Nothing here changes a measured number.
 title: efm offline evaluation report   # the page's heading
 datasets:                     # LeRobot datasets (conf/paths.yaml names) that get a card; a missing one says "not run"

@@ -1,4 +1,4 @@
-# RoboGPT pretraining (pipelines/robogpt.py): language-conditioned future prediction on video.
+# RoboGPT pretraining (pipelines/stages/robogpt.py): language-conditioned future prediction on video.
 dataset: metaworld_videos   # any video dataset in conf/paths.yaml (e.g. an ingested ssv2 dataset)
 camera: null                # video feature; null = the dataset's first camera
 text_encoder: minilm        # instruction embeddings (models/encoders.py)

@@ -1,4 +1,4 @@
-# SHERLock, its baselines and ablations (pipelines/sherlock.py); TW-IoU on the held-out videos.
+# SHERLock, its baselines and ablations (pipelines/stages/sherlock.py); TW-IoU on the held-out videos.
 corpora:                      # dataset (conf/paths.yaml) -> which true level to score, and options
   human_corpus:
     level: 0                  # level 0 = recipe steps (YouCook2 `annotations`), the high-level events

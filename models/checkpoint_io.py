@@ -10,7 +10,7 @@ from typing import Any
 
 import torch
 
-from models.atomic_io import atomic_file, building
+from models.atomic_io import atomic_file, building, write_atomic
 
 
 def save_checkpoint(folder: str | Path, tensors: dict[str, torch.Tensor], meta: dict[str, Any],
@@ -39,7 +39,7 @@ def save_tensor_file(path: str | Path, tensors: dict[str, torch.Tensor], meta: d
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(path) as tmp:
         save_file(_cpu(tensors), str(tmp))
-    path.with_suffix(".json").write_text(json.dumps(meta, indent=2))
+    write_atomic(path.with_suffix(".json"), json.dumps(meta, indent=2))
 
 
 def load_checkpoint(folder: str | Path, with_optimizer: bool = False) -> tuple[dict[str, torch.Tensor], dict, dict | None]:

@@ -42,3 +42,23 @@ def test_default_profile_overlay_is_empty():
 
     sections = yaml.safe_load((Path(__file__).resolve().parent.parent / "conf/profiles/default.yaml").read_text())
     assert sections and all(v == {} for v in sections.values()), sections
+
+
+def test_cli_output_redirects_every_output(monkeypatch, tmp_path):
+    """`efm stage NAME --output DIR`: the stage gets DIR for its main output and DIR/checkpoints for
+    its checkpoints; without --output, the paths of conf/paths.yaml (as dvc.yaml has them)."""
+    import importlib
+    import types
+
+    from pipelines import cli
+    from pipelines.config import Outputs, stage_output
+
+    seen = []
+    fake = types.SimpleNamespace(run=lambda cfg, outputs, **kw: seen.append(outputs))
+    monkeypatch.setattr(importlib, "import_module", lambda name: fake)
+    assert cli.main(["stage", "bc", "--profile", "smoke", "--output", str(tmp_path / "x")]) == 0
+    assert seen[-1] == Outputs(tmp_path / "x", tmp_path / "x" / "checkpoints")
+    assert cli.main(["stage", "bc", "--profile", "smoke"]) == 0
+    assert seen[-1] == Outputs(stage_output("bc"), stage_output("checkpoints") / "bc")
+    assert cli.main(["stage", "embeddings", "--profile", "smoke", "--item", "human_corpus"]) == 0
+    assert seen[-1].main == stage_output("embeddings") / "human_corpus"
