@@ -90,6 +90,7 @@ def _cfg():
     return {**cfg, "chunk_episodes": 3}
 
 
+@pytest.mark.heavy
 def test_embedding_stage_deterministic_and_resumable(smoke_demos, tmp_path, monkeypatch):
     from safetensors.numpy import load_file
 

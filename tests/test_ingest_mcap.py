@@ -20,6 +20,7 @@ def mapping_file(tmp_path, **changes):
     return path
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("encoding", ["json", "ros2"])
 def test_round_trip_with_jitter(smoke_demos, tmp_path, encoding, read_lerobot):
     src_root, _ = smoke_demos

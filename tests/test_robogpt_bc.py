@@ -166,6 +166,7 @@ def test_idm_policy_uses_the_previous_frame(tmp_path):
     assert second.shape == (2, 4) and not np.allclose(second, fresh)
 
 
+@pytest.mark.heavy
 def test_evaluation_is_deterministic_and_worker_count_free(tmp_path):
     from pipelines.evaluation.metaworld_eval import EvalJob, MetaworldEvaluator
 

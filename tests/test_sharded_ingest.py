@@ -115,6 +115,7 @@ def test_changed_inputs_restart_clean(youcook, tmp_path):  # noqa: F811
     assert ingest_sharded("youcook2", kwargs, tmp_path / "out", shards=2, workers=1)["reused_shards"] == 0
 
 
+@pytest.mark.heavy
 def test_cli_array_job_shards_then_merge(tmp_path, read_lerobot):
     h5 = tmp_path / "d.hdf5"
     write_h5(h5, n=60, ends=(9, 19, 34, 47))
