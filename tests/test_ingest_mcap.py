@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from pipelines.export_formats import T0_NS, export_mcap, mcap_mapping
+from pipelines.data.export_formats import T0_NS, export_mcap, mcap_mapping
 from pipelines.ingest.common import IngestError
 from pipelines.ingest.mcap_logs import ingest_mcap
 from pipelines.inspect.validate import validate
@@ -20,6 +20,7 @@ def mapping_file(tmp_path, **changes):
     return path
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("encoding", ["json", "ros2"])
 def test_round_trip_with_jitter(smoke_demos, tmp_path, encoding, read_lerobot):
     src_root, _ = smoke_demos

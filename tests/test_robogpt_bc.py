@@ -10,11 +10,11 @@ import pytest
 import torch
 
 from models.bc_policy import BCPolicy, EfficientNetParts, PolicyConfig
-from models.bc_training import norm_stats, train_bc
+from models.bc_training import BCTraining, norm_stats, train_bc
 from models.checkpoint_io import load_checkpoint, prefixed, save_checkpoint
-from models.policy_runner import load_policy
 from models.robogpt import InverseDynamics, RoboGPT, RoboGPTConfig
-from models.robogpt_training import WindowSampler, load_robogpt, train_robogpt
+from models.robogpt_training import RoboGPTTraining, WindowSampler, load_robogpt, train_robogpt
+from pipelines.evaluation.policy_runner import load_policy
 
 TINY = dict(image_size=16, emb_dim=16, width=8, d_model=16, n_heads=2, n_layers=1, text_dim=8)
 
@@ -64,11 +64,18 @@ def test_robogpt_learns_and_resume_equals_unbroken_run(tmp_path):
     train, val = WindowSampler(eps[:3], texts[:3], 2, 1), WindowSampler(eps[3:], texts[3:], 2, 1)
     args = dict(steps_per_epoch=15, batch_size=8, lr=3e-3, weight_decay=0.0, max_decoded_frames=None,
                 val_windows=8, seed=0, desc="t")
-    full = train_robogpt(cfg, train, val, tmp_path / "a", epochs=3, **args)
-    train_robogpt(cfg, train, val, tmp_path / "b", epochs=2, **args)
-    resumed = train_robogpt(cfg, train, val, tmp_path / "b", epochs=3, **args)  # resumes after epoch 2
+    full = train_robogpt(cfg, train, val, tmp_path / "a", RoboGPTTraining(epochs=3, **args))
+    first = train_robogpt(cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=2, **args))  # a finished run
+    resumed = train_robogpt(cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=3, **args))  # extended to 3
+    # epochs 1-2 were read back from the checkpoint, not recomputed (their timings are the first run's) ...
+    assert resumed["history"][:2] == first["history"]
+    # ... and the extension equals the unbroken run (optimiser state and batches continued exactly)
     strip = [{k: v for k, v in h.items() if k != "seconds"} for h in full["history"]]
     assert strip == [{k: v for k, v in h.items() if k != "seconds"} for h in resumed["history"]]
+    for name in ("best", "last"):
+        a, _, _ = load_checkpoint(tmp_path / "a" / name)
+        b, _, _ = load_checkpoint(tmp_path / "b" / name)
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name
     a, _ = load_robogpt(tmp_path / "a" / "best")
     b, meta = load_robogpt(tmp_path / "b" / "best")
     for (k, va), vb in zip(a.state_dict().items(), b.state_dict().values(), strict=True):
@@ -110,8 +117,8 @@ def test_bc_learns_from_pixels():
     stats = norm_stats(actions, 0.05)
     y = ((actions - np.asarray(stats["mean"])) / np.asarray(stats["std"])).astype(np.float32)
     policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32))
-    losses = train_bc(policy, frames, None, y, steps=150, batch_size=16, lr=3e-3, backbone_lr=3e-3,
-                      weight_decay=0.0, shift=0, aug_copies=1, seed=0)
+    losses = train_bc(policy, frames, None, y, BCTraining(steps=150, batch_size=16, lr=3e-3, backbone_lr=3e-3,
+                                                          weight_decay=0.0, shift=0, aug_copies=1, seed=0))
     assert np.mean(losses[-10:]) < 0.25 * np.mean(losses[:10])
 
 
@@ -129,7 +136,7 @@ def test_bc_checkpoint_round_trip_without_pickle(tmp_path):
     runner = load_policy(tmp_path / "p")
     obs = np.zeros((8, 39))
     got = runner.act(frames, obs)
-    from models.policy_runner import _images
+    from pipelines.evaluation.policy_runner import _images
 
     with torch.no_grad():
         ref = policy(_images(frames, 16)).numpy() * np.asarray(stats["std"]) + np.asarray(stats["mean"])
@@ -159,8 +166,9 @@ def test_idm_policy_uses_the_previous_frame(tmp_path):
     assert second.shape == (2, 4) and not np.allclose(second, fresh)
 
 
+@pytest.mark.heavy
 def test_evaluation_is_deterministic_and_worker_count_free(tmp_path):
-    from pipelines.metaworld_eval import EvalJob, MetaworldEvaluator
+    from pipelines.evaluation.metaworld_eval import EvalJob, MetaworldEvaluator
 
     policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32)).eval()
     save_checkpoint(tmp_path / "p", policy.state_dict(), _meta(policy, {"mean": [0.0] * 4, "std": [1.0] * 4}))
@@ -177,8 +185,8 @@ def test_evaluation_is_deterministic_and_worker_count_free(tmp_path):
 
 
 def test_sharded_evaluation_merges_to_the_unsharded_results(tmp_path):
-    from pipelines.metaworld_eval import EvalJob, MetaworldEvaluator
-    from pipelines.shards import Shard
+    from pipelines.data.shards import Shard
+    from pipelines.evaluation.metaworld_eval import EvalJob, MetaworldEvaluator
 
     policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32)).eval()
     save_checkpoint(tmp_path / "p", policy.state_dict(), _meta(policy, {"mean": [0.0] * 4, "std": [1.0] * 4}))
@@ -205,8 +213,8 @@ def test_sharded_evaluation_merges_to_the_unsharded_results(tmp_path):
 
 
 def test_bootstrap_interval_and_protocol_checks():
-    from pipelines.bc_eval import bootstrap_ci, eval_placements
     from pipelines.config import ConfigError
+    from pipelines.stages.bc_eval import bootstrap_ci, eval_placements
 
     assert bootstrap_ci([np.ones(5), np.ones(5)], 200, 0.95, 0) == (1.0, 1.0, 1.0)
     mean, lo, hi = bootstrap_ci([np.array([1, 0, 1, 0.0]), np.array([1, 1, 1, 0.0])], 500, 0.95, 0)
@@ -218,8 +226,8 @@ def test_bootstrap_interval_and_protocol_checks():
 
 def test_pretraining_tasks_must_not_be_bc_tasks():
     from pipelines.config import ConfigError, load_stage_config
-    from pipelines.metaworld_demos import features
-    from pipelines.metaworld_videos import check_disjoint_from_bc
+    from pipelines.evaluation.expert_demos import features
+    from pipelines.stages.metaworld_videos import check_disjoint_from_bc
 
     bc_task = load_stage_config("bc")["tasks_1_demo"][0]
     with pytest.raises(ConfigError, match=bc_task):
