@@ -121,8 +121,10 @@ stages:
   soft_dtw_bench:
     cmd: efm stage soft_dtw_bench
     deps:
+      - models/atomic_io.py
       - models/soft_dtw.py
       - pipelines/config.py
+      - pipelines/evaluation/soft_dtw_timing.py
       - pipelines/stages/soft_dtw_bench.py
     params:
       - conf/profile.yaml:

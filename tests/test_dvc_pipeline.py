@@ -53,7 +53,7 @@ def test_dvc_repro_smoke_profile(tmp_path):
     assert all(0 < bench[i]["fwd_s"] <= bench[i]["total_s"] for i in ("efm", "pysdtw", "tslearn"))
     # the reported speed-up is the measured times' ratio
     peers = min(bench[i]["total_s"] for i in ("pysdtw", "tslearn"))
-    assert bench["speedup_vs_fastest_peer"] == pytest.approx(peers / bench["efm"]["total_s"])
+    assert abs(bench["speedup_vs_fastest_peer"] - peers / bench["efm"]["total_s"]) < 1e-9
     assert (proj / "reports" / "sherlock" / "timelines_human_corpus.png").stat().st_size > 5000
     bc = json.loads((proj / "reports" / "bc_eval" / "metrics.json").read_text())["bc_success"]
     for group in ("demos_1", "demos_3"):

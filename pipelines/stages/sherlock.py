@@ -181,7 +181,6 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     output = outputs.main
 
     from models.sherlock_training import load_sherlock
-    from pipelines.config import stage_output
     from pipelines.job_pool import n_workers, spawn_pool
 
     t_start = time.time()
