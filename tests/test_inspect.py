@@ -66,7 +66,9 @@ def test_dropped_video_frame_fails_with_episode_and_camera(lerobot_written, caps
     _drop_frame(mp4, 25)  # episode 1, frame 5
     checks = {c.name: c for c in validate(lerobot_written)}
     problems = checks["frame counts (meta vs parquet vs decoded video)"].problems
-    assert problems == ["episode 1: observation.images.cam: 19 decoded video frames in [2.000, 4.000) s, data parquet has 20"]
+    assert problems == ["episode 1: observation.images.cam: 19 decoded video frames in [2.000, 4.000) s of "
+                        "videos/observation.images.cam/chunk-000/file-000.mp4, data parquet has 20"]
+    assert [f.code for f in checks["frame counts (meta vs parquet vs decoded video)"].findings] == ["EFM-VD003"]
     assert efm(["inspect", "validate", str(lerobot_written)]) == 1
     assert "FAIL" in capsys.readouterr().out
 
@@ -90,12 +92,15 @@ def test_timestamps_off_grid_and_broken_indices(lerobot_written):
     df.to_parquet(path, index=False)
     checks = {c.name: c for c in validate(lerobot_written)}
     assert "episode 0: frame 4 timestamp" in checks["timestamps (monotonic, on the fps grid)"].problems[0]
-    assert checks["contiguous indices"].problems == ["episode 1: frame_index is not 0..19"]
+    assert checks["contiguous indices"].problems == [
+        "episode 1: frame_index is not 0..19 (row 10 of the episode has frame_index 99)"]
+    assert [f.code for c in checks.values() for f in c.findings] == ["EFM-IX003", "EFM-TS001"]
 
 
 def test_not_a_dataset(tmp_path):
     checks = validate(tmp_path)
     assert [c.name for c in checks] == ["layout"] and "no meta/info.json" in checks[0].problems[0]
+    assert checks[0].findings[0].code == "EFM-LY001"
 
 
 def test_info_stats_show(lerobot_written, tmp_path, capsys):

@@ -15,11 +15,11 @@ def _info(args) -> int:
 
 
 def _validate(args) -> int:
-    from pipelines.inspect.validate import report, validate
+    from pipelines.inspect.validate import failed, report, to_json, validate
 
-    checks = validate(args.dataset, tolerance_s=args.tolerance_s)
-    print(report(args.dataset, checks))
-    return 0 if all(c.ok for c in checks) else 1
+    checks = validate(args.dataset, tolerance_s=args.tolerance_s, require_sidecar=args.require_sidecar)
+    print(to_json(args.dataset, checks, args.tolerance_s, args.fail_on) if args.json else report(args.dataset, checks))
+    return 1 if failed(checks, args.fail_on) else 0
 
 
 def _show(args) -> int:
@@ -49,9 +49,13 @@ def add_parsers(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_info)
 
-    p = cmd.add_parser("validate", help="integrity checks; exits 1 if any fails")
+    p = cmd.add_parser("validate", help="integrity checks with stable finding codes; exits 1 on errors (see --fail-on)")
     p.add_argument("dataset")
     p.add_argument("--tolerance-s", type=float, default=1e-4, help="allowed timestamp deviation from the fps grid")
+    p.add_argument("--json", action="store_true", help="machine-readable findings on stdout (format: pipelines/inspect/validate.py)")
+    p.add_argument("--fail-on", choices=("error", "warning"), default="error",
+                   help="exit 1 when any finding is at or above this severity (default: error)")
+    p.add_argument("--require-sidecar", action="store_true", help="a dataset without meta/efm/ is an error (EFM-SD001)")
     p.set_defaults(func=_validate)
 
     p = cmd.add_parser("show", help="contact sheet + state/action plots of one episode (PNG; --mp4 for video)")

@@ -1,147 +1,166 @@
-"""`efm inspect validate`: check a LeRobot v3.0 dataset's integrity, with a readable report."""
+"""`efm inspect validate`: check a LeRobot v3.0 dataset's integrity, for a person or for CI.
+
+    efm inspect validate datasets/metaworld_demos                      # readable report, exit 1 on errors
+    efm inspect validate datasets/metaworld_demos --json --fail-on warning   # CI: JSON on stdout
+
+Every problem is a `Finding` with a stable code. `--fail-on error` (default) exits 1 when any error
+is found, `--fail-on warning` also on warnings. `--json` prints
+`{"dataset", "tolerance_s", "fail_on", "checks": [names run], "findings": [{"code", "severity",
+"check", "message"}], "summary": {"errors", "warnings", "ok", "failed"}}` (`ok`: no errors; `failed`:
+what the exit status says under `--fail-on`). Messages name the file, episode and frame.
+
+| code      | severity | what it means                                                        | how to fix |
+|-----------|----------|----------------------------------------------------------------------|------------|
+| EFM-LY001 | error    | no meta/info.json: not a LeRobot dataset                             | point at the dataset root (the folder holding meta/) |
+| EFM-LY002 | error    | meta/info.json or meta/stats.json is not valid JSON                  | rewrite it (a crash mid-write?); re-run the writer |
+| EFM-LY003 | error    | a parquet file cannot be read (no footer: half-written, the writer crashed before `finalize()`) | re-record / re-run the stage; LeRobot's `finalize()` must run |
+| EFM-LY004 | error    | meta/episodes, meta/tasks.parquet or data/ files are missing          | the dataset is incomplete: re-run the writer |
+| EFM-LY005 | error    | meta/episodes points an episode at a data file that does not exist    | the files were moved or deleted (merge/split gone wrong): rewrite |
+| EFM-SC001 | error    | meta/info.json lacks required keys or is not codebase_version v3.0   | convert with LeRobot's v2.1 -> v3.0 script, or rewrite |
+| EFM-SC002 | error    | a declared feature or a default column is missing from the data      | the feature list and the data disagree: rewrite the dataset |
+| EFM-SC003 | error    | a feature's declared shape differs from the values in the data       | fix the feature's `shape` in meta/info.json or the data |
+| EFM-SC004 | error    | total_frames / total_episodes / total_tasks in info.json disagree    | the totals were not updated (crash, hand edit): rewrite |
+| EFM-SC005 | warning  | a data column is not declared in info.json features                  | declare it, or drop the column |
+| EFM-IX001 | error    | global `index` is not 0..N-1 (a gap or a duplicate)                  | re-index, e.g. rewrite through LeRobot's API |
+| EFM-IX002 | error    | meta/episodes `episode_index` is not 0..E-1                           | a merge or delete left a gap: rewrite with contiguous indices |
+| EFM-IX003 | error    | an episode's `frame_index` is not 0..n-1                              | frames dropped or duplicated: re-record that episode |
+| EFM-IX004 | error    | the data holds frames of an episode that meta/episodes does not list | orphan frames (merge misalignment): rewrite |
+| EFM-IX005 | error    | `dataset_from_index`/`dataset_to_index` disagree with the episode's frames | merge misalignment: rewrite the episode metadata |
+| EFM-IX006 | error    | `data/chunk_index`/`data/file_index` name a file without the episode's frames | merge misalignment: rewrite the episode metadata |
+| EFM-EP001 | error    | an episode's `length` in meta/episodes differs from its frames in the data | rewrite the episode (or its metadata) |
+| EFM-TS001 | error    | a timestamp is off the fps grid (frame_index / fps) by more than the tolerance | resample to the fps grid, or raise `--tolerance-s` knowingly |
+| EFM-TS002 | error    | timestamps not strictly increasing within an episode (or NaN)        | duplicated or reordered frames: re-record / re-sort |
+| EFM-TK001 | error    | a `task_index` in the data is not in meta/tasks.parquet              | add the task, or fix the frames' task_index (merge remap) |
+| EFM-TK002 | error    | meta/tasks.parquet has a duplicate task or task_index                | deduplicate the task table and remap |
+| EFM-TK003 | error    | an episode's `tasks` in meta/episodes differ from its frames' tasks   | merge misalignment: rewrite the episode metadata |
+| EFM-TK004 | warning  | a task in meta/tasks.parquet is used by no frame                     | harmless; drop it to keep the table tidy |
+| EFM-NF001 | error    | NaN or Inf in a numeric feature                                      | fix the source data; the writer refuses these |
+| EFM-ST001 | warning  | no meta/stats.json (training with normalisation will fail)           | recompute: LeRobot's `compute_stats` / `finalize()` |
+| EFM-ST002 | error    | a numeric feature has no entry (or no min/max/mean) in meta/stats.json | recompute the statistics |
+| EFM-ST003 | error    | meta/stats.json min/max/mean disagree with the data beyond tolerance  | stale statistics (edited or merged data): recompute them |
+| EFM-ST004 | warning  | meta/stats.json `count` differs from the number of frames            | stale statistics: recompute them |
+| EFM-ST005 | error    | per-episode stats in meta/episodes disagree with that episode's data  | stale episode statistics (merge misalignment): rewrite |
+| EFM-VD001 | error    | a video file referenced by meta/episodes is missing                  | restore the file or rewrite the dataset |
+| EFM-VD002 | error    | a video file cannot be decoded                                       | re-encode it (truncated write?) |
+| EFM-VD003 | error    | decoded frames in an episode's video segment differ from its data rows | a dropped/duplicated frame: re-encode that episode |
+| EFM-VD004 | error    | a video segment's from/to timestamps do not span length / fps        | merge misalignment of video timestamps: rewrite metadata |
+| EFM-SD001 | error    | the efm sidecar (meta/efm/) is incomplete, or absent where required   | re-run the efm writer; LeRobot's edit tools drop it |
+| EFM-SD002 | error    | a sidecar file cannot be read                                        | re-run the efm writer |
+| EFM-SD003 | error    | sidecar meta/efm/episodes.parquet episodes differ from the dataset's | the dataset was edited without the sidecar: re-run, or drop meta/efm |
+| EFM-SD004 | error    | a sidecar episode's `length` differs from meta/episodes              | the sidecar belongs to another version of the data: re-run |
+| EFM-SD005 | error    | a demo subset (meta/efm/subsets.json) names an episode not in the dataset | recompute the subsets for this dataset |
+| EFM-SD006 | error    | a demo subset lists an episode under a task the sidecar gives another | recompute the subsets (indices shifted by an edit) |
+| EFM-SD007 | error    | a segment (meta/efm/segments.parquet) names a missing episode or lies outside it | recompute the segments |
+
+A dataset that cannot be read (no info.json, a half-written parquet file, missing tables) gives
+layout findings naming the file and skips the checks that need what is missing: never a traceback.
+Statistics are checked for the user features, not the bookkeeping columns (timestamp, index, ...),
+whose own checks come first. A dataset without meta/efm/ is taken as foreign (LeRobot-written) and
+passes the sidecar check unless `--require-sidecar`.
+"""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 
-import numpy as np
+from pipelines.data.v3_layout import LayoutError
+from pipelines.inspect import integrity, sidecar_checks
+from pipelines.inspect.findings import Finding, Tables, read_tables
 
-from pipelines.data.v3_layout import LayoutError, V3Dataset
-
-REQUIRED_INFO = ("codebase_version", "fps", "features", "total_episodes", "total_frames", "data_path")
-DEFAULT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+SEVERITY_RANK = {"warning": 1, "error": 2}
 
 
 @dataclass
 class Check:
+    """One named check and what it found (`ok`: no error findings; warnings do not fail it)."""
+
     name: str
-    problems: list[str] = field(default_factory=list)
+    findings: list[Finding] = field(default_factory=list)
+
+    @property
+    def problems(self) -> list[str]:
+        return [f.message for f in self.findings if f.severity == "error"]
+
+    @property
+    def warnings(self) -> list[str]:
+        return [f.message for f in self.findings if f.severity == "warning"]
 
     @property
     def ok(self) -> bool:
         return not self.problems
 
 
-def _schema(ds: V3Dataset) -> Check:
-    c = Check("schema")
-    missing = [k for k in REQUIRED_INFO if k not in ds.info]
-    if missing:
-        c.problems.append(f"meta/info.json lacks {missing}")
-    if ds.info.get("codebase_version") != "v3.0":
-        c.problems.append(f"codebase_version is {ds.info.get('codebase_version')!r}, expected 'v3.0'")
-    cols = set(ds.data.columns)
-    for key, spec in ds.features.items():
-        if spec.get("dtype") == "video":
-            if "video_path" not in ds.info:
-                c.problems.append("video features but no video_path in meta/info.json")
-            continue
-        if key not in cols:
-            c.problems.append(f"feature {key!r} declared in info.json but missing from data parquet")
-            continue
-        shape = tuple(spec.get("shape", ()))
-        if spec.get("dtype") in ("float32", "float64", "int64", "int32", "bool") and len(ds.data):
-            width = ds.column(key, ds.data.iloc[:1]).shape[1]
-            if int(np.prod(shape, dtype=int)) != width:
-                c.problems.append(f"feature {key!r}: declared shape {shape}, data has {width} values per frame")
-    for key in DEFAULT_COLUMNS:
-        if key not in cols:
-            c.problems.append(f"data parquet lacks column {key!r}")
-    if ds.info.get("total_frames") != len(ds.data):
-        c.problems.append(f"info.json total_frames={ds.info.get('total_frames')} but data has {len(ds.data)} rows")
-    if ds.info.get("total_episodes") != len(ds.episodes):
-        c.problems.append(f"info.json total_episodes={ds.info.get('total_episodes')} but meta/episodes has {len(ds.episodes)}")
-    return c
+CHECKS = [
+    ("schema", integrity.schema),
+    ("contiguous indices", integrity.indices),
+    ("episode lengths and locations", integrity.episode_lengths),
+    ("timestamps (monotonic, on the fps grid)", integrity.timestamps),
+    ("task index integrity", integrity.tasks),
+    ("finite numeric features (no NaN/Inf)", integrity.finite),
+    ("statistics (meta/stats.json and per-episode stats vs data)", integrity.stats),
+    ("frame counts (meta vs parquet vs decoded video)", integrity.videos),
+    ("efm sidecar (meta/efm/)", sidecar_checks.sidecar),
+]
 
 
-def _indices(ds: V3Dataset) -> Check:
-    c = Check("contiguous indices")
-    d = ds.data.sort_values("index")
-    idx = d["index"].to_numpy()
-    if not np.array_equal(idx, np.arange(len(d))):
-        c.problems.append(f"global index is not 0..{len(d) - 1} (first mismatch at position {int(np.argmax(idx != np.arange(len(d))))})")
-    eps = np.sort(ds.episodes["episode_index"].to_numpy())
-    if not np.array_equal(eps, np.arange(len(eps))):
-        c.problems.append("episode_index in meta/episodes is not 0..E-1")
-    for ep, rows in d.groupby("episode_index"):
-        fi = rows["frame_index"].to_numpy()
-        if not np.array_equal(fi, np.arange(len(fi))):
-            c.problems.append(f"episode {ep}: frame_index is not 0..{len(fi) - 1}")
-    return c
+def validate(root, tolerance_s: float = 1e-4, require_sidecar: bool = False) -> list[Check]:
+    """Run every check; a folder that cannot be read at all gives a single failed 'layout' check.
 
-
-def _timestamps(ds: V3Dataset, tolerance_s: float) -> Check:
-    c = Check("timestamps (monotonic, on the fps grid)")
-    for ep, rows in ds.data.sort_values("index").groupby("episode_index"):
-        ts = rows["timestamp"].to_numpy(dtype=np.float64)
-        if (np.diff(ts) <= 0).any():
-            k = int(np.argmax(np.diff(ts) <= 0))
-            c.problems.append(f"episode {ep}: timestamp not increasing at frame {k + 1} ({ts[k]:.4f} -> {ts[k + 1]:.4f})")
-            continue
-        err = np.abs(ts - rows["frame_index"].to_numpy() / ds.fps)
-        if (err > tolerance_s).any():
-            k = int(np.argmax(err > tolerance_s))
-            c.problems.append(f"episode {ep}: frame {k} timestamp {ts[k]:.4f} s is {err[k]:.4f} s off the {ds.fps:g} fps grid")
-    return c
-
-
-def _finite(ds: V3Dataset) -> Check:
-    c = Check("finite numeric features (no NaN/Inf)")
-    for key, spec in ds.features.items():
-        if spec.get("dtype") not in ("float32", "float64") or key not in ds.data.columns:
-            continue
-        arr = ds.column(key)
-        bad = ~np.isfinite(arr)
-        if bad.any():
-            row = int(np.argmax(bad.any(axis=1)))
-            r = ds.data.iloc[row]
-            c.problems.append(f"feature {key!r}: {int(bad.sum())} non-finite value(s); first in episode "
-                              f"{int(r['episode_index'])} frame {int(r['frame_index'])} (dim {int(np.argmax(bad[row]))})")
-    return c
-
-
-def _frame_counts(ds: V3Dataset) -> Check:
-    c = Check("frame counts (meta vs parquet vs decoded video)")
-    rows_per_ep = ds.data.groupby("episode_index").size()
-    decoded_times: dict[str, object] = {}
-    for _, ep in ds.episodes.iterrows():
-        e = int(ep["episode_index"])
-        n_meta, n_rows = int(ep["length"]), int(rows_per_ep.get(e, 0))
-        if n_meta != n_rows:
-            c.problems.append(f"episode {e}: meta says {n_meta} frames, data parquet has {n_rows}")
-        for key in ds.video_keys:
-            path, start, stop = ds.video_file(key, e)
-            if not path.exists():
-                c.problems.append(f"episode {e}: {key}: video file {path.relative_to(ds.root)} is missing")
-                continue
-            if path not in decoded_times:
-                decoded_times[path] = ds.frame_times(path)
-            t = decoded_times[path]
-            tol = 0.5 / ds.fps
-            n_video = int(((t >= start - tol) & (t < stop - tol)).sum())
-            if n_video != n_rows:
-                c.problems.append(f"episode {e}: {key}: {n_video} decoded video frames in "
-                                  f"[{start:.3f}, {stop:.3f}) s, data parquet has {n_rows}")
-    return c
-
-
-def validate(root, tolerance_s: float = 1e-4) -> list[Check]:
-    """Run every check; a folder that cannot be read at all gives a single failed 'layout' check."""
+    `require_sidecar`: a dataset without meta/efm/ is an error (EFM-SD001), not a foreign dataset.
+    """
+    layout = Check("layout")
     try:
-        ds = V3Dataset(root)
-        checks = [_schema(ds)]
-        checks += [_indices(ds), _timestamps(ds, tolerance_s), _finite(ds), _frame_counts(ds)]
-    except (LayoutError, OSError, KeyError) as e:
-        return [Check("layout", [str(e)])]
+        t: Tables = read_tables(root, layout.findings, tolerance_s=tolerance_s, require_sidecar=require_sidecar)
+    except LayoutError as e:
+        code = "EFM-LY002" if "invalid JSON" in str(e) else "EFM-LY001"
+        layout.findings.append(Finding(code, "error", "layout", str(e)))
+        return [layout]
+    checks = [layout]
+    if t.data is None or t.episodes is None or t.tasks is None:
+        return checks  # nothing else can be checked; LY003/LY004 say why
+    # without the bookkeeping columns (EFM-SC002) the other checks have nothing to stand on
+    runnable = CHECKS if set(integrity.DEFAULT_COLUMNS) <= set(t.data.columns) else CHECKS[:1]
+    for name, fn in runnable:
+        c = Check(name)
+        fn(t, c.findings)
+        for f in c.findings:
+            f.check = name
+        checks.append(c)
     return checks
 
 
-def report(root, checks: list[Check]) -> str:
+def findings(checks: list[Check]) -> list[Finding]:
+    return [f for c in checks for f in c.findings]
+
+
+def failed(checks: list[Check], fail_on: str = "error") -> bool:
+    return any(SEVERITY_RANK[f.severity] >= SEVERITY_RANK[fail_on] for f in findings(checks))
+
+
+def to_json(root, checks: list[Check], tolerance_s: float, fail_on: str = "error") -> str:
+    fs = findings(checks)
+    n_err = sum(f.severity == "error" for f in fs)
+    return json.dumps({
+        "dataset": str(root),
+        "tolerance_s": tolerance_s,
+        "fail_on": fail_on,
+        "checks": [c.name for c in checks],
+        "findings": [f.as_dict() for f in fs],
+        "summary": {"errors": n_err, "warnings": len(fs) - n_err, "ok": n_err == 0,
+                    "failed": failed(checks, fail_on)},
+    }, indent=2)
+
+
+def report(root, checks: list[Check], limit: int = 20) -> str:
     lines = [f"validate {root}"]
     for c in checks:
-        lines.append(f"  [{'PASS' if c.ok else 'FAIL'}] {c.name}")
-        lines += [f"         - {p}" for p in c.problems[:20]]
-        if len(c.problems) > 20:
-            lines.append(f"         ... and {len(c.problems) - 20} more")
+        lines.append(f"  [{'FAIL' if not c.ok else 'WARN' if c.findings else 'PASS'}] {c.name}")
+        lines += [f"         - {f.code} {f.severity}: {f.message}" for f in c.findings[:limit]]
+        if len(c.findings) > limit:
+            lines.append(f"         ... and {len(c.findings) - limit} more")
     n_fail = sum(not c.ok for c in checks)
-    lines.append("OK" if n_fail == 0 else f"FAILED: {n_fail} check(s)")
+    n_warn = sum(len(c.warnings) for c in checks)
+    tail = f" ({n_warn} warning(s))" if n_warn else ""
+    lines.append(("OK" if n_fail == 0 else f"FAILED: {n_fail} check(s)") + tail)
     return "\n".join(lines)
