@@ -189,6 +189,29 @@ def test_each_break_gives_its_code(lerobot_base, tmp_path, case):
     assert codes(root) == expected
 
 
+def unused_task(root):
+    path = root / "meta" / "tasks.parquet"
+    t = pd.read_parquet(path)
+    pd.concat([t, pd.DataFrame({"task_index": [2]}, index=pd.Index(["task 2"], name=t.index.name))]).to_parquet(path)
+    edit_json(root, "meta/info.json", lambda i: i.__setitem__("total_tasks", 3))
+
+
+WARNED_LEROBOT = {  # id: (how to break it, the warning codes expected; no error expected)
+    "EFM-SC005": (undeclared_column, ["EFM-SC005"]),
+    "EFM-TK004": (unused_task, ["EFM-TK004"]),
+    "EFM-ST001": (lambda r: (r / "meta/stats.json").unlink(), ["EFM-ST001"]),
+    "EFM-ST004": (lambda r: edit_json(r, "meta/stats.json", lambda s: s["action"].update(count=[41])), ["EFM-ST004"]),
+}
+
+
+@pytest.mark.parametrize("case", list(WARNED_LEROBOT))
+def test_each_warning_gives_its_code(lerobot_base, tmp_path, case):
+    root = copy(lerobot_base, tmp_path)
+    breaker, expected = WARNED_LEROBOT[case]
+    breaker(root)
+    assert (codes(root), codes(root, "warning")) == ([], expected)
+
+
 def test_ix006_episode_pointed_at_the_wrong_data_file(lerobot_base, tmp_path):
     root = copy(lerobot_base, tmp_path)
     split_data_file(root)
@@ -331,3 +354,35 @@ def test_dataset_edited_without_its_sidecar_is_stale(efm_base, tmp_path):
     fs = [f for f in findings(validate(root)) if f.check == "efm sidecar (meta/efm/)"]
     assert {f.code for f in fs} == {"EFM-SD003", "EFM-SD005", "EFM-SD007"}
     assert "meta/efm/episodes.parquet lists episodes [2] that the dataset does not have" in [f.message for f in fs]
+
+
+def test_lerobot_merge_and_delete_episodes_outputs_pass(lerobot_base, tmp_path):
+    """LeRobot's own edit tools (merge, delete-episodes) give datasets without error findings:
+    concatenated data files and video segments at non-zero offsets are not misread as misalignment."""
+    from lerobot.datasets.dataset_tools import delete_episodes, merge_datasets
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    src = [LeRobotDataset("test/plain", root=copy(lerobot_base, tmp_path / str(i))) for i in range(2)]
+    merged = merge_datasets(src, "test/merged", output_dir=tmp_path / "merged")
+    assert merged.meta.total_episodes == 4
+    assert findings(validate(tmp_path / "merged")) == []
+    delete_episodes(src[0], [0], output_dir=tmp_path / "deleted", repo_id="test/deleted")
+    assert codes(tmp_path / "deleted") == []
+
+
+def test_every_code_is_documented_and_tested():
+    """The module docstring's table lists exactly the codes the checks emit, each with one severity,
+    and this file breaks a dataset for each of them."""
+    import re
+    from pathlib import Path
+
+    import pipelines.inspect.validate as v
+
+    table = dict(re.findall(r"^\| (EFM-[A-Z]{2}\d{3}) \| (error|warning)\s*\|", v.__doc__, re.M))
+    here = Path(v.__file__)
+    src = here.read_text().replace(v.__doc__, "") + "".join(
+        here.with_name(n).read_text() for n in ("findings.py", "integrity.py", "sidecar_checks.py"))
+    assert set(re.findall(r'"(EFM-[A-Z]{2}\d{3})"', src)) == set(table)
+    assert set(re.findall(r'warn\(out, "(EFM-[A-Z]{2}\d{3})"', src)) == {c for c, s in table.items() if s == "warning"}
+    tested = set(re.findall(r"EFM-[A-Z]{2}\d{3}", Path(__file__).read_text() + Path(__file__).with_name("test_inspect.py").read_text()))
+    assert set(table) <= tested, sorted(set(table) - tested)
