@@ -295,8 +295,8 @@ def test_dataset_left_by_a_crash_is_an_error_not_a_traceback(tmp_path, capsys):
     root = tmp_path / "crashed"
     proc = subprocess.run([sys.executable, "-c", CRASH, str(root)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1, proc.stderr
-    found = codes(root)
-    assert found and set(found) <= {"EFM-LY003", "EFM-LY004"}, found
+    # LeRobot 0.6.1 keeps the data file's footer and the episode metadata (buffered, 10 episodes) until finalize()
+    assert codes(root) == ["EFM-LY003", "EFM-LY004"]
     assert efm(["inspect", "validate", str(root), "--json"]) == 1
     doc = json.loads(capsys.readouterr().out)
     assert doc["summary"]["ok"] is False and all(f["severity"] == "error" for f in doc["findings"])
