@@ -13,25 +13,9 @@ from pipelines.inspect.validate import validate
 
 
 @pytest.fixture
-def lerobot_written(tmp_path):
+def lerobot_written(tmp_path, write_plain_lerobot):
     """A dataset written with LeRobot's own API only (2 episodes x 20 frames, one 32x32 camera)."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    root = tmp_path / "plain"
-    feats = {"observation.state": {"dtype": "float32", "shape": (3,), "names": ["a", "b", "c"]},
-             "action": {"dtype": "float32", "shape": (2,), "names": None},
-             "observation.images.cam": {"dtype": "video", "shape": (32, 32, 3), "names": ["height", "width", "channels"]}}
-    ds = LeRobotDataset.create("test/plain", fps=10, features=feats, root=root, use_videos=True)
-    rng = np.random.default_rng(0)
-    for e in range(2):
-        for i in range(20):
-            img = np.full((32, 32, 3), 10 * i, np.uint8)
-            ds.add_frame({"observation.state": rng.normal(size=3).astype(np.float32),
-                          "action": rng.normal(size=2).astype(np.float32), "observation.images.cam": img,
-                          "task": f"task {e}"})
-        ds.save_episode()
-    ds.finalize()
-    return root
+    return write_plain_lerobot(tmp_path / "plain")
 
 
 def test_validate_passes_on_lerobot_written_dataset(lerobot_written, capsys):
