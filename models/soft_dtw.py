@@ -341,31 +341,38 @@ def _numpy_cost(D: torch.Tensor) -> np.ndarray:
     return D.contiguous().numpy()
 
 
+def _cpu_sweep(D, nx, ny, gamma, band, store: bool):
+    """The forward on the CPU: values (B,) as float64 numpy, and what the backward needs (the
+    weight table and the diagonals' rows/offsets; empty when not `store`)."""
+    W, LO, HI, OFF = _cpu_tables(D.shape[0], D.shape[1], D.shape[2], store)
+    nxn, nyn = nx.numpy(), ny.numpy()
+    v = _forward_cpu(_numpy_cost(D), nxn, nyn, float(gamma), float(band), W, LO, HI, OFF)
+    return v, (W, v, nxn, nyn, LO, HI, OFF)
+
+
+def _cpu_grad(tables, grad: torch.Tensor, shape, dtype: torch.dtype) -> torch.Tensor:
+    """grad (B,) times d sdtw / d D, (B, N, M) in `dtype`, from the forward's tables."""
+    W, v, nxn, nyn, LO, HI, OFF = tables
+    g = grad.detach().to(torch.float64).contiguous().numpy()
+    G = np.zeros(tuple(shape), np.float32 if dtype == torch.float32 else np.float64)
+    _backward_cpu(W, v, nxn, nyn, LO, HI, OFF, g, G)
+    return torch.from_numpy(G).to(dtype)
+
+
 def _cpu_value(D, nx, ny, gamma, band):  # -> (B,) in D's dtype, no table
-    W, LO, HI, OFF = _cpu_tables(D.shape[0], D.shape[1], D.shape[2], store=False)
-    v = _forward_cpu(_numpy_cost(D), nx.numpy(), ny.numpy(), float(gamma), float(band), W, LO, HI, OFF)
-    return torch.from_numpy(v).to(D.dtype)
+    return torch.from_numpy(_cpu_sweep(D, nx, ny, gamma, band, store=False)[0]).to(D.dtype)
 
 
 class _SoftDTWCPU(torch.autograd.Function):
     @staticmethod
     def forward(ctx, D, nx, ny, gamma, band):  # D (B, N, M) -> (B,)
-        B, N, M = D.shape
-        W, LO, HI, OFF = _cpu_tables(B, N, M, store=True)
-        nxn, nyn = nx.numpy(), ny.numpy()
-        v = _forward_cpu(_numpy_cost(D), nxn, nyn, float(gamma), float(band), W, LO, HI, OFF)
-        ctx.tables = (W, v, nxn, nyn, LO, HI, OFF)
+        v, ctx.tables = _cpu_sweep(D, nx, ny, gamma, band, store=True)
         ctx.cost = (D.shape, D.dtype)
         return torch.from_numpy(v).to(D.dtype)
 
     @staticmethod
     def backward(ctx, grad):  # grad (B,) -> dD (B, N, M)
-        W, v, nxn, nyn, LO, HI, OFF = ctx.tables
-        shape, dtype = ctx.cost
-        g = grad.detach().to(torch.float64).contiguous().numpy()
-        G = np.zeros(tuple(shape), np.float32 if dtype == torch.float32 else np.float64)
-        _backward_cpu(W, v, nxn, nyn, LO, HI, OFF, g, G)
-        return torch.from_numpy(G).to(dtype), None, None, None, None
+        return _cpu_grad(ctx.tables, grad, *ctx.cost), None, None, None, None
 
 
 def _squared_l2_inplace(x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -389,26 +396,18 @@ class _SoftDTWSquaredL2CPU(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, x, y, nx, ny, gamma, band):  # x (B, N, d), y (B, M, d) -> (B,)
-        D, neg = _squared_l2_inplace(x, y)
-        B, N, M = D.shape
-        W, LO, HI, OFF = _cpu_tables(B, N, M, store=True)
-        nxn, nyn = nx.numpy(), ny.numpy()
-        v = _forward_cpu(_numpy_cost(D), nxn, nyn, float(gamma), float(band), W, LO, HI, OFF)
+        D, ctx.neg = _squared_l2_inplace(x, y)
+        v, ctx.tables = _cpu_sweep(D, nx, ny, gamma, band, store=True)
         del D
-        ctx.tables = (W, v, nxn, nyn, LO, HI, OFF, neg)
         ctx.save_for_backward(x, y)
         return torch.from_numpy(v).to(x.dtype)
 
     @staticmethod
     def backward(ctx, grad):  # grad (B,) -> dx (B, N, d), dy (B, M, d)
-        W, v, nxn, nyn, LO, HI, OFF, neg = ctx.tables
         x, y = ctx.saved_tensors
-        g = grad.detach().to(torch.float64).contiguous().numpy()
-        G = np.zeros((x.shape[0], x.shape[1], y.shape[1]), np.float32 if x.dtype == torch.float32 else np.float64)
-        _backward_cpu(W, v, nxn, nyn, LO, HI, OFF, g, G)
-        G = torch.from_numpy(G).to(x.dtype)  # (B, N, M)
-        if neg is not None:
-            G.masked_fill_(neg, 0.0)  # the clamp's gradient
+        G = _cpu_grad(ctx.tables, grad, (x.shape[0], x.shape[1], y.shape[1]), x.dtype)  # (B, N, M)
+        if ctx.neg is not None:
+            G.masked_fill_(ctx.neg, 0.0)  # the clamp's gradient
         dx = dy = None
         if ctx.needs_input_grad[0]:  # one (B, N, d) buffer
             dx = torch.bmm(G, y).mul_(-2.0).addcmul_(x, G.sum(2, keepdim=True), value=2.0)
