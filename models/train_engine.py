@@ -200,6 +200,7 @@ class TrainConfig:
 @dataclass
 class FitResult:
     history: list[dict[str, float]]      # one row per epoch: {"epoch": k (1-based), **train, **validation, "seconds"}
+    #                                      ("seconds" only for epochs run by this call: checkpoints do not keep it)
     best: float                          # the lowest `monitor` value (inf without validation)
     best_epoch: int | None               # its epoch (1-based)
     start_epoch: int                     # epochs already done when this call began (0 = a fresh run)
@@ -275,7 +276,9 @@ def fit(model: torch.nn.Module, optimizer: torch.optim.Optimizer, cfg: TrainConf
         if improved:
             best, best_epoch = row[cfg.monitor], epoch + 1
         if ckpt_dir is not None:
-            m = {**(meta or {}), "run_key": key, "epoch": epoch + 1, "history": history,
+            # the checkpoint keeps what the seed determines (the same bytes on a rerun): no run times
+            kept = [{k: v for k, v in h.items() if k != "seconds"} for h in history]
+            m = {**(meta or {}), "run_key": key, "epoch": epoch + 1, "history": kept,
                  "best_epoch": best_epoch, **({f"best_{cfg.monitor}": best} if cfg.monitor else {})}
             if engine.is_main:
                 if improved:

@@ -13,11 +13,13 @@ import importlib
 import logging
 import os
 import sys
+import time
 
 # Offline by construction: nothing downloads at run time.
 for _var in ("HF_HUB_OFFLINE", "HF_DATASETS_OFFLINE", "TRANSFORMERS_OFFLINE"):
     os.environ.setdefault(_var, "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
+log = logging.getLogger("efm")
 
 STAGES = {
     "metaworld_demos": "pipelines.stages.metaworld_demos",
@@ -43,7 +45,7 @@ SHARDED_STAGES = ("bc_eval",)
 
 
 def _stage(args: argparse.Namespace) -> None:
-    from models.train_engine import launched
+    from models.train_engine import is_main_process, launched
     from pipelines.config import Outputs, UserError, load_stage_config, stage_output
 
     if launched() and args.name not in DATA_PARALLEL_STAGES:
@@ -54,18 +56,27 @@ def _stage(args: argparse.Namespace) -> None:
     cfg = load_stage_config(args.name, profile=args.profile)
     # --output redirects everything the stage writes (its checkpoints too: <output>/checkpoints)
     outputs = Outputs.under(args.output) if args.output else Outputs.default(args.name)
+    t0 = time.monotonic()
     if args.shard:
         from pipelines.data.shards import Shard
 
         if args.name not in SHARDED_STAGES:
             raise UserError(f"stage {args.name} has no --shard (stages with one: {', '.join(SHARDED_STAGES)})")
-        module.run(cfg, outputs, shard=Shard.parse(args.shard))
+        result = module.run(cfg, outputs, shard=Shard.parse(args.shard))
     elif args.item:  # a per-dataset stage (e.g. embeddings): its output is a folder per item
         if not args.output:
             outputs = Outputs(stage_output(args.name) / args.item, outputs.checkpoints)
-        module.run(cfg, outputs, item=args.item)
+        result = module.run(cfg, outputs, item=args.item)
     else:
-        module.run(cfg, outputs)
+        result = module.run(cfg, outputs)
+    wall = time.monotonic() - t0
+    log.info("stage %s%s finished in %.1f s", args.name, f" ({args.item})" if args.item else "", wall)
+    if not args.output and not args.shard and is_main_process():
+        # Run times go beside the outputs, never into them (those stay byte-stable): pipelines/run_timings.py
+        from pipelines.run_timings import write_timing
+
+        details = result.get("timings") if isinstance(result, dict) else None
+        write_timing(args.name, wall, cfg.get("profile"), details, item=args.item)
 
 
 def _export(args: argparse.Namespace) -> None:

@@ -30,6 +30,22 @@ def project_root() -> Path:
 
 
 REPO_ROOT = project_root()
+
+
+def portable_path(path: str | Path) -> str:
+    """`path` as written into outputs: relative to the project root where it lies inside it, relative to
+    the Python environment's site-packages for installed package data, else as given. Outputs then hold
+    the same bytes in any checkout folder (a fresh clone elsewhere matches the committed dvc.lock)."""
+    import sysconfig
+
+    p = Path(path).absolute()
+    for base, label in ((REPO_ROOT, None), (Path(sysconfig.get_paths()["purelib"]), "site-packages")):
+        try:
+            rel = p.relative_to(base.absolute())
+        except ValueError:
+            continue
+        return str(rel) if label is None else f"<{label}>/{rel}"
+    return str(path)
 CONF_DIR = REPO_ROOT / "conf"
 PROFILES = ("default", "smoke", "paper")
 

@@ -132,7 +132,8 @@ def record_dataset(cfg: dict[str, Any], output: str | Path, action_free: bool = 
                   + (", videos only (states and actions not written)" if action_free else ""),
         "generated": "simulated robot " + ("videos" if action_free else "demonstrations") + ", not human",
         "profile": cfg.get("profile"),
-        "config": {k: v for k, v in cfg.items() if k != "profile"},
+        # what determines the data (the worker count does not, so it is left out: same bytes from any count)
+        "config": {k: v for k, v in cfg.items() if k not in ("profile", "workers")},
     }
     log.info("recording %d episodes (%d tasks) with %d worker(s) at %s", len(jobs), len(tasks), workers, image_size)
     dropped: dict[str, int] = {t: 0 for t in tasks}
@@ -166,9 +167,8 @@ def record_dataset(cfg: dict[str, Any], output: str | Path, action_free: bool = 
             "episodes_written": len(writer.episodes),
             "frames": n_frames,
             "dropped_failed": dropped,
-            "seconds": round(time.time() - t0, 1),
-            "workers": workers,
         }
-        writer.card["recording"] = summary
-    log.info("metaworld_demos: %s", summary)
-    return summary
+        writer.card["recording"] = summary  # what the config and seed determine; run times go to `timings`
+    timings = {"seconds": round(time.time() - t0, 1), "workers": workers}
+    log.info("metaworld_demos: %s %s", summary, timings)
+    return {**summary, "timings": timings}

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from pipelines.config import portable_path
 from pipelines.data.lerobot_writer import vector_feature, video_feature
 from pipelines.ingest.common import Episode, IngestError, NoEpisodes, Shard, write_episodes
 
@@ -250,14 +251,14 @@ def ingest_mcap(
     def episodes():
         for path in files:
             if path == first_file:
-                yield Episode(f"{path}", first_frames, first_tasks, first_meta)
+                yield Episode(portable_path(path), first_frames, first_tasks, first_meta)
                 continue
             try:
                 frames, tasks, meta = read_episode(path, mapping)
             except IngestError as e:
                 yield e
                 continue
-            yield Episode(f"{path}", frames, tasks, meta)
+            yield Episode(portable_path(path), frames, tasks, meta)
 
     card = {"source": f"MCAP logs {src.name}", "format": "mcap", "generated": False,
             "mapping": {k: v for k, v in mapping.items()}}

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from pipelines.config import portable_path
 from pipelines.data.lerobot_writer import vector_feature, video_feature
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 
@@ -97,7 +98,7 @@ def ingest_minari(
 
     def episodes():
         for ep in ds.iterate_episodes(episode_indices=ids):
-            record = f"{data_dir}: episode {ep.id}"
+            record = f"{portable_path(data_dir)}: episode {ep.id}"
             n = len(ep.rewards)
             frames: dict[str, np.ndarray] = {}
             try:

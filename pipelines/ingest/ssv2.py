@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from pipelines.config import portable_path
 from pipelines.data.lerobot_writer import vector_feature, video_feature
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.ingest.video_frames import (
@@ -52,12 +53,12 @@ def ingest_ssv2(
 
     def episodes():
         for j, entry in enumerate(chosen, start=first):
-            where = f"{labels_path}: record {j}"
+            where = f"{portable_path(labels_path)}: record {j}"
             try:
                 if not isinstance(entry, dict) or "id" not in entry:
                     raise IngestError(f"{where}: needs an 'id'")
                 vid = safe_id(str(entry["id"]), where)
-                where = f"{labels_path}: record {j} (id {vid})"
+                where = f"{portable_path(labels_path)}: record {j} (id {vid})"
                 label = entry.get("label")
                 if not isinstance(label, str) or not label.strip():
                     raise IngestError(f"{where}: label missing for this clip")
@@ -82,7 +83,7 @@ def ingest_ssv2(
                     "placeholders": [str(p) for p in entry.get("placeholders", [])], "duration_s": duration}
             yield Episode(f"{where} ({path.name})", None, None, meta, seg, stream=stream())
 
-    card = {"source": f"Something-Something-v2-format labels {labels_path.name} with clips from {video_dir}",
+    card = {"source": f"Something-Something-v2-format labels {labels_path.name} with clips from {portable_path(video_dir)}",
             "format": "ssv2", "generated": False, "sampling": {"fps": fps, "image_size": [h, w]}}
     if shard is not None:
         card["shard"] = shard.card(n_all)

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from pipelines.config import portable_path
 from pipelines.data.lerobot_writer import vector_feature, video_feature
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.ingest.video_frames import (
@@ -126,7 +127,7 @@ def ingest_youcook2(
 
     def episodes():
         for vid in ids:
-            where = f"{ann_path}: database[{vid!r}]"
+            where = f"{portable_path(ann_path)}: database[{vid!r}]"
             try:
                 entry = db[vid]
                 safe_id(vid, where)
@@ -160,7 +161,7 @@ def ingest_youcook2(
                     "duration_s": duration}
             yield Episode(f"{where} ({path.name})", None, None, meta, rows, stream=stream())
 
-    card = {"source": f"YouCook2-format annotations {ann_path.name} with videos from {video_dir}",
+    card = {"source": f"YouCook2-format annotations {ann_path.name} with videos from {portable_path(video_dir)}",
             "format": "youcook2", "generated": generated,
             "sampling": {"n_frames": None if fps else n_frames, "fps": fps, "image_size": [h, w]}}
     if shard is not None:

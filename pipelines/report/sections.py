@@ -87,11 +87,18 @@ def figures(folder: Path, patterns: tuple[str, ...] = ("*.png", "*.gif", "*.jpg"
     return Html("".join(img_file(p, caption=str(p.relative_to(folder)), width=width) for p in paths))
 
 
-def seconds_note(value: Any) -> Html:
-    if isinstance(value, dict):
-        parts = [f"{k} {fmt(num(v), 1)} s" for k, v in value.items() if num(v) is not None]
-        return note("Stage wall time: " + ", ".join(parts)) if parts else Html("")
-    return note(f"Stage wall time: {fmt(num(value), 1)} s") if num(value) is not None else Html("")
+def seconds_note(stage_dir: Path) -> Html:
+    """The stage's last recorded wall time: `<reports>/timings/<stage>.json` beside its report folder
+    (pipelines/run_timings.py; run times are kept out of the stage's own outputs)."""
+    record = load_json(stage_dir.parent / "timings" / f"{stage_dir.name}.json")[0]
+    if not isinstance(record, dict) or num(record.get("wall_s")) is None:
+        return Html("")
+    details = record.get("details") or {}
+    parts = [f"{k} {fmt(num(v), 1)} s" for k, v in details.items() if k != "seconds" and k.endswith("seconds")
+             and num(v) is not None]
+    extra = f" ({', '.join(parts)})" if parts else ""
+    return note(f"Stage wall time of the last run: {fmt(num(record['wall_s']), 1)} s on {record.get('cpus', '?')} "
+                f"CPU core(s){extra}")
 
 
 # -- SHERLock ---------------------------------------------------------------------------------
@@ -162,7 +169,7 @@ def sherlock_section(sherlock_dir: Path, bench_path: Path, paper: dict) -> Secti
         if isinstance(k, dict):
             body.append(note("k-means K chosen on validation, per seed: "
                              + "; ".join(f"{c}: {v}" for c, v in k.items())))
-        body.append(seconds_note(dig(metrics, "seconds")))
+        body.append(seconds_note(sherlock_dir))
         figs = figures(sherlock_dir, ("timelines_*.png", "tsne_*.png"))
         body += ["<h3>Timelines and t-SNE of low-level events</h3>", figs or not_run("figures", "no PNG files")]
     body += ["<h3>Soft-DTW benchmark (forward + backward, CPU)</h3>", soft_dtw_table(bench_path, md)]
@@ -255,7 +262,7 @@ def video2skill_section(folder: Path, paper: dict, budget: MediaBudget, max_vide
         body += [f"<h3>{esc(title)}</h3>", table(["entry", "value"], [[k, fmt(v, 4)] for k, v in flat]),
                  note(str(block.get("measures", "")))]
     body.append(note(dig(paper, "zero_shot") or ""))
-    body.append(seconds_note(dig(metrics, "seconds")))
+    body.append(seconds_note(folder))
     body += ["<h3>Figures and videos</h3>", figures(folder),
              videos(sorted(folder.rglob("*.mp4")), budget, max_videos)]
     return Section("video2skill", "Video2Skill", "\n".join(body), "\n\n".join(x for x in md if x))
@@ -314,7 +321,7 @@ def bc_section(bc_eval: Path, robogpt: Path, eval_bench: Path, paper: dict, budg
         md += ["Behaviour-cloning success % [95% CI] (this run):", "",
                md_table(["method", *groups], [[m, *[ci(dig(success, g, m)) or "—" for g in groups]] for m in methods])]
         body.append(per_task_tables(bc_eval / "per_task.csv"))
-        body.append(seconds_note(dig(metrics, "seconds")))
+        body.append(seconds_note(bc_eval))
     rollouts = sorted((bc_eval / "videos").glob("*.mp4"), key=lambda p: (not p.name.startswith("expert"), p.name))
     body += [figures(bc_eval, ("*.png", "*.gif")), videos(rollouts, budget, max_videos)]  # expert's video first
     body += ["<h3>RoboGPT pretraining</h3>", robogpt_block(robogpt, md)]
@@ -361,14 +368,14 @@ def robogpt_block(folder: Path, md: list[str]) -> Html:
     out = []
     if isinstance(block, dict):
         variants = [k for k, v in block.items() if isinstance(v, dict)]
-        cols = ["best_val_mse", "best_epoch", "final_train_mse", "epochs", "n_future", "train_seconds"]
+        cols = ["best_val_mse", "best_epoch", "final_train_mse", "epochs", "n_future"]
         rows = [[v, *[fmt(dig(block, v, c), 5) if isinstance(dig(block, v, c), float) else dig(block, v, c)
                       for c in cols]] for v in variants]
         out.append(table(["variant", *cols], rows))
         if "dataset" in block:
             out.append(note(f"pretrained on dataset {block.get('dataset')}: {block.get('n_train_episodes', '?')} "
                             f"training / {block.get('n_val_episodes', '?')} validation episodes"))
-        out.append(seconds_note(block.get("seconds")))
+        out.append(seconds_note(folder))
         md += ["", "RoboGPT best validation MSE: "
                + ", ".join(f"{v} {fmt(dig(block, v, 'best_val_mse'), 5)}" for v in variants)]
     if curves:

@@ -3,7 +3,7 @@
 Needs: datasets/metaworld_demos (demo subsets "1_demo", "3_demos"), checkpoints/robogpt (stage
 robogpt), conf/bc.yaml. Writes checkpoints/bc/demos_<n>/<method>/<task>/seed_<s>/ (self-contained:
 weights.safetensors + meta.json with the policy config, normalisation, task, instruction, camera
-and resolution) and reports/bc/train.json (losses and seconds per policy).
+and resolution) and reports/bc/train.json (losses per policy; run times go to reports/timings/bc.json).
     efm stage bc
 
 Every method of a (task, demos, seed) sees the same demonstration episodes. Policies train in
@@ -28,7 +28,7 @@ from models.bc_policy import BCPolicy, PolicyConfig
 from models.bc_training import BCTraining, norm_stats, normalise, train_bc, train_inverse_dynamics
 from models.checkpoint_io import prefixed, save_checkpoint, unprefixed
 from models.robogpt import InverseDynamics
-from pipelines.config import Outputs, as_outputs, load_stage_config, stage_output
+from pipelines.config import Outputs, as_outputs, load_stage_config, portable_path, stage_output
 from pipelines.data.bc_grid import IDM_METHOD, jobs_of, policy_dir
 from pipelines.data.demo_subsets import load_subset, subset_name
 from pipelines.data.episode_arrays import load_episodes
@@ -100,11 +100,11 @@ def train_job(args: tuple[dict, dict, Path]) -> dict[str, Any]:
         tensors = policy.state_dict()
         meta.update(kind="bc", policy=policy.config_dict(), init=init_meta)
     summary = {"first_loss": float(np.mean(losses[:20])), "final_loss": float(np.mean(losses[-20:])),
-               "seconds": round(time.time() - t0, 1), "frames": int(sum(len(e.frames) for e in eps))}
+               "frames": int(sum(len(e.frames) for e in eps))}
     meta.pop("losses", None)
-    meta["train"] = summary
+    meta["train"] = summary  # the checkpoint holds what the config and seed determine, no run time
     save_checkpoint(policy_dir(bc_checkpoints, demos, method, task, seed), tensors, meta)
-    return {**job, **summary}
+    return {**job, **summary, "seconds": round(time.time() - t0, 1)}
 
 
 def _build_policy(cfg: dict, spec: dict, ckpts: Path) -> tuple[BCPolicy, dict | None]:
@@ -121,7 +121,7 @@ def _build_policy(cfg: dict, spec: dict, ckpts: Path) -> tuple[BCPolicy, dict | 
         policy = BCPolicy(PolicyConfig(backbone="robogpt_cnn", image_size=rmeta["config"]["image_size"],
                                        robogpt=rmeta["config"], **common))
         policy.cnn.load_state_dict(predictor.encoder.state_dict())
-        return policy, {"checkpoint": str(folder), "variant": spec["init"], "best_val_mse": rmeta["best_val_mse"]}
+        return policy, {"checkpoint": portable_path(folder), "variant": spec["init"], "best_val_mse": rmeta["best_val_mse"]}
     model = load_stage_config("robogpt", cfg.get("profile"))["model"]
     return BCPolicy(PolicyConfig(backbone="robogpt_cnn", image_size=model["image_size"], robogpt=model,
                                  **common)), None
@@ -148,7 +148,7 @@ def _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, seed, meta):
                "text": text}
     assert unprefixed("omega", tensors).keys() == omega.state_dict().keys()
     meta.update(kind="idm", robogpt=rmeta["config"], omega=omega_cfg, losses=losses,
-                init={"checkpoint": str(folder), "variant": cfg["idm"]["predictor"]})
+                init={"checkpoint": portable_path(folder), "variant": cfg["idm"]["predictor"]})
     return tensors, meta
 
 
@@ -170,7 +170,10 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             results = list(tqdm(it, total=len(jobs), desc="bc policies", unit="policy"))
     results.sort(key=lambda r: (r["demos"], r["method"], r["task"], r["seed"]))
     output.mkdir(parents=True, exist_ok=True)
-    summary = {"policies": results, "workers": workers, "seconds": round(time.time() - t0, 1)}
+    timings = {"seconds": round(time.time() - t0, 1), "workers": workers,
+               "policy_seconds": {f"{r['demos']}/{r['method']}/{r['task']}/{r['seed']}": r.pop("seconds")
+                                  for r in results if "seconds" in r}}
+    summary = {"policies": results}
     write_atomic(output / "train.json", json.dumps(summary, indent=2))
-    log.info("bc: %d policies in %.0f s", len(results), summary["seconds"])
-    return summary
+    log.info("bc: %d policies in %.0f s", len(results), timings["seconds"])
+    return {**summary, "timings": timings}

@@ -125,7 +125,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
     metrics["protocol"] = {"placements": placements, "step_limits": limits, "env_seed": cfg["env_seed"],
                            "camera": camera, "resolution": list(size), "episodes_per_policy": len(placements),
                            "ci": f"stratified bootstrap over episodes within tasks, {cfg['bootstrap']} resamples"}
-    metrics["seconds"] = round(time.time() - t0, 1)
+    timings = {"seconds": round(time.time() - t0, 1), "workers": evaluator.workers}
     _write_runs(results, output / "runs")
     _write_csv(results, output)
     write_atomic(output / "metrics.json", json.dumps(metrics, indent=2))
@@ -134,8 +134,8 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
     success_figure(metrics, output / "success.png")
     per_task_figure(metrics, output / "per_task.png")
     shutil.rmtree(shards_dir(output), ignore_errors=True)
-    log.info("bc_eval: %s", json.dumps(metrics["bc_success"]))
-    return metrics
+    log.info("bc_eval: %s (%s)", json.dumps(metrics["bc_success"]), timings)
+    return {**metrics, "timings": timings}
 
 
 def aggregate(results: list[dict], bc: dict, cfg: dict) -> dict[str, Any]:

@@ -32,7 +32,7 @@ from tqdm import tqdm
 
 from models.atomic_io import atomic_file, partial_dir, replace_dir
 from models.encoders import ImageEncoder, ImageEncoderConfig, TextEncoder, TextEncoderConfig
-from pipelines.config import Outputs, as_outputs, stage_output
+from pipelines.config import Outputs, as_outputs, portable_path, stage_output
 from pipelines.data.lerobot_writer import read_segments
 from pipelines.data.v3_layout import V3Dataset
 
@@ -135,13 +135,14 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, item: str | None = N
 
     pd.DataFrame({"sentence_id": np.arange(len(sentences)), "sentence": sentences}).to_parquet(
         final / "sentences.parquet", index=False)
-    summary = {"frames": int(len(frames["pooled"])), "sentences": len(sentences), "seconds": round(time.time() - t0, 1),
+    summary = {"frames": int(len(frames["pooled"])), "sentences": len(sentences)}
+    timings = {"seconds": round(time.time() - t0, 1),
                "frames_per_s": round(len(frames["pooled"]) / max(time.time() - t0, 1e-9), 1)}
-    manifest = {"dataset": str(root), "dataset_fingerprint": fingerprint, "camera": camera,
+    manifest = {"dataset": portable_path(root), "dataset_fingerprint": fingerprint, "camera": camera,
                 "image_encoder": vars(img_enc.card), "text_encoder": vars(txt_enc.card),
                 "frame_dtype": "float16", "summary": summary}
     (final / "manifest.json").write_text(json.dumps(manifest, indent=2))
     replace_dir(final, out)
     shutil.rmtree(partial, ignore_errors=True)
-    log.info("embeddings %s: %s", item, summary)
-    return summary
+    log.info("embeddings %s: %s %s", item, summary, timings)
+    return {**summary, "timings": timings}

@@ -85,6 +85,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             results = dict(pool.map(_train_variant, jobs))
     else:
         results = dict(map(_train_variant, jobs))
+    train_seconds: dict[str, float] = {}
     for name, mcfg, *_ in jobs:
         result = results[name]
         hist = result["history"]
@@ -96,15 +97,16 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         best_epoch = int(np.argmin([h["val_mse"] for h in hist])) + 1
         metrics[name] = {"best_val_mse": round(result["best_val_mse"], 6), "best_epoch": best_epoch,
                          "final_train_mse": round(hist[-1]["train_mse"], 6), "epochs": len(hist),
-                         "n_future": mcfg.n_future, "train_seconds": round(sum(h["seconds"] for h in hist), 1)}
+                         "n_future": mcfg.n_future}
+        train_seconds[name] = round(sum(h.get("seconds", 0.0) for h in hist), 1)
         if main:
             sample_figure(ckpt_root / name / "best", samplers[name], output / f"samples_{name}.png", cfg["seed"])
     log.info("robogpt: %d variant(s) trained in %d process(es)", len(jobs), workers)
-    metrics["seconds"] = round(time.time() - t_start, 1)
+    timings = {"seconds": round(time.time() - t_start, 1), "train_seconds": train_seconds, "workers": workers}
     if main:
         (output / "metrics.json").write_text(json.dumps({"robogpt": metrics}, indent=2))
-    log.info("robogpt: %s", metrics)
-    return metrics
+    log.info("robogpt: %s %s", metrics, timings)
+    return {**metrics, "timings": timings}
 
 
 def _train_variant(job: tuple) -> tuple[str, dict]:

@@ -209,9 +209,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
                 metrics[metric].setdefault(corpus, {})[name] = agg[metric]
         metrics.setdefault("kmeans_best_k", {})[corpus] = [r["k"] for r in rs if r["name"] == "kmeans_best"]
         timings[corpus] = round(sum(r["seconds"] for r in rs), 1)
-    metrics["seconds"] = timings  # job seconds summed per corpus (CPU-time-like)
-    metrics["wall_seconds"] = round(time.time() - t_start, 1)
-    metrics["workers"] = workers
+    timings = {"job_seconds": timings, "seconds": round(time.time() - t_start, 1), "workers": workers}
     from pipelines.report.sherlock_figures import timelines, tsne_low_events
 
     for r in results:
@@ -225,5 +223,5 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         timelines(loaded, r["preds"], cfg["corpora"][corpus]["level"], out / f"timelines_{corpus}.png", corpus)
         tsne_low_events(model, space, loaded, out / f"tsne_low_events_{corpus}.png", corpus)
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
-    log.info("sherlock: %s", json.dumps(metrics["tw_iou"]))
-    return metrics
+    log.info("sherlock: %s (%s)", json.dumps(metrics["tw_iou"]), timings)
+    return {**metrics, "timings": timings}

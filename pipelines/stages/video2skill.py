@@ -195,7 +195,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
                                              out / "videos", seed=0)
         metrics["zero_shot_dtw"]["measures"] = ("hard-DTW cost / T (metres) of the open-loop end-effector path to "
                                                 "the nearest same-length expert window; lower is closer")
-    metrics["seconds"] = {"pretrain": round(t_pre, 1), "total": round(time.time() - t_start, 1)}
+    timings = {"pretrain_seconds": round(t_pre, 1), "seconds": round(time.time() - t_start, 1)}
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
     log.info("video2skill: full-horizon RMSE %s", json.dumps({m: rmse["full"][m] for m in methods} if "full" in rmse else {}))
-    return metrics
+    return {**metrics, "timings": timings}

@@ -1,0 +1,74 @@
+"""Byte-stable outputs: the same config and seed give the same bytes in every file a stage writes,
+whatever the number of worker processes and however loaded the machine is (so a fresh `dvc repro`
+matches the committed dvc.lock on the same stack)."""
+
+from __future__ import annotations
+
+import hashlib
+import subprocess
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+
+def tree_digest(root: Path) -> dict[str, str]:
+    """relative path -> sha256 of every file under `root` (what DVC's directory hash covers)."""
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def assert_same_tree(a: Path, b: Path) -> None:
+    da, db = tree_digest(a), tree_digest(b)
+    assert sorted(da) == sorted(db), f"different files: {sorted(set(da) ^ set(db))}"
+    differ = [k for k in da if da[k] != db[k]]
+    assert not differ, f"files whose bytes differ between the two runs: {differ}"
+
+
+@contextmanager
+def cpu_load(n: int = 2):
+    """`n` busy processes competing for the cores while the block runs (the CI machine under load)."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
+@pytest.mark.heavy
+def test_metaworld_demos_same_bytes_any_worker_count(tmp_path, smoke_cfg):
+    from pipelines.evaluation.expert_demos import record_dataset
+
+    cfg = {**smoke_cfg, "tasks": ["reach-v3"], "episodes_per_task": 2, "cameras": ["corner"],
+           "subsets": {"seed": 0, "demos": [1]}}
+    record_dataset({**cfg, "workers": 1}, tmp_path / "a")
+    with cpu_load():
+        record_dataset({**cfg, "workers": 2}, tmp_path / "b")
+    assert_same_tree(tmp_path / "a", tmp_path / "b")
+
+
+@pytest.mark.heavy
+def test_procedural_corpus_same_bytes_any_worker_count_under_load(tmp_path):
+    from pipelines.stages.procedural_corpus import run
+
+    cfg = dict(seed=0, n_videos=4, n_recipes=2, fps=10, frames_per_video=[30, 40], image_size=[48, 64],
+               validation_fraction=0.2, crf=23, profile="smoke")
+    run(cfg | {"workers": 1}, tmp_path / "a")
+    with cpu_load():
+        run(cfg | {"workers": 2}, tmp_path / "b")
+    assert_same_tree(tmp_path / "a", tmp_path / "b")
+
+
+def test_d4rl_ingestion_same_bytes_twice(smoke_demos, tmp_path):
+    """One ingester end to end (HDF5 with camera images -> LeRobot, video encoded) run twice."""
+    from pipelines.data.export_formats import export_d4rl
+    from pipelines.ingest.d4rl import ingest_d4rl
+
+    h5 = export_d4rl(smoke_demos[0], tmp_path / "demos.hdf5")
+    ingest_d4rl(h5, tmp_path / "a", fps=30)
+    with cpu_load():
+        ingest_d4rl(h5, tmp_path / "b", fps=30)
+    assert_same_tree(tmp_path / "a", tmp_path / "b")
