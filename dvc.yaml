@@ -391,7 +391,9 @@ stages:
       - pipelines/inspect/summary.py
       - pipelines/report/html.py
       - pipelines/report/sections.py
+      - pipelines/run_timings.py
       - pipelines/stages/report.py
+      - reports/timings
       - ${paths.datasets}/metaworld_demos
       - ${paths.datasets}/metaworld_videos
       - ${paths.datasets}/human_corpus
