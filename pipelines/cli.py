@@ -71,8 +71,9 @@ def _stage(args: argparse.Namespace) -> None:
         result = module.run(cfg, outputs)
     wall = time.monotonic() - t0
     log.info("stage %s%s finished in %.1f s", args.name, f" ({args.item})" if args.item else "", wall)
-    if not args.output and not args.shard and is_main_process():
-        # Run times go beside the outputs, never into them (those stay byte-stable): pipelines/run_timings.py
+    # Run times go beside the outputs, never into them (those stay byte-stable): pipelines/run_timings.py.
+    # Not the report's own: it reads reports/timings/ as a dependency, which its own record would change.
+    if not args.output and not args.shard and is_main_process() and args.name != "report":
         from pipelines.run_timings import write_timing
 
         details = result.get("timings") if isinstance(result, dict) else None

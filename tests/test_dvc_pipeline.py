@@ -14,7 +14,8 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_dvc_repro_smoke_profile(tmp_path):
     proj = tmp_path / "proj"
     proj.mkdir()
-    for name in ("dvc.yaml", "conf", "pipelines", "models", "benchmarks", ".dvc/config", ".dvcignore"):
+    for name in ("dvc.yaml", "conf", "pipelines", "models", "benchmarks", ".dvc/config", ".dvcignore",
+                 "reports/timings/README.md"):
         src = ROOT / name
         dst = proj / name
         dst.parent.mkdir(parents=True, exist_ok=True)
@@ -68,6 +69,12 @@ def test_dvc_repro_smoke_profile(tmp_path):
     assert list((proj / "reports" / "bc_eval" / "videos").glob("*.mp4"))
     html = (proj / "reports" / "report" / "index.html").read_text()
     assert "Behaviour cloning" in html or "behaviour cloning" in html.lower()
+    # run times are recorded beside the outputs (reports/timings/), one file per stage run, and reported
+    timing = json.loads((proj / "reports" / "timings" / "sherlock.json").read_text())
+    assert timing["wall_s"] > 0 and timing["profile"] == "smoke" and timing["details"]["workers"] >= 1
+    assert (proj / "reports" / "timings" / "embeddings.human_corpus.json").exists()
+    assert not (proj / "reports" / "timings" / "report.json").exists()
+    assert "reports/timings" in html and "sherlock" in html
     shown = dvc("metrics", "show", "--json")
     assert shown.returncode == 0 and "sherlock_with_comment" in shown.stdout, shown.stderr
     second = dvc("repro")
