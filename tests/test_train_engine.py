@@ -47,7 +47,8 @@ def test_stopped_then_extended_equals_unbroken(tmp_path):
     calls = []
     model, ext = _run(tmp_path / "b", 5, calls=calls)
     assert ext.start_epoch == 2 and calls == [2, 3, 4]  # resumed: only epochs 3-5 ran
-    assert ext.history[:2] == first.history  # read back, timings included
+    assert ext.history[:2] == _strip(first.history)  # read back (checkpoints keep no run times)
+    assert all("seconds" in h for h in ext.history[2:])  # the epochs this call ran are timed
     assert _strip(ext.history) == _strip(full.history)
     for a, b in zip(full_model.state_dict().values(), model.state_dict().values(), strict=True):
         assert torch.equal(a, b)
