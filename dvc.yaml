@@ -147,6 +147,7 @@ stages:
       - models/sherlock.py
       - models/sherlock_training.py
       - models/soft_dtw.py
+      - models/train_curves.py
       - models/train_engine.py
       - pipelines/config.py
       - pipelines/data/event_data.py
@@ -170,7 +171,15 @@ stages:
     metrics:
       - ${paths.sherlock}/metrics.json:
           cache: false
+      - ${paths.sherlock}/curves/metrics.json:
+          cache: false
     plots:
+      # train_loss / val_loss per epoch of every SHERLock and GRU-baseline run: one TSV per run and metric (step<TAB>value, DVCLive's layout); y is each file's
+      # last column. `dvc plots diff` overlays revisions of each curve.
+      - ${paths.sherlock}/curves/plots/metrics:
+          cache: false
+          x: step
+          template: linear
       - ${paths.sherlock}/timelines_human_corpus.png:
           cache: false
       - ${paths.sherlock}/timelines_chess_openings.png:
@@ -213,6 +222,7 @@ stages:
       - models/encoders.py
       - models/robogpt.py
       - models/robogpt_training.py
+      - models/train_curves.py
       - models/train_engine.py
       - pipelines/config.py
       - pipelines/data/episode_arrays.py
@@ -238,7 +248,15 @@ stages:
     metrics:
       - ${paths.robogpt}/metrics.json:
           cache: false
+      - ${paths.robogpt}/curves/metrics.json:
+          cache: false
     plots:
+      # train_mse / val_mse per epoch of each variant: one TSV per run and metric (step<TAB>value, DVCLive's layout); y is each file's
+      # last column. `dvc plots diff` overlays revisions of each curve.
+      - ${paths.robogpt}/curves/plots/metrics:
+          cache: false
+          x: step
+          template: linear
       - ${paths.robogpt}/curve_robogpt_2to1.csv:
           cache: false
           x: epoch
@@ -264,6 +282,7 @@ stages:
       - models/encoders.py
       - models/robogpt.py
       - models/robogpt_training.py
+      - models/train_curves.py
       - models/train_engine.py
       - pipelines/config.py
       - pipelines/data/bc_grid.py
@@ -292,6 +311,15 @@ stages:
     metrics:
       - ${paths.bc}/train.json:
           cache: false
+      - ${paths.bc}/curves/metrics.json:
+          cache: false
+    plots:
+      # the training loss per step of every policy: one TSV per run and metric (step<TAB>value, DVCLive's layout); y is each file's
+      # last column. `dvc plots diff` overlays revisions of each curve.
+      - ${paths.bc}/curves/plots/metrics:
+          cache: false
+          x: step
+          template: linear
 
   bc_eval:
     cmd: efm stage bc_eval
@@ -436,6 +464,7 @@ stages:
       - models/sherlock.py
       - models/sherlock_training.py
       - models/soft_dtw.py
+      - models/train_curves.py
       - models/train_engine.py
       - models/video2skill.py
       - models/video2skill_training.py
@@ -467,7 +496,15 @@ stages:
     metrics:
       - ${paths.video2skill}/metrics.json:
           cache: false
+      - ${paths.video2skill}/curves/metrics.json:
+          cache: false
     plots:
+      # backbone train_loss / val_loss, every dynamics model's train_loss per epoch: one TSV per run and metric (step<TAB>value, DVCLive's layout); y is each file's
+      # last column. `dvc plots diff` overlays revisions of each curve.
+      - ${paths.video2skill}/curves/plots/metrics:
+          cache: false
+          x: step
+          template: linear
       - ${paths.video2skill}/dynamics_rmse.png:
           cache: false
       - ${paths.video2skill}/tsne.png:

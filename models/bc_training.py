@@ -15,6 +15,7 @@ import torch.nn.functional as F
 
 from models.bc_policy import BCPolicy
 from models.robogpt import InverseDynamics, RoboGPT
+from models.train_curves import CurveLog
 from models.train_engine import TrainConfig, TrainEngine, fit
 
 
@@ -77,6 +78,7 @@ class BCTraining:
     seed: int
     backbone_lr: float | None = None  # the trained part of the backbone (BC only; None: lr)
     desc: str = "bc"
+    curves: CurveLog | None = None  # the loss of every step (or every CurveLog.every-th) as a DVC plot file
 
 
 def train_bc(policy: BCPolicy, frames: np.ndarray, proprio: np.ndarray | None, actions: np.ndarray,
@@ -113,7 +115,7 @@ def train_bc(policy: BCPolicy, frames: np.ndarray, proprio: np.ndarray | None, a
         return {"loss": engine.step(loss, opt, part)}
 
     result = fit(_BCObjective(policy), torch.optim.AdamW(groups, weight_decay=run.weight_decay),
-                 TrainConfig(run.steps, desc=run.desc), step, engine=engine)
+                 TrainConfig(run.steps, desc=run.desc, curves=run.curves), step, engine=engine)
     policy.cpu().eval()
     return [h["loss"] for h in result.history]
 
@@ -142,7 +144,7 @@ def train_inverse_dynamics(omega: InverseDynamics, predictor: RoboGPT, frames: l
         return {"loss": engine.step(F.mse_loss(pred, engine.to_device(y[i])), opt, part)}
 
     result = fit(omega, torch.optim.AdamW(omega.parameters(), lr=run.lr, weight_decay=run.weight_decay),
-                 TrainConfig(run.steps, desc=run.desc), step, engine=engine)
+                 TrainConfig(run.steps, desc=run.desc, curves=run.curves), step, engine=engine)
     omega.cpu().eval()
     predictor.cpu()
     return [h["loss"] for h in result.history]

@@ -102,10 +102,11 @@ class DynamicsEnsemble(nn.Module):
 
 def train_epochs(model: DynamicsEnsemble, state: np.ndarray, action: np.ndarray, next_state: np.ndarray,
                  epochs: int, seed: int, batch_size: int = 256, lr: float = 1e-3, weight_decay: float = 1e-5,
-                 on_epoch=None) -> list[float]:
+                 on_epoch=None, curves=None) -> list[float]:
     """Train for `epochs` passes over the N transitions; member k sees its own bootstrap resample
     (ensembles only; one network sees the data as it is). `on_epoch(epoch, model)` runs after each
-    epoch (1-based). Returns the mean training loss per epoch."""
+    epoch (1-based); `curves` (a models.train_curves.CurveLog) gets the per-epoch train_loss.
+    Returns the mean training loss per epoch."""
     g = np.random.default_rng(seed)
     torch.manual_seed(seed)
     E, N = model.cfg.n_members, len(state)
@@ -125,7 +126,7 @@ def train_epochs(model: DynamicsEnsemble, state: np.ndarray, action: np.ndarray,
         return {"train_loss": float(np.mean(losses))}
 
     opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
-    result = fit(model, opt, TrainConfig(epochs, desc="dynamics", progress=False), train_epoch,
+    result = fit(model, opt, TrainConfig(epochs, desc="dynamics", progress=False, curves=curves), train_epoch,
                  on_epoch=on_epoch if on_epoch is not None else lambda *_: None)
     model.cpu()
     return [h["train_loss"] for h in result.history]

@@ -13,6 +13,7 @@ from tqdm import tqdm
 
 from models.checkpoint_io import load_checkpoint
 from models.robogpt import RoboGPT, RoboGPTConfig
+from models.train_curves import CurveLog
 from models.train_engine import TrainConfig, TrainEngine, fit
 
 log = logging.getLogger(__name__)
@@ -67,6 +68,7 @@ class RoboGPTTraining:
     seed: int
     patience: int | None = None       # early stopping on the validation MSE
     desc: str = "robogpt"
+    curves: CurveLog | None = None    # per-epoch train_mse / val_mse as DVC plot files
 
 
 def train_robogpt(cfg: RoboGPTConfig, train: WindowSampler, val: WindowSampler, ckpt_dir: str | Path,
@@ -102,7 +104,7 @@ def train_robogpt(cfg: RoboGPTConfig, train: WindowSampler, val: WindowSampler, 
         return {"val_mse": val_mse}
 
     result = fit(model, opt, TrainConfig(run.epochs, monitor="val_mse", patience=run.patience, ckpt_dir=ckpt_dir,
-                                         desc=run.desc, progress=False), train_epoch, validate, run_key=run_key,
+                                         desc=run.desc, progress=False, curves=run.curves), train_epoch, validate, run_key=run_key,
                  meta={"kind": "robogpt", "config": asdict(cfg), **(extra_meta or {})})
     if result.start_epoch:
         log.info("%s: resumed after epoch %d", run.desc, result.start_epoch)

@@ -159,10 +159,12 @@ class _GRUBaseline:
     """Shared training: frames standardised with the training set's per-dimension mean / std,
     Adam(lr), `epochs` passes over seeded shuffled batches of `batch_size` padded videos, the
     weights of the epoch with the lowest validation loss kept (training loss without validation).
-    Deterministic on the CPU for a seed (torch.manual_seed + a seeded shuffling generator)."""
+    Deterministic on the CPU for a seed (torch.manual_seed + a seeded shuffling generator).
+    Set `curves` (a models.train_curves.CurveLog) before `fit` to log train_loss / val_loss per epoch."""
 
     name = ""
     out_dim = 1
+    curves = None
 
     def __init__(self, epochs: int = 30, hidden: int = 64, lr: float = 1e-3, device: str = "cpu",
                  batch_size: int = 8):
@@ -219,11 +221,15 @@ class _GRUBaseline:
         self.model = _BiGRU(train[0].frames.shape[1], self.hidden, self.out_dim).to(self.device)
         opt = torch.optim.Adam(self.model.parameters(), lr=self.lr)
         best, best_state, best_epoch, train_loss = float("inf"), None, 0, float("nan")
+        if self.curves is not None:
+            self.curves.start([])
         for epoch in range(self.epochs):
             self.model.train()
             train_loss = self._epoch_loss(train, level, opt, gen)
             self.model.eval()
             score = self._epoch_loss(val, level) if val else train_loss
+            if self.curves is not None:
+                self.curves.log({"epoch": epoch + 1, "train_loss": train_loss, **({"val_loss": score} if val else {})})
             if score < best:
                 best, best_state, best_epoch = score, copy.deepcopy(self.model.state_dict()), epoch
         self.model.load_state_dict(best_state)

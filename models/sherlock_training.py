@@ -18,6 +18,7 @@ import torch
 from models.checkpoint_io import load_checkpoint
 from models.event_video import EventVideo
 from models.sherlock import Sherlock, SherlockConfig
+from models.train_curves import CurveLog
 from models.train_engine import TrainConfig, fit
 
 log = logging.getLogger(__name__)
@@ -80,6 +81,7 @@ class SherlockTraining:
     n_frames: int | None = None    # frames per video (None: all)
     patience: int | None = None    # early stopping on the validation loss
     desc: str = "sherlock"
+    curves: CurveLog | None = None  # per-epoch train_loss / val_loss as DVC plot files
 
 
 def train_sherlock(cfg: SherlockConfig, train: list[EventVideo], val: list[EventVideo], space: FrameSpace,
@@ -110,7 +112,7 @@ def train_sherlock(cfg: SherlockConfig, train: list[EventVideo], val: list[Event
             return {"val_loss": float(model(val_batch)[0])}
 
     result = fit(model, opt, TrainConfig(run.epochs, monitor="val_loss", patience=run.patience, ckpt_dir=ckpt_dir,
-                                         desc=run.desc), train_epoch, validate, run_key=run_key,
+                                         desc=run.desc, curves=run.curves), train_epoch, validate, run_key=run_key,
                  meta={"kind": "sherlock", "config": asdict(cfg)})
     if result.start_epoch:
         log.info("%s: resumed after epoch %d", run.desc, result.start_epoch)

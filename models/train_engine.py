@@ -37,6 +37,8 @@ from typing import Any
 
 import torch
 
+from models.train_curves import CurveLog
+
 
 @dataclass(frozen=True)
 class Part:
@@ -195,6 +197,7 @@ class TrainConfig:
     keep_best: bool = True               # in memory: load the best epoch's weights back at the end
     desc: str = "train"                  # progress-bar label
     progress: bool = True                # one bar over the epochs (off for loops with many cheap "epochs")
+    curves: CurveLog | None = None       # per-epoch metrics as DVC plot files (models.train_curves); None: none
 
 
 @dataclass
@@ -228,7 +231,10 @@ def fit(model: torch.nn.Module, optimizer: torch.optim.Optimizer, cfg: TrainConf
     `meta` + run_key, epoch, history, best_epoch, best_<monitor>). A call whose `run_key` (the model,
     data and optimiser settings: never the epoch budget) matches `last/` resumes from it, so a
     finished run can be extended by raising `epochs`. Without `ckpt_dir` the best epoch's weights
-    are kept in memory and loaded back at the end (`keep_best`)."""
+    are kept in memory and loaded back at the end (`keep_best`).
+
+    Curves (`cfg.curves`): the main process writes every epoch's metrics (all but `epoch` and the
+    wall-clock `seconds`) to the CurveLog's TSV files, rewritten from the resumed history first."""
     import copy
     import time
 
@@ -257,6 +263,8 @@ def fit(model: torch.nn.Module, optimizer: torch.optim.Optimizer, cfg: TrainConf
                 and len(history) - best_epoch >= cfg.patience)
 
     stopped = stale()
+    if cfg.curves is not None and engine.is_main:
+        cfg.curves.start(history)
     epochs = range(start, cfg.epochs) if not stopped else range(0)
     if cfg.progress:
         from tqdm import tqdm
@@ -272,6 +280,8 @@ def fit(model: torch.nn.Module, optimizer: torch.optim.Optimizer, cfg: TrainConf
             row.update(validate(model, engine))
         row["seconds"] = round(time.time() - t0, 2)
         history.append(row)
+        if cfg.curves is not None and engine.is_main:
+            cfg.curves.log(row)
         improved = cfg.monitor is not None and row[cfg.monitor] < best
         if improved:
             best, best_epoch = row[cfg.monitor], epoch + 1

@@ -28,8 +28,9 @@ FORMAT = "efm.video2skill/1"
 
 
 def pretrain_backbone(cfg: BackboneConfig, train, val, space: FrameSpace, epochs: int, batch_size: int,
-                      lr: float, seed: int, desc: str = "backbone") -> tuple[Backbone, dict]:
-    """L_pretrain on human videos (EventVideos); returns the best-by-validation-loss backbone, frozen."""
+                      lr: float, seed: int, desc: str = "backbone", curves=None) -> tuple[Backbone, dict]:
+    """L_pretrain on human videos (EventVideos); returns the best-by-validation-loss backbone, frozen.
+    `curves` (a models.train_curves.CurveLog): per-epoch train_loss / val_loss as DVC plot files."""
     torch.manual_seed(seed)
     model = Backbone(cfg)
     val_batch: dict = {}
@@ -53,15 +54,17 @@ def pretrain_backbone(cfg: BackboneConfig, train, val, space: FrameSpace, epochs
         return {"val_loss": float(val_loss)}
 
     result = fit(model, torch.optim.Adam(model.parameters(), lr=lr),
-                 TrainConfig(epochs, monitor="val_loss", desc=desc), train_epoch, validate)  # best kept in memory
+                 TrainConfig(epochs, monitor="val_loss", desc=desc, curves=curves), train_epoch, validate)  # best kept in memory
     history = {k: [h[k] for h in result.history] for k in ("train_loss", "val_loss")}
     return model.cpu().freeze(), history
 
 
 def train_adapters(model: CyclicHomomorphism, states: np.ndarray, actions: np.ndarray, epochs: int, seed: int,
-                   batch_size: int = 32, lr: float = 1e-3, on_epoch=None, desc: str = "adapters") -> list[float]:
+                   batch_size: int = 32, lr: float = 1e-3, on_epoch=None, desc: str = "adapters",
+                   curves=None) -> list[float]:
     """L_distil on normalised windows states (N, T, ds), actions (N, T-1, da), the backbone frozen.
-    `on_epoch(epoch, model)` runs after each epoch (1-based). Returns the training loss per epoch."""
+    `on_epoch(epoch, model)` runs after each epoch (1-based); `curves` (a CurveLog) gets the
+    per-epoch train_loss. Returns the training loss per epoch."""
     torch.manual_seed(seed)
     g = np.random.default_rng(seed)
     S, A = torch.from_numpy(np.asarray(states, np.float32)), torch.from_numpy(np.asarray(actions, np.float32))
@@ -75,7 +78,7 @@ def train_adapters(model: CyclicHomomorphism, states: np.ndarray, actions: np.nd
             losses.append(engine.step(loss, opt, part, list(model.adapter_parameters()), clip=1.0))
         return {"train_loss": float(np.mean(losses))}
 
-    result = fit(model, torch.optim.Adam(model.adapter_parameters(), lr=lr), TrainConfig(epochs, desc=desc),
+    result = fit(model, torch.optim.Adam(model.adapter_parameters(), lr=lr), TrainConfig(epochs, desc=desc, curves=curves),
                  train_epoch, on_epoch=on_epoch if on_epoch is not None else lambda *_: None)
     model.cpu()
     return [h["train_loss"] for h in result.history]

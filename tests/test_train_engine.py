@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from models.train_curves import CurveLog, read_curve, summary, write_summary
 from models.train_engine import TrainConfig, fit
 
 torch.set_num_threads(1)
@@ -11,7 +12,7 @@ X = torch.randn(64, 3, generator=torch.Generator().manual_seed(0))
 Y = X @ torch.tensor([[1.0], [-2.0], [0.5]])
 
 
-def _run(tmp, epochs, patience=None, val=None, lr=0.05, calls=None):
+def _run(tmp, epochs, patience=None, val=None, lr=0.05, calls=None, curves=None):
     torch.manual_seed(0)
     model = torch.nn.Sequential(torch.nn.Linear(3, 8), torch.nn.Dropout(0.2), torch.nn.Linear(8, 1))
     opt = torch.optim.Adam(model.parameters(), lr=lr)
@@ -32,7 +33,8 @@ def _run(tmp, epochs, patience=None, val=None, lr=0.05, calls=None):
         with torch.no_grad():
             return {"val_loss": float(torch.nn.functional.mse_loss(model(X), Y))}
 
-    result = fit(model, opt, TrainConfig(epochs, monitor="val_loss", patience=patience, ckpt_dir=tmp, progress=False),
+    result = fit(model, opt, TrainConfig(epochs, monitor="val_loss", patience=patience, ckpt_dir=tmp, progress=False,
+                                         curves=curves),
                  train_epoch, validate, run_key={"lr": lr})
     return model, result
 
@@ -103,3 +105,38 @@ def test_zero_epochs_trains_nothing(tmp_path, bad):
     calls = []
     _, result = _run(tmp_path, bad, calls=calls)
     assert calls == [] and result.history == [] and result.best_epoch is None
+
+
+def _files(root):
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_curves_in_dvclive_layout_byte_stable_and_resumable(tmp_path):
+    """fit writes <root>/plots/metrics/<run>/<name>.tsv (step, value; no timestamp, no seconds): the
+    same run gives the same bytes, and a resumed, extended run the files of an unbroken one."""
+    _, full = _run(tmp_path / "a", 4, curves=CurveLog(tmp_path / "ca", "toy/seed_0"))
+    _run(tmp_path / "b", 4, curves=CurveLog(tmp_path / "cb", "toy/seed_0"))
+    _run(tmp_path / "c", 2, curves=CurveLog(tmp_path / "cc", "toy/seed_0"))
+    _run(tmp_path / "c", 4, curves=CurveLog(tmp_path / "cc", "toy/seed_0"))  # resumes after epoch 2
+    files = _files(tmp_path / "ca")
+    assert sorted(files) == ["plots/metrics/toy/seed_0/train_loss.tsv", "plots/metrics/toy/seed_0/val_loss.tsv"]
+    assert files == _files(tmp_path / "cb") == _files(tmp_path / "cc")
+    text = files["plots/metrics/toy/seed_0/val_loss.tsv"].decode()
+    assert text.splitlines()[0] == "step\tval_loss" and len(text.splitlines()) == 5
+    steps, values = read_curve(tmp_path / "ca" / "plots/metrics/toy/seed_0/val_loss.tsv")
+    assert steps == [1, 2, 3, 4] and values == [h["val_loss"] for h in full.history]
+    data = write_summary(tmp_path / "ca")
+    assert data == {"toy": {"seed_0": {"step": 4, "train_loss": full.history[-1]["train_loss"],
+                                       "val_loss": full.history[-1]["val_loss"]}}}
+    write_summary(tmp_path / "cb")
+    assert (tmp_path / "ca" / "metrics.json").read_bytes() == (tmp_path / "cb" / "metrics.json").read_bytes()
+
+
+def test_curve_log_thins_and_skips_non_numbers(tmp_path):
+    log = CurveLog(tmp_path, "", every=3)
+    log.start([])
+    for k in range(1, 8):
+        log.log({"epoch": k, "loss": k / 10, "seconds": 1.5, "note": "x", "flag": True})
+    assert read_curve(tmp_path / "plots/metrics/loss.tsv") == ([1, 3, 6], [0.1, 0.3, 0.6])
+    assert sorted(p.name for p in (tmp_path / "plots/metrics").iterdir()) == ["loss.tsv"]
+    assert summary(tmp_path) == {"loss": 0.6, "step": 6}

@@ -3,7 +3,10 @@
 Needs: datasets/metaworld_demos (demo subsets "1_demo", "3_demos"), checkpoints/robogpt (stage
 robogpt), conf/bc.yaml. Writes checkpoints/bc/demos_<n>/<method>/<task>/seed_<s>/ (self-contained:
 weights.safetensors + meta.json with the policy config, normalisation, task, instruction, camera
-and resolution) and reports/bc/train.json (losses per policy; run times go to reports/timings/bc.json).
+and resolution) and reports/bc/train.json (losses per policy; run times go to reports/timings/bc.json),
+reports/bc/curves/ (DVC plots: plots/metrics/demos_<n>/<method>/<task>/seed_<s>/loss.tsv, the loss
+of every step, or of every k-th step so that a curve keeps at most CURVE_POINTS rows;
+curves/metrics.json the last steps).
     efm stage bc
 
 Every method of a (task, demos, seed) sees the same demonstration episodes. Policies train in
@@ -15,6 +18,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -28,6 +32,7 @@ from models.bc_policy import BCPolicy, PolicyConfig
 from models.bc_training import BCTraining, norm_stats, normalise, train_bc, train_inverse_dynamics
 from models.checkpoint_io import prefixed, save_checkpoint, unprefixed
 from models.robogpt import InverseDynamics
+from models.train_curves import CurveLog, write_summary
 from pipelines.config import Outputs, as_outputs, load_stage_config, portable_path, stage_output
 from pipelines.data.bc_grid import IDM_METHOD, jobs_of, policy_dir
 from pipelines.data.demo_subsets import load_subset, subset_name
@@ -36,6 +41,7 @@ from pipelines.evaluation.policy_runner import PROPRIO_DIMS
 from pipelines.job_pool import n_workers, spawn_pool
 
 log = logging.getLogger(__name__)
+CURVE_POINTS = 1000  # rows per loss curve at most (the paper profile trains 20,000 steps per policy)
 
 
 _CACHE: dict = {}
@@ -64,8 +70,14 @@ def _init(threads: int) -> None:
     torch.set_num_threads(threads)
 
 
-def train_job(args: tuple[dict, dict, Path]) -> dict[str, Any]:
-    cfg, job, bc_checkpoints = args
+def _curves(cfg: dict, job: dict, root: Path) -> CurveLog:
+    every = max(1, -(-cfg["steps"] // CURVE_POINTS))  # ceil
+    return CurveLog(root, f"demos_{job['demos']}/{job['method']}/{job['task']}/seed_{job['seed']}", every)
+
+
+def train_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
+    cfg, job, bc_checkpoints, curves_root = args
+    curves = _curves(cfg, job, curves_root)
     t0 = time.time()
     task, demos, method, seed = job["task"], job["demos"], job["method"], job["seed"]
     size = cfg["efficientnet_input"] if cfg["methods"].get(method, {}).get("backbone") == "efficientnet" \
@@ -85,7 +97,7 @@ def train_job(args: tuple[dict, dict, Path]) -> dict[str, Any]:
     # which job this worker process ran before (the pool hands jobs out in completion order)
     torch.manual_seed(train_seed)
     if method == IDM_METHOD:
-        tensors, meta = _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, train_seed, meta)
+        tensors, meta = _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, train_seed, meta, curves)
         losses = meta["losses"]
     else:
         spec = cfg["methods"][method]
@@ -95,7 +107,7 @@ def train_job(args: tuple[dict, dict, Path]) -> dict[str, Any]:
         p = normalise(np.concatenate(proprio), p_stats).numpy() if proprio else None
         run = BCTraining(cfg["steps"], cfg["batch_size"], cfg["lr"], cfg["weight_decay"], cfg["random_shift"],
                          cfg["aug_copies"], train_seed, backbone_lr=cfg["backbone_lr"],
-                         desc=f"{method} {task} {demos} demo(s)")
+                         desc=f"{method} {task} {demos} demo(s)", curves=curves)
         losses = train_bc(policy, frames, p, y, run)
         tensors = policy.state_dict()
         meta.update(kind="bc", policy=policy.config_dict(), init=init_meta)
@@ -127,7 +139,7 @@ def _build_policy(cfg: dict, spec: dict, ckpts: Path) -> tuple[BCPolicy, dict | 
                                  **common)), None
 
 
-def _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, seed, meta):
+def _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, seed, meta, curves=None):
     from models.encoders import TextEncoder, TextEncoderConfig
     from models.robogpt_training import load_robogpt
 
@@ -142,7 +154,7 @@ def _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, seed, meta):
     ys = [normalise(e.action, a_stats).numpy() for e in eps]
     ps = [normalise(q, p_stats).numpy() for q in proprio] if proprio else None
     run = BCTraining(cfg["steps"], cfg["batch_size"], cfg["lr"], cfg["weight_decay"], cfg["random_shift"],
-                     cfg["aug_copies"], seed, desc=f"idm {eps[0].meta.get('task', '')}")
+                     cfg["aug_copies"], seed, desc=f"idm {eps[0].meta.get('task', '')}", curves=curves)
     losses = train_inverse_dynamics(omega, predictor, [e.frames for e in eps], ps, ys, run)
     tensors = {**prefixed("robogpt", predictor.state_dict()), **prefixed("omega", omega.state_dict()),
                "text": text}
@@ -157,19 +169,22 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     outputs = as_outputs(outputs)
     output = outputs.main
     jobs = jobs_of(cfg)
+    curves_root = output / "curves"
+    shutil.rmtree(curves_root, ignore_errors=True)  # no curve of a policy no longer configured
     workers = min(n_workers(cfg["workers"]), len(jobs))
     log.info("bc: %d policies (%d per demo count) in %d worker(s)", len(jobs), len(jobs) // 2, workers)
     results = []
     if workers == 1:
         _init(max(1, os.cpu_count() or 1))
-        it = map(train_job, [(cfg, j, outputs.checkpoints) for j in jobs])
+        it = map(train_job, [(cfg, j, outputs.checkpoints, curves_root) for j in jobs])
         results = list(tqdm(it, total=len(jobs), desc="bc policies", unit="policy"))
     else:
         with spawn_pool(workers, initializer=_init, initargs=(1,)) as pool:
-            it = pool.imap_unordered(train_job, [(cfg, j, outputs.checkpoints) for j in jobs])
+            it = pool.imap_unordered(train_job, [(cfg, j, outputs.checkpoints, curves_root) for j in jobs])
             results = list(tqdm(it, total=len(jobs), desc="bc policies", unit="policy"))
     results.sort(key=lambda r: (r["demos"], r["method"], r["task"], r["seed"]))
     output.mkdir(parents=True, exist_ok=True)
+    write_summary(curves_root)
     timings = {"seconds": round(time.time() - t0, 1), "workers": workers,
                "policy_seconds": {f"{r['demos']}/{r['method']}/{r['task']}/{r['seed']}": r.pop("seconds")
                                   for r in results if "seconds" in r}}

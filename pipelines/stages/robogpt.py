@@ -4,7 +4,8 @@ Needs: a video dataset (conf/robogpt.yaml `dataset`; the default is the action-f
 datasets/metaworld_videos, whose tasks are disjoint from the behaviour-cloning tasks) and the
 packaged MiniLM text encoder. Writes checkpoints/robogpt/<variant>/{best,last}/ and
 reports/robogpt/: metrics.json, curve_<variant>.csv (epoch, train_mse, val_mse),
-samples_<variant>.png (input, predicted and true frames of validation windows).
+curves/ (DVC plots: plots/metrics/<variant>/{train_mse,val_mse}.tsv; curves/metrics.json the last
+epochs), samples_<variant>.png (input, predicted and true frames of validation windows).
     efm stage robogpt
 """
 
@@ -13,6 +14,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -23,6 +25,7 @@ import torch
 from models.encoders import TextEncoder, TextEncoderConfig
 from models.robogpt import RoboGPTConfig
 from models.robogpt_training import RoboGPTTraining, WindowSampler, load_robogpt, train_robogpt
+from models.train_curves import CurveLog, write_summary
 from models.train_engine import is_main_process, launched
 from pipelines.config import ConfigError, Outputs, as_outputs, load_stage_config, stage_output
 from pipelines.data.episode_arrays import load_episodes
@@ -68,6 +71,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     main = is_main_process()  # under `accelerate launch` every process trains, the main one writes
     if main:
         output.mkdir(parents=True, exist_ok=True)
+        shutil.rmtree(output / "curves", ignore_errors=True)  # no curve of a variant no longer configured
     metrics: dict[str, Any] = {"dataset": cfg["dataset"], "n_train_episodes": len(tr), "n_val_episodes": len(va)}
     samplers, jobs = {}, []
     for name, overrides in cfg["variants"].items():
@@ -77,7 +81,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         val = WindowSampler([episodes[i].frames for i in va], [text_of[episodes[i].task] for i in va],
                             mcfg.n_past, mcfg.n_future)
         samplers[name] = val
-        jobs.append((name, mcfg, train, val, str(ckpt_root / name), cfg))
+        jobs.append((name, mcfg, train, val, str(ckpt_root / name), cfg, str(output / "curves")))
     # the variants are independent: one process each (one torch thread), unless launched data-parallel
     workers = 1 if launched() else min(n_workers(cfg.get("workers", 0)), len(jobs))
     if workers > 1:
@@ -104,16 +108,18 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     log.info("robogpt: %d variant(s) trained in %d process(es)", len(jobs), workers)
     timings = {"seconds": round(time.time() - t_start, 1), "train_seconds": train_seconds, "workers": workers}
     if main:
+        write_summary(output / "curves")
         (output / "metrics.json").write_text(json.dumps({"robogpt": metrics}, indent=2))
     log.info("robogpt: %s %s", metrics, timings)
     return {**metrics, "timings": timings}
 
 
 def _train_variant(job: tuple) -> tuple[str, dict]:
-    name, mcfg, train, val, ckpt, cfg = job
+    name, mcfg, train, val, ckpt, cfg, curves_root = job
     torch.set_num_threads(cfg["threads"] or torch.get_num_threads())
     run = RoboGPTTraining(cfg["epochs"], cfg["steps_per_epoch"], cfg["batch_size"], cfg["lr"], cfg["weight_decay"],
-                          cfg["max_decoded_frames"], cfg["val_windows"], cfg["seed"], desc=name)
+                          cfg["max_decoded_frames"], cfg["val_windows"], cfg["seed"], desc=name,
+                          curves=CurveLog(curves_root, name))
     return name, train_robogpt(mcfg, train, val, ckpt, run,
                                extra_meta={"variant": name, "dataset": str(cfg["dataset"]), "camera": cfg["camera"],
                                            "text_encoder": cfg["text_encoder"]})

@@ -3,7 +3,9 @@
 Needs: datasets human_corpus and chess_openings with their embeddings; conf/sherlock.yaml.
 Writes reports/sherlock/: metrics.json (DVC metrics: tw_iou.<corpus>.<method> = {mean, std,
 n_seeds}, plus mof / boundary_f1), per_video.csv, tsne_low_events.png,
-timelines_<corpus>.png, and checkpoints/sherlock/<corpus>/<method>/seed_<k>/.
+timelines_<corpus>.png, curves/ (DVC plots: plots/metrics/<corpus>/<method>/seed_<k>/{train_loss,
+val_loss}.tsv per SHERLock run, and the GRU baselines'; curves/metrics.json the last epochs), and
+checkpoints/sherlock/<corpus>/<method>/seed_<k>/.
     efm stage sherlock
 Splits: the YouCook2 "validation" subset (or a seeded 20%) is the test split; a seeded share of
 the training videos is the validation split used for checkpoint selection and for choosing the
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import json
 import logging
+import shutil
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -27,6 +30,7 @@ from models.atomic_io import write_atomic
 from models.segmentation_metrics import boundary_f1, labels_from_ends, mean_over_frames, tw_iou
 from models.sherlock import SherlockConfig
 from models.sherlock_training import FrameSpace, SherlockTraining, predict_ends, train_sherlock
+from models.train_curves import CurveLog, write_summary
 from pipelines.config import Outputs, as_outputs
 from pipelines.data.event_data import load_event_videos, split_videos
 
@@ -65,14 +69,14 @@ def _aggregate(per_seed: list[dict[str, float]]) -> dict[str, dict[str, float]]:
 
 
 def evaluate_sherlock(cfg: dict, corpus: str, videos, seed: int, name: str, overrides: dict, ckpt_root: Path,
-                      n_frames: int | None, level: int):
+                      n_frames: int | None, level: int, curves: CurveLog | None = None):
     train, val, test = split_videos(videos, seed)
     space = FrameSpace(train, cfg["pca_dim"], seed)
     mcfg = replace(SherlockConfig(**cfg["model"]), frame_dim=space.components.shape[0],
                    word_dim=videos[0].words.shape[1], **overrides)
     model, hist = train_sherlock(mcfg, train, val, space, ckpt_root / corpus / name / f"seed_{seed}",
                                  SherlockTraining(cfg["epochs"], cfg["batch_size"], cfg["lr"], seed, n_frames,
-                                                  desc=f"{corpus}/{name}/{seed}"))
+                                                  desc=f"{corpus}/{name}/{seed}", curves=curves))
     scores, preds = [], {}
     for v in test:
         ends = predict_ends(model, v, space, n_frames)
@@ -83,6 +87,7 @@ def evaluate_sherlock(cfg: dict, corpus: str, videos, seed: int, name: str, over
 
 
 def evaluate_baseline(baseline, videos, seed: int, level: int):
+    """A baseline's test scores; a trained baseline with a `curves` attribute (the GRUs) logs there."""
     train, val, test = split_videos(videos, seed)
     info = baseline.fit(train, val, level, seed)
     scores = [_score(baseline.predict_ends(v), v.gt_ends[level], v.length) for v in test]
@@ -139,27 +144,32 @@ def jobs_of(cfg: dict) -> list[dict[str, Any]]:
     return jobs
 
 
-def run_job(args: tuple[dict, dict, Path]) -> dict[str, Any]:
+def run_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
     """One job's test-split scores (and, for the figure model, its predictions); SHERLock jobs write
-    their checkpoints under `ckpt_root` (the stage's checkpoint folder)."""
+    their checkpoints under `ckpt_root` (the stage's checkpoint folder), trained jobs their curves
+    under `curves_root`."""
     from models import segmentation_baselines as sb
 
-    cfg, job, ckpt_root = args
+    cfg, job, ckpt_root, curves_root = args
     t0 = time.time()
     corpus, name, seed = job["corpus"], job["name"], job["seed"]
     level = cfg["corpora"][corpus]["level"]
     _, videos = _videos(cfg, corpus)
     out: dict[str, Any] = {**{k: job[k] for k in ("corpus", "name", "seed")}}
+    curves = CurveLog(curves_root, f"{corpus}/{name}/seed_{seed}")
     if name == "kmeans_best":
         train, val, test = split_videos(videos, seed)
         best, k = sb.best_k_kmeans(val, level=level)
         scores = [_score(best.predict_ends(v), v.gt_ends[level], v.length) for v in test]
         out.update(mean={m: float(np.mean([s[m] for s in scores])) for m in scores[0]}, k=int(k))
     elif job.get("baseline"):
-        out["mean"] = evaluate_baseline(baselines_for(cfg)[name](), videos, seed, level)[0]
+        baseline = baselines_for(cfg)[name]()
+        if hasattr(baseline, "curves"):
+            baseline.curves = curves
+        out["mean"] = evaluate_baseline(baseline, videos, seed, level)[0]
     else:
         mean, preds, *_ = evaluate_sherlock(cfg, corpus, videos, seed, name, job["overrides"], ckpt_root,
-                                            job["n_frames"], level)
+                                            job["n_frames"], level, curves)
         out["mean"] = mean
         if seed == 0 and name == "sherlock_with_comment":
             out["preds"] = preds
@@ -186,12 +196,14 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     t_start = time.time()
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
+    curves_root = out / "curves"
+    shutil.rmtree(curves_root, ignore_errors=True)  # no curve of a run this configuration no longer has
     jobs = jobs_of(cfg)
     workers = min(n_workers(cfg["workers"]), len(jobs))
     # the longest jobs first, so that the pool ends together
     order = sorted(range(len(jobs)), key=lambda i: (jobs[i].get("baseline", False), jobs[i]["corpus"] != "human_corpus"))
     log.info("sherlock: %d jobs over %d worker(s)", len(jobs), workers)
-    args = [(cfg, jobs[i], outputs.checkpoints) for i in order]
+    args = [(cfg, jobs[i], outputs.checkpoints, curves_root) for i in order]
     if workers == 1:
         results = [run_job(a) for a in tqdm(args, desc="sherlock jobs", unit="job")]
     else:
@@ -222,6 +234,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         model = load_sherlock(outputs.checkpoints / corpus / r["name"] / "seed_0" / "best")
         timelines(loaded, r["preds"], cfg["corpora"][corpus]["level"], out / f"timelines_{corpus}.png", corpus)
         tsne_low_events(model, space, loaded, out / f"tsne_low_events_{corpus}.png", corpus)
+    write_summary(curves_root)
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
     log.info("sherlock: %s (%s)", json.dumps(metrics["tw_iou"]), timings)
     return {**metrics, "timings": timings}

@@ -6,8 +6,10 @@ dataset (default datasets/metaworld_demos), conf/video2skill.yaml (+ profile).
     efm stage video2skill --profile smoke --output /tmp/v2s
 Writes reports/video2skill/: metrics.json (dynamics_rmse.<horizon>.<method>.epochs_<k> =
 {mean, se, n_seeds}; analogy_score; zero_shot_dtw; seconds), dynamics_rmse.png, tsne.png,
-analogies.csv, videos/*.mp4; checkpoints/video2skill/{backbone,random_backbone}.safetensors and
-<method>/seed_<k>/model.safetensors (+ .json: configs, normalisation, window).
+analogies.csv, videos/*.mp4, curves/ (DVC plots: plots/metrics/backbone/{train_loss,val_loss}.tsv
+and plots/metrics/<method>/seed_<k>/train_loss.tsv; curves/metrics.json the last epochs);
+checkpoints/video2skill/{backbone,random_backbone}.safetensors and <method>/seed_<k>/model.safetensors
+(+ .json: configs, normalisation, window).
 Protocol: ONE backbone is pretrained (pretrain.seed) and frozen; per training seed the robot
 episodes are split 90/10 (seeded), states/actions standardised with training-window statistics,
 and every method trains on the training windows' data for `epochs`, evaluated on the unseen
@@ -21,6 +23,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -31,6 +34,7 @@ import torch
 from models.atomic_io import write_atomic
 from models.dynamics_baselines import BASELINES, DynamicsConfig, DynamicsEnsemble, train_epochs
 from models.sherlock_training import FrameSpace
+from models.train_curves import CurveLog, write_summary
 from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
 from models.video2skill_training import pretrain_backbone, save_backbone, save_cyclic, train_adapters
 from pipelines.config import Outputs, as_outputs
@@ -59,8 +63,14 @@ def transitions(windows, norm_s: Normaliser, norm_a: Normaliser):
     return norm_s(np.stack(s)), norm_a(np.stack(a)), norm_s(np.stack(s1))
 
 
-def run_seed(cfg: dict, seed: int, episodes, backbones: dict[str, Backbone], ckpt_root: Path) -> dict:
-    """Every method for one training seed -> {method: {epochs_k: {horizon: rmse}}}, and the models."""
+def run_seed(cfg: dict, seed: int, episodes, backbones: dict[str, Backbone], ckpt_root: Path,
+             curves_root: Path | None = None) -> dict:
+    """Every method for one training seed -> {method: {epochs_k: {horizon: rmse}}}, and the models;
+    each method's training loss per epoch goes to `curves_root` (models.train_curves)."""
+
+    def curves(name: str) -> CurveLog | None:
+        return None if curves_root is None else CurveLog(curves_root, f"{name}/seed_{seed}")
+
     rc = cfg["robot"]
     train_ids, test_ids = split_episodes([e.episode for e in episodes], seed, rc["test_fraction"])
     train_w = make_windows([e for e in episodes if e.episode in set(train_ids)], rc["window"], rc["stride"])
@@ -85,7 +95,7 @@ def run_seed(cfg: dict, seed: int, episodes, backbones: dict[str, Backbone], ckp
         torch.manual_seed(seed)
         model = DynamicsEnsemble(DynamicsConfig(s.shape[1], a.shape[1], bc["hidden"], bc["n_layers"], members, prob))
         train_epochs(model, s, a, s1, cfg["epochs"], seed, bc["batch_size"], bc["lr"],
-                     on_epoch=recorder(name, ev.predict_baseline))
+                     on_epoch=recorder(name, ev.predict_baseline), curves=curves(name))
     ac = cfg["adapters"]
     models = {}
     for name, backbone in zip(METHODS, (backbones["pretrained"], backbones["random"]), strict=True):
@@ -94,7 +104,8 @@ def run_seed(cfg: dict, seed: int, episodes, backbones: dict[str, Backbone], ckp
                              band=ac["band"])
         model = CyclicHomomorphism(backbone, acfg)
         hist = train_adapters(model, ns(train_w.states), na(train_w.actions), cfg["epochs"], seed, ac["batch_size"],
-                              ac["lr"], on_epoch=recorder(name, ev.predict_video2skill), desc=f"{name}/{seed}")
+                              ac["lr"], on_epoch=recorder(name, ev.predict_video2skill), desc=f"{name}/{seed}",
+                              curves=curves(name))
         save_cyclic(model, ckpt_root / name / f"seed_{seed}" / "model.safetensors",
                     {"state_norm": ns.to_dict(), "action_norm": na.to_dict(), "window": rc["window"],
                      "dataset": rc["dataset"], "state_key": rc["state_key"], "action_key": rc["action_key"],
@@ -117,6 +128,8 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     t_start = time.time()
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
+    curves_root = out / "curves"
+    shutil.rmtree(curves_root, ignore_errors=True)  # no curve of a run this configuration no longer has
     ckpt_root = outputs.checkpoints
     # 1. the backbone on the human corpus (and a randomly initialised one for the ablation), frozen
     hc = cfg["human"]
@@ -126,7 +139,8 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     space = FrameSpace(h_train, hc["pca_dim"], hc["split_seed"])
     pc = cfg["pretrain"]
     bcfg = BackboneConfig(frame_dim=space.components.shape[0], word_dim=videos[0].words.shape[1], **cfg["backbone"])
-    backbone, phist = pretrain_backbone(bcfg, h_train, h_val, space, pc["epochs"], pc["batch_size"], pc["lr"], pc["seed"])
+    backbone, phist = pretrain_backbone(bcfg, h_train, h_val, space, pc["epochs"], pc["batch_size"], pc["lr"], pc["seed"],
+                                        curves=CurveLog(curves_root, "backbone"))
     save_backbone(backbone, space, ckpt_root / "backbone.safetensors", {"history": phist, "human": hc})
     torch.manual_seed(pc["seed"] + 1)
     random_backbone = Backbone(bcfg).freeze()
@@ -135,8 +149,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     # 2. adapters and baselines per seed; Table 6.1
     rc = cfg["robot"]
     episodes = load_robot_episodes(_path(rc["dataset"]), rc["state_key"], rc["action_key"])
-    per_seed = [run_seed(cfg, seed, episodes, {"pretrained": backbone, "random": random_backbone}, ckpt_root)
-                for seed in range(cfg["seeds"])]
+    per_seed = [run_seed(cfg, seed, episodes, {"pretrained": backbone, "random": random_backbone}, ckpt_root,
+                         curves_root) for seed in range(cfg["seeds"])]
+    write_summary(curves_root)
     methods = list(cfg["baselines"]["methods"]) + list(METHODS)
     rmse: dict[str, dict] = {}
     for h in cfg["horizons"]:
