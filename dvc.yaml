@@ -499,8 +499,10 @@ stages:
       - ${paths.video2skill}/curves/metrics.json:
           cache: false
     plots:
-      # backbone train_loss / val_loss, every dynamics model's train_loss per epoch: one TSV per run and metric (step<TAB>value, DVCLive's layout); y is each file's
-      # last column. `dvc plots diff` overlays revisions of each curve.
+      # backbone train_loss / val_loss, every dynamics model's train_loss per epoch, and
+      # dynamics_rmse/<horizon>/<method>.tsv (the mean test RMSE after each of eval_epochs): one TSV
+      # per run and metric (step<TAB>value, DVCLive's layout); y is each file's last column.
+      # `dvc plots diff` overlays revisions of each curve.
       - ${paths.video2skill}/curves/plots/metrics:
           cache: false
           x: step

@@ -13,6 +13,7 @@ from models.segmentation_baselines import (
     best_k_kmeans,
 )
 from models.segmentation_metrics import tw_iou
+from models.train_curves import CurveLog, read_curve
 
 torch.set_num_threads(1)
 PROTOTYPES = np.random.default_rng(123).normal(0, 2.0, (6, 16))  # 6 event types, D = 16
@@ -86,11 +87,17 @@ def test_best_k_selects_on_validation(splits):
 
 
 @pytest.mark.parametrize("cls", [GRUChangePoint, GRUSupervisedSegments])
-def test_gru_baselines_learn_and_are_deterministic(cls, splits):
+def test_gru_baselines_learn_and_are_deterministic(cls, splits, tmp_path):
     train, val, test = splits
     fits = [cls(epochs=15, hidden=32, lr=3e-3) for _ in range(2)]
+    for k, m in enumerate(fits):  # the curves as DVC plot files (models.train_curves), byte-identical
+        m.curves = CurveLog(tmp_path / str(k), "run")
     infos = [m.fit(train, val, 0, seed=0) for m in fits]
     assert infos[0]["best_val_loss"] == infos[1]["best_val_loss"]
+    steps, val_loss = read_curve(tmp_path / "0" / "plots/metrics/run/val_loss.tsv")
+    assert steps == list(range(1, 16)) and min(val_loss) == infos[0]["best_val_loss"]
+    for name in ("train_loss.tsv", "val_loss.tsv"):
+        assert (tmp_path / "0/plots/metrics/run" / name).read_bytes() == (tmp_path / "1/plots/metrics/run" / name).read_bytes()
     preds = [[m.predict_ends(v) for v in test] for m in fits]
     assert preds[0] == preds[1]
     assert all(valid(e, v.length) for e, v in zip(preds[0], test, strict=True))

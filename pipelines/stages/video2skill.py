@@ -7,7 +7,8 @@ dataset (default datasets/metaworld_demos), conf/video2skill.yaml (+ profile).
 Writes reports/video2skill/: metrics.json (dynamics_rmse.<horizon>.<method>.epochs_<k> =
 {mean, se, n_seeds}; analogy_score; zero_shot_dtw; seconds), dynamics_rmse.png, tsne.png,
 analogies.csv, videos/*.mp4, curves/ (DVC plots: plots/metrics/backbone/{train_loss,val_loss}.tsv
-and plots/metrics/<method>/seed_<k>/train_loss.tsv; curves/metrics.json the last epochs);
+and plots/metrics/<method>/seed_<k>/train_loss.tsv per epoch, plots/metrics/dynamics_rmse/<horizon>/
+<method>.tsv the mean RMSE after each of eval_epochs; curves/metrics.json the last epochs);
 checkpoints/video2skill/{backbone,random_backbone}.safetensors and <method>/seed_<k>/model.safetensors
 (+ .json: configs, normalisation, window).
 Protocol: ONE backbone is pretrained (pretrain.seed) and frozen; per training seed the robot
@@ -151,7 +152,6 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     episodes = load_robot_episodes(_path(rc["dataset"]), rc["state_key"], rc["action_key"])
     per_seed = [run_seed(cfg, seed, episodes, {"pretrained": backbone, "random": random_backbone}, ckpt_root,
                          curves_root) for seed in range(cfg["seeds"])]
-    write_summary(curves_root)
     methods = list(cfg["baselines"]["methods"]) + list(METHODS)
     rmse: dict[str, dict] = {}
     for h in cfg["horizons"]:
@@ -162,6 +162,12 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     metrics: dict[str, Any] = {"dynamics_rmse": rmse, "rmse_space": "normalised state (training-window mean/std)",
                                "pretrain_history": phist}
     ev.rmse_figure(rmse, list(cfg["horizons"]), methods, max(cfg["eval_epochs"]), out / "dynamics_rmse.png")
+    for h in cfg["horizons"]:  # the evaluation curves: mean RMSE over seeds after each of eval_epochs
+        curve = CurveLog(curves_root, f"dynamics_rmse/{h}")
+        curve.start([])
+        for k in sorted(cfg["eval_epochs"]):
+            curve.log({"epoch": k, **{m: rmse[h][m][f"epochs_{k}"]["mean"] for m in methods}})
+    write_summary(curves_root)
     # 3. analogies in the shared latent space (seed 0's adapters; all windows: no labels are used)
     seg = read_segments(human_root)
     first = per_seed[0]
