@@ -3,6 +3,7 @@
     efm stage metaworld_demos                       # one DVC stage, as dvc repro runs it
     efm ingest d4rl kitchen.hdf5 datasets/kitchen    # a user's data into a LeRobot dataset
     efm inspect info datasets/metaworld_demos        # what a person checks first
+    efm dataset split datasets/metaworld_demos /tmp/split --splits '{"train": 0.8, "val": 0.2}'
 Each subcommand has --help.
 """
 
@@ -78,6 +79,44 @@ def _export(args: argparse.Namespace) -> None:
         print(f"wrote {len(paths)} MCAP files to {args.out}")
 
 
+def _dataset(args: argparse.Namespace) -> None:
+    import json
+
+    from pipelines.config import UserError
+    from pipelines.data import sidecar_edit
+
+    if args.dataset_command == "delete-episodes":
+        print(f"wrote {sidecar_edit.delete_episodes(args.source, args.episodes, args.output)}")
+    elif args.dataset_command == "split":
+        try:
+            splits = json.loads(args.splits)
+        except json.JSONDecodeError as e:
+            raise UserError(f"--splits: not JSON ({e.msg}): {args.splits}") from e
+        for name, path in sidecar_edit.split(args.source, splits, args.output).items():
+            print(f"wrote {name}: {path}")
+    else:
+        print(f"wrote {sidecar_edit.merge(args.sources, args.output)}")
+
+
+def _add_dataset_parsers(sub) -> None:
+    dataset = sub.add_parser("dataset", help="LeRobot's dataset edits (split, merge, delete-episodes) that "
+                                             "carry the efm sidecar (meta/efm/) over")
+    cmd = dataset.add_subparsers(dest="dataset_command", required=True)
+    p = cmd.add_parser("delete-episodes", help="a copy without some episodes (OUTPUT may be SOURCE)")
+    p.add_argument("source")
+    p.add_argument("output")
+    p.add_argument("--episodes", type=int, nargs="+", required=True, help="episode indices to delete")
+    p = cmd.add_parser("split", help="OUTPUT/<name> for each split")
+    p.add_argument("source")
+    p.add_argument("output", help="folder for the splits (each OUTPUT/<name> is replaced whole)")
+    p.add_argument("--splits", required=True, help='JSON: {"train": [0, 1, 2], "val": [3]} or {"train": 0.8, "val": 0.2}')
+    p = cmd.add_parser("merge", help="the sources' episodes one after the other")
+    p.add_argument("output")
+    p.add_argument("sources", nargs="+")
+    for p in cmd.choices.values():
+        p.set_defaults(func=_dataset)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from pipelines.ingest import cli as ingest_cli
     from pipelines.inspect import cli as inspect_cli
@@ -104,6 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--encoding", choices=["json", "ros2"], default="json", help="MCAP message encoding")
     p.set_defaults(func=_export)
 
+    _add_dataset_parsers(sub)
     ingest_cli.add_parsers(sub)
     report_compare.add_parsers(sub)
     inspect_cli.add_parsers(sub)

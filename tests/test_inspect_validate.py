@@ -318,6 +318,9 @@ BROKEN_SIDECAR = {
                           ["EFM-SD007"]),
     "EFM-SD007 frames": (lambda r: edit_sidecar(r, "segments.parquet", lambda d: d.assign(end_frame=d["end_frame"] + 1)),
                          ["EFM-SD007"]),
+    # the sidecar's records in another order than the data's episodes (counts and lengths can still agree)
+    "EFM-SD008": (lambda r: edit_sidecar(r, "episodes.parquet", lambda d: d.assign(fingerprint=d["fingerprint"].values[::-1])),
+                  ["EFM-SD008"]),
 }
 
 
@@ -327,6 +330,13 @@ def test_each_sidecar_break_gives_its_code(efm_base, tmp_path, case):
     breaker, expected = BROKEN_SIDECAR[case]
     breaker(root)
     assert codes(root) == expected
+
+
+def test_sidecar_without_fingerprints_is_a_warning(efm_base, tmp_path):
+    """A sidecar of an older writer (no fingerprint column): staleness is checked by counts and lengths only."""
+    root = copy(efm_base, tmp_path)
+    edit_sidecar(root, "episodes.parquet", lambda d: d.drop(columns="fingerprint"))
+    assert codes(root) == [] and codes(root, severity="warning") == ["EFM-SD009"]
 
 
 def test_dataset_edited_without_its_sidecar_is_stale(efm_base, tmp_path):

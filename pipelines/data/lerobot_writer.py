@@ -9,7 +9,9 @@ finalize` and adds what conversions need:
     existing output is replaced whole (never appended to), so episodes are never duplicated;
   * validation of every episode before any frame reaches LeRobot (lengths, NaN/Inf, empty);
   * project metadata beside LeRobot's (`meta/efm/`): per-episode records, named demo subsets,
-    and a provenance card.
+    and a provenance card; each record carries the episode's content `fingerprint`
+    (`episode_fingerprints`), so a sidecar that no longer belongs to its data is found by
+    `efm inspect validate` (EFM-SD008) even where the episode counts still agree.
 Video frames are encoded while they arrive (LeRobot's streaming encoder), so memory does not
 grow with the number of episodes.
 """
@@ -17,6 +19,7 @@ grow with the number of episodes.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import logging
 import shutil
@@ -265,11 +268,75 @@ class EpisodeWriter:
 
         meta = self.stage_dir / EFM_META
         meta.mkdir(parents=True, exist_ok=True)
+        prints = dataset_fingerprints(self.stage_dir)  # from the files LeRobot wrote, as validate reads them
+        for row in self.episodes:
+            row["fingerprint"] = prints[row["episode_index"]]
         pd.DataFrame(self.episodes).to_parquet(meta / "episodes.parquet", index=False)
         if self.segments:
             pd.DataFrame(self.segments).to_parquet(meta / "segments.parquet", index=False)
         (meta / "subsets.json").write_text(json.dumps(self.subsets, indent=2, sort_keys=True))
         (meta / "card.json").write_text(json.dumps(self.card, indent=2, sort_keys=True, default=str))
+
+
+# Columns a LeRobot edit renumbers (episode_index, index, task_index) or that follow from the length
+# (frame_index, timestamp): left out of the fingerprint, which must survive split/merge/delete.
+_BOOKKEEPING = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+
+
+def episode_fingerprints(data, tasks, features: Mapping[str, dict]) -> dict[int, str]:
+    """episode_index -> 16 hex digits of sha256 over the episode's length, its frames' task strings and
+    the values of every non-video feature, in frame order.
+
+    Content only: LeRobot's split, merge and delete-episodes renumber episodes, frames and tasks but
+    copy values, so an episode keeps its fingerprint across them; an edited or reordered dataset next
+    to an old sidecar does not. `data`: the frames (columns episode_index, frame_index, task_index and
+    the features), `tasks`: meta/tasks.parquet as columns task, task_index. Datasets whose only
+    features are videos are fingerprinted by length and tasks alone (their pixels are not hashed).
+    """
+    keys = sorted(k for k, f in features.items()
+                  if f["dtype"] not in ("video", "image") and k not in _BOOKKEEPING and k in data.columns)
+    task_of = dict(zip(tasks["task_index"].astype(int), tasks["task"].astype(str), strict=True))
+    data = data.sort_values(["episode_index", "frame_index"], kind="stable")
+    episode = data["episode_index"].to_numpy()
+    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])  # first row of each episode
+    ends = np.r_[starts[1:], len(episode)]
+    values = {k: _feature_values(data[k], features[k]["dtype"]) for k in keys}
+    task_names = np.array([task_of.get(int(t), f"<task_index {int(t)}>") for t in data["task_index"]], dtype=object)
+    out = {}
+    for a, b in zip(starts, ends, strict=True):
+        h = hashlib.sha256(f"length {b - a}\n".encode())
+        h.update("\x1f".join(task_names[a:b]).encode())
+        for k in keys:
+            h.update(f"\n{k}\n".encode())
+            h.update(np.ascontiguousarray(values[k][a:b]).tobytes())
+        out[int(episode[a])] = h.hexdigest()[:16]
+    return out
+
+
+def _feature_values(column, dtype: str) -> np.ndarray:
+    """One feature's values as an array (frames, *shape); a dtype numpy lacks (e.g. string) as text."""
+    try:
+        np_dtype = np.dtype(dtype)
+    except TypeError:
+        return np.array([str(v) for v in column], dtype=np.str_)
+    if column.dtype == object:  # list-valued features: one array per frame
+        return np.asarray(column.tolist(), dtype=np_dtype)
+    return column.to_numpy(dtype=np_dtype)
+
+
+def dataset_fingerprints(root: str | Path) -> dict[int, str]:
+    """`episode_fingerprints` of the dataset at `root`, read from its data files and task table."""
+    import pandas as pd
+
+    root = Path(root)
+    features = json.loads((root / "meta" / "info.json").read_text())["features"]
+    keys = [k for k, f in features.items() if f["dtype"] not in ("video", "image")]
+    files = sorted((root / "data").glob("chunk-*/file-*.parquet"))
+    data = pd.concat([pd.read_parquet(f, columns=keys) for f in files], ignore_index=True)
+    tasks = pd.read_parquet(root / "meta" / "tasks.parquet")
+    if "task" not in tasks.columns:
+        tasks = tasks.reset_index()
+    return episode_fingerprints(data, tasks, features)
 
 
 def read_efm_episodes(root: str | Path):

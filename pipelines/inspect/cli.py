@@ -1,4 +1,4 @@
-"""`efm inspect info|validate|show|stats DATASET` for any LeRobot v3.0 dataset on disk."""
+"""`efm inspect info|validate|show|view|stats DATASET` for any LeRobot v3.0 dataset on disk."""
 
 from __future__ import annotations
 
@@ -29,6 +29,15 @@ def _show(args) -> int:
     mp4 = out.with_suffix(".mp4") if args.mp4 else None
     show_episode(args.dataset, args.episode, out, n_frames=args.frames, out_mp4=mp4)
     print(f"wrote {out}" + (f" and {mp4}" if mp4 else ""))
+    return 0
+
+
+def _view(args) -> int:
+    from pipelines.inspect.show import view_episode
+
+    rrd = view_episode(args.dataset, args.episode, args.rrd)
+    if rrd is not None:
+        print(f"wrote {rrd}")
     return 0
 
 
@@ -65,6 +74,12 @@ def add_parsers(sub) -> None:
     p.add_argument("--out", help="PNG path (default: <dataset>_episode<N>.png)")
     p.add_argument("--mp4", action="store_true", help="also write the first camera as mp4 beside the PNG")
     p.set_defaults(func=_show)
+
+    p = cmd.add_parser("view", help="one episode in LeRobot's viewer (Rerun; needs the viz extra)")
+    p.add_argument("dataset")
+    p.add_argument("--episode", type=int, default=0)
+    p.add_argument("--rrd", metavar="DIR", help="write a .rrd recording to DIR instead of opening the viewer")
+    p.set_defaults(func=_view)
 
     p = cmd.add_parser("stats", help="per-feature statistics (count, mean, std, min, max per dimension)")
     p.add_argument("dataset")

@@ -72,3 +72,26 @@ def _write_mp4(frames: list[np.ndarray], path: Path, fps: float) -> None:
                 out.mux(packet)
         for packet in stream.encode():
             out.mux(packet)
+
+
+VIZ_EXTRA = "pip install -e '.[viz]' (efm's `viz` extra: lerobot[viz], i.e. rerun-sdk)"
+
+
+def view_episode(root: str | Path, episode: int, rrd_dir: str | Path | None = None) -> Path | None:
+    """Open one episode in LeRobot's own viewer (what `lerobot-dataset-viz` runs), or with `rrd_dir`
+    write it there as a Rerun recording (`efm_<name>_episode_<k>.rrd`) and return its path.
+
+    Raises UserError naming the extra to install when rerun-sdk is missing."""
+    import importlib.util
+
+    from pipelines.config import UserError
+
+    if importlib.util.find_spec("rerun") is None:
+        raise UserError(f"efm inspect view needs LeRobot's viewer (rerun-sdk), which is not installed: {VIZ_EXTRA}")
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.scripts.lerobot_dataset_viz import visualize_dataset
+
+    root = Path(root)
+    ds = LeRobotDataset(f"efm/{root.name}", root=root, episodes=[episode])
+    return visualize_dataset(ds, episode_index=episode, num_workers=0, save=rrd_dir is not None,
+                             output_dir=Path(rrd_dir) if rrd_dir is not None else None)

@@ -1,5 +1,8 @@
 """The validator's checks of the efm sidecar (`meta/efm/`: per-episode records, demo subsets, segments,
-card) against the dataset's episodes. A sidecar that disagrees is a finding, never silently OK.
+card) against the dataset's episodes. A sidecar that disagrees is a finding, never silently OK: counts
+and lengths first, then each episode's content fingerprint (written by the efm writer, carried over by
+`efm dataset split|merge|delete-episodes`), which also catches a sidecar left next to an edited or
+reordered dataset with as many episodes as before.
 A dataset without meta/efm/ is a foreign (LeRobot-written) dataset and passes, unless
 `require_sidecar` (then EFM-SD001)."""
 
@@ -7,8 +10,9 @@ from __future__ import annotations
 
 import json
 
+from pipelines.data.lerobot_writer import episode_fingerprints
 from pipelines.inspect.findings import Finding, Tables, read_parquet
-from pipelines.inspect.integrity import err
+from pipelines.inspect.integrity import err, warn
 
 SIDECAR_FILES = ("episodes.parquet", "subsets.json", "card.json")  # what the efm writer always writes
 
@@ -26,6 +30,7 @@ def sidecar(t: Tables, out: list[Finding]) -> None:
     side = read_parquet(meta / "episodes.parquet", out, "EFM-SD002") if (meta / "episodes.parquet").exists() else None
     if side is not None:
         _episodes(side, lengths, out)
+        _fingerprints(t, side, out)
     if (meta / "subsets.json").exists():
         try:
             subsets = json.loads((meta / "subsets.json").read_text())
@@ -63,6 +68,23 @@ def _episodes(side, lengths: dict[int, int], out: list[Finding]) -> None:
         for e, n in zip(eps, side["length"].astype(int), strict=True):
             if e in lengths and lengths[e] != n:
                 err(out, "EFM-SD004", f"episode {e}: meta/efm/episodes.parquet length {n}, meta/episodes length {lengths[e]}")
+
+
+def _fingerprints(t: Tables, side, out: list[Finding]) -> None:
+    if "episode_index" not in side.columns:
+        return  # EFM-SD003 says so
+    if "fingerprint" not in side.columns:
+        warn(out, "EFM-SD009", "meta/efm/episodes.parquet has no fingerprint column (written before fingerprints): "
+                               "a sidecar left next to an edited dataset is only caught by counts and lengths")
+        return
+    have = episode_fingerprints(t.data, t.tasks, t.ds.features)
+    want = dict(zip(side["episode_index"].astype(int), side["fingerprint"].astype(str), strict=True))
+    bad = sorted(e for e in want.keys() & have.keys() if want[e] != have[e])
+    if bad:
+        err(out, "EFM-SD008", f"meta/efm/episodes.parquet: the fingerprints of episodes {bad[:10]}"
+                              f"{' ...' if len(bad) > 10 else ''} ({len(bad)} of {len(have)}) differ from those "
+                              "episodes' data: the sidecar belongs to another version or order of the data (the "
+                              "dataset was edited, e.g. by lerobot-edit-dataset, and meta/efm copied along)")
 
 
 def _subsets(subsets: dict, lengths: dict[int, int], side, out: list[Finding]) -> None:

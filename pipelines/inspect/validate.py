@@ -51,12 +51,16 @@ what the exit status says under `--fail-on`). Messages name the file, episode an
 | EFM-SD005 | error    | a demo subset (meta/efm/subsets.json) names an episode not in the dataset | recompute the subsets for this dataset |
 | EFM-SD006 | error    | a demo subset lists an episode under a task the sidecar gives another | recompute the subsets (indices shifted by an edit) |
 | EFM-SD007 | error    | a segment (meta/efm/segments.parquet) names a missing episode or lies outside it | recompute the segments |
+| EFM-SD008 | error    | a sidecar episode's `fingerprint` (length, tasks, non-video values) differs from that episode's data | the sidecar is stale (edited or reordered data, e.g. by lerobot-edit-dataset): edit with `efm dataset ...`, or re-run |
+| EFM-SD009 | warning  | meta/efm/episodes.parquet has no `fingerprint` column (an older writer) | re-run the writer to get fingerprints |
 
 A dataset that cannot be read (no info.json, a half-written parquet file, missing tables) gives
 layout findings naming the file and skips the checks that need what is missing: never a traceback.
 Statistics are checked for the user features, not the bookkeeping columns (timestamp, index, ...),
 whose own checks come first. A dataset without meta/efm/ is taken as foreign (LeRobot-written) and
-passes the sidecar check unless `--require-sidecar`.
+passes the sidecar check unless `--require-sidecar`. `efm dataset split|merge|delete-episodes` runs
+LeRobot's own edit and carries meta/efm over (pipelines/data/sidecar_edit.py); LeRobot's bare tools
+drop it (EFM-SD001 under `--require-sidecar`), and a sidecar copied along by hand is stale (EFM-SD003..8).
 """
 
 from __future__ import annotations
