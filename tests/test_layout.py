@@ -33,7 +33,9 @@ def test_cli_help_on_every_subcommand():
                  ["ingest", "minari", "--help"], ["ingest", "mcap", "--help"], ["ingest", "youcook2", "--help"], ["ingest", "ssv2", "--help"],
                  ["ingest", "chess-openings", "--help"], ["inspect", "--help"],
                  ["inspect", "info", "--help"], ["inspect", "validate", "--help"], ["inspect", "show", "--help"],
-                 ["inspect", "stats", "--help"], ["export", "--help"]):
+                 ["inspect", "stats", "--help"], ["inspect", "view", "--help"], ["export", "--help"],
+                 ["dataset", "--help"], ["dataset", "split", "--help"], ["dataset", "merge", "--help"],
+                 ["dataset", "delete-episodes", "--help"]):
         try:
             parser.parse_args(argv)
         except SystemExit as e:

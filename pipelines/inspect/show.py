@@ -93,5 +93,10 @@ def view_episode(root: str | Path, episode: int, rrd_dir: str | Path | None = No
 
     root = Path(root)
     ds = LeRobotDataset(f"efm/{root.name}", root=root, episodes=[episode])
-    return visualize_dataset(ds, episode_index=episode, num_workers=0, save=rrd_dir is not None,
-                             output_dir=Path(rrd_dir) if rrd_dir is not None else None)
+    rrd = visualize_dataset(ds, episode_index=episode, num_workers=0, save=rrd_dir is not None,
+                            output_dir=Path(rrd_dir) if rrd_dir is not None else None)
+    if rrd is not None:
+        import rerun as rr
+
+        rr.disconnect()  # closes the file: the recording is complete once this returns, not at exit
+    return rrd
