@@ -16,6 +16,9 @@ stages:
       - pipelines/config.py
       - pipelines/data/demo_subsets.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
+      - pipelines/data/provenance.py
+      - pipelines/data/v3_layout.py
       - pipelines/evaluation/expert_demos.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/job_pool.py
@@ -53,6 +56,9 @@ stages:
       - models/atomic_io.py
       - pipelines/config.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
+      - pipelines/data/provenance.py
+      - pipelines/data/v3_layout.py
       - pipelines/data/shards.py
       - pipelines/ingest/chess_board.py
       - pipelines/ingest/chess_openings.py
@@ -83,6 +89,9 @@ stages:
       - models/atomic_io.py
       - pipelines/config.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
+      - pipelines/data/provenance.py
+      - pipelines/data/v3_layout.py
       - pipelines/data/shards.py
       - pipelines/ingest/chess_board.py
       - pipelines/ingest/chess_openings.py
@@ -106,6 +115,7 @@ stages:
         - models/encoders.py
         - pipelines/config.py
         - pipelines/data/lerobot_writer.py
+        - pipelines/data/fidelity.py
         - pipelines/data/v3_layout.py
         - pipelines/stages/embeddings.py
         - ${paths.datasets}/${item}
@@ -151,6 +161,7 @@ stages:
       - pipelines/config.py
       - pipelines/data/event_data.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
       - pipelines/data/v3_layout.py
       - pipelines/job_pool.py
       - pipelines/report/sherlock_figures.py
@@ -187,6 +198,9 @@ stages:
       - pipelines/config.py
       - pipelines/data/demo_subsets.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
+      - pipelines/data/provenance.py
+      - pipelines/data/v3_layout.py
       - pipelines/evaluation/expert_demos.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/job_pool.py
@@ -217,6 +231,7 @@ stages:
       - pipelines/config.py
       - pipelines/data/episode_arrays.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/job_pool.py
@@ -270,6 +285,7 @@ stages:
       - pipelines/data/demo_subsets.py
       - pipelines/data/episode_arrays.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/evaluation/policy_runner.py
@@ -305,6 +321,7 @@ stages:
       - pipelines/data/bc_grid.py
       - pipelines/data/episode_arrays.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
       - pipelines/data/shards.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/metaworld_env.py
@@ -357,6 +374,7 @@ stages:
       - pipelines/data/bc_grid.py
       - pipelines/data/episode_arrays.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
       - pipelines/data/shards.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/metaworld_env.py
@@ -387,6 +405,11 @@ stages:
       - pipelines/config.py
       - pipelines/data/demo_subsets.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
+      - pipelines/data/provenance.py
+      - pipelines/inspect/findings.py
+      - pipelines/inspect/integrity.py
+      - pipelines/inspect/provenance_checks.py
       - pipelines/data/v3_layout.py
       - pipelines/inspect/summary.py
       - pipelines/report/html.py
@@ -440,6 +463,7 @@ stages:
       - pipelines/config.py
       - pipelines/data/event_data.py
       - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
       - pipelines/data/robot_windows.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/metaworld_env.py

@@ -70,3 +70,35 @@ def _write_plain_lerobot(root):
 def write_plain_lerobot():
     """A function root -> root that writes a small dataset with LeRobot's own API only."""
     return _write_plain_lerobot
+
+
+def check_provenance(root, unit, video_mean_tol=8.0):
+    """Every episode of an efm dataset has provenance in `unit` and clean fidelity: frames written =
+    source frames = length, no timestamp drift, numeric values equal to the source up to float32
+    rounding, video samples close (lossy codec). Returns the sidecar table."""
+    import json
+
+    from pipelines.data.fidelity import FIDELITY_COLUMNS
+    from pipelines.data.lerobot_writer import read_efm_episodes
+    from pipelines.data.provenance import PROVENANCE_COLUMNS
+
+    side = read_efm_episodes(root)
+    assert set(PROVENANCE_COLUMNS) | set(FIDELITY_COLUMNS) <= set(side.columns)
+    assert side[list(PROVENANCE_COLUMNS)].notna().all().all()
+    assert (side["source_unit"] == unit).all()
+    assert not any(str(f).startswith("/") for f in side["source_file"])
+    assert (side["fidelity_frames_written"] == side["length"]).all()
+    assert (side["fidelity_frames_source"] == side["length"]).all()
+    assert (side["fidelity_ts_drift_s"] < 1e-4).all()
+    for _, row in side.iterrows():
+        for err in json.loads(row["fidelity_max_abs_err"]).values():
+            assert err is not None and err < 1e-3
+        for err in json.loads(row["fidelity_video_sample_mean_abs_err"]).values():
+            assert err < video_mean_tol
+    return side
+
+
+@pytest.fixture(scope="session")
+def provenance_ok():
+    """check_provenance(root, unit): the provenance and fidelity columns of every episode are sound."""
+    return check_provenance

@@ -85,6 +85,16 @@ def test_episodes_replay_the_table_exactly(small):
 
 
 @needs_table
+def test_provenance_names_the_table_row(small, provenance_ok):
+    root, _ = small
+    side = provenance_ok(root, "position")
+    for _, ep in side.iterrows():
+        assert ep["source_file"] == f"eco{ep['eco'][0]}.json"
+        assert ep["source_record"] == f"{ep['eco']} {ep['name']}: {ep['moves']}"
+        assert (ep["source_start"], ep["source_end"]) == (0, ep["n_plies"] + 1)
+
+
+@needs_table
 def test_hierarchy_tiles_every_level(small):
     root, _ = small
     segs, eps = read_segments(root), read_efm_episodes(root).set_index("episode_index")

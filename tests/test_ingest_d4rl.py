@@ -1,5 +1,7 @@
 """D4RL HDF5 ingestion: round trip from Metaworld demos, Franka Kitchen naming, and bad input."""
 
+import json
+
 import h5py
 import numpy as np
 import pytest
@@ -61,7 +63,7 @@ def test_kitchen_files_get_named_dimensions(tmp_path):
     assert V3Dataset(tmp_path / "out").info["total_episodes"] == 3
 
 
-def test_infos_become_features(tmp_path):
+def test_infos_become_features(tmp_path, provenance_ok):
     arrays = write_h5(tmp_path / "f.hdf5")
     with h5py.File(tmp_path / "f.hdf5", "a") as f:
         f.create_dataset("infos/qpos", data=np.arange(60, dtype=np.float64).reshape(30, 2))
@@ -69,6 +71,12 @@ def test_infos_become_features(tmp_path):
     ds = V3Dataset(tmp_path / "out")
     np.testing.assert_allclose(ds.column("info.qpos"), np.arange(60).reshape(30, 2))
     np.testing.assert_allclose(ds.column("observation.state"), arrays["observations"], atol=1e-7)
+    # provenance: the HDF5 file and each episode's half-open row range; fidelity measured on re-read
+    side = provenance_ok(tmp_path / "out", "row")
+    assert side[["source_file", "source_record", "source_start", "source_end"]].values.tolist() == [
+        ["f.hdf5", "episode 0", 0, 10], ["f.hdf5", "episode 1", 10, 20], ["f.hdf5", "episode 2", 20, 30]]
+    assert json.loads(side["fidelity_max_abs_err"][0]) == {
+        "action": 0.0, "info.qpos": 0.0, "next.done": 0.0, "next.reward": 0.0, "observation.state": 0.0}
 
 
 @pytest.mark.parametrize("overrides, match", [

@@ -67,9 +67,14 @@ def _simple(tmp_path, state_times, fps=10, **mapping):
     return tmp_path / "ep.mcap", tmp_path / "m.yaml"
 
 
-def test_resampling_takes_nearest_earlier_sample(tmp_path, read_lerobot):
+def test_resampling_takes_nearest_earlier_sample(tmp_path, read_lerobot, provenance_ok):
     log, m = _simple(tmp_path, np.arange(0, 1.0001, 0.03))
     ingest_mcap(log, tmp_path / "out", m)
+    side = provenance_ok(tmp_path / "out", "ns")
+    assert side["source_file"].tolist() == ["ep.mcap"] and side["source_record"][0] == "state=/s action=/a"
+    assert side["source_start"][0] == T0_NS and side["source_end"][0] == T0_NS + 10**9
+    # the oldest sample used: grid 0.2 s takes the state sample of 0.18 s
+    assert abs(side["fidelity_source_ts_drift_s"][0] - 0.02) < 1e-6
     back = read_lerobot(tmp_path / "out")
     grid = np.arange(0, 1.0001, 0.1)
     samples = np.arange(0, 1.0001, 0.03)

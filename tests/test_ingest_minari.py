@@ -55,7 +55,7 @@ def minari_dataset(tmp_path, monkeypatch):
     return tmp_path / "minari" / "efm" / "toyreach-v0", ds, np.asarray(actions)
 
 
-def test_round_trip(minari_dataset, tmp_path, read_lerobot):
+def test_round_trip(minari_dataset, tmp_path, read_lerobot, provenance_ok):
     path, src, actions = minari_dataset
     out = tmp_path / "out"
     summary = ingest_minari(path, out, fps=10)
@@ -71,6 +71,10 @@ def test_round_trip(minari_dataset, tmp_path, read_lerobot):
     want_red = np.concatenate([e.observations["camera"][:-1, 0, 0, 0] for e in eps]) / 255.0
     np.testing.assert_allclose(back["observation.images.camera"][:, 0, 8, 8], want_red, atol=4 / 255)
     assert back["task"][0] == "efm/toyreach-v0"
+    side = provenance_ok(out, "step")
+    assert side["source_file"].tolist() == ["data/main_data.hdf5"] * 3
+    assert side["source_record"].tolist() == [f"episode {e.id}" for e in eps]
+    assert side["source_end"].tolist() == [len(e.rewards) for e in eps]
     assert all(c.ok for c in validate(out))
 
 

@@ -56,7 +56,7 @@ def youcook(tmp_path):
     return ann, tmp_path / "videos", db
 
 
-def test_youcook2_fixed_count(youcook, tmp_path, read_lerobot):
+def test_youcook2_fixed_count(youcook, tmp_path, read_lerobot, provenance_ok):
     ann, vdir, db = youcook
     out = tmp_path / "out"
     summary = ingest_youcook2(ann, vdir, out, n_frames=10, image_size=(24, 32))
@@ -82,6 +82,15 @@ def test_youcook2_fixed_count(youcook, tmp_path, read_lerobot):
     lb = [t for t, e in zip(back["task"], back["episode_index"], strict=True) if e == b]
     assert lb[:4] == ["pour water", "pour water", "stir", "stir"]
     assert meta.loc["vidA", "recipe_type"] == "soup"
+    # provenance: the video file relative to the video folder, the seconds it covers
+    side = provenance_ok(out, "s").set_index("video_id")
+    assert side.loc["vidA", "source_file"] == "training/soup/vidA.mp4" and side.loc["vidA", "source_record"] == "vidA"
+    assert side.loc["vidA", ["source_start", "source_end"]].tolist() == [0.0, 4.0]
+    # vidA's targets 0.2, 0.6, ... s fall on its 10 fps frames; vidB's 0.15, 0.45, ... s take the frame
+    # 0.05 s before: the drift against the source's own timestamps is at most one source frame interval
+    drift = side["fidelity_source_ts_drift_s"]
+    assert drift["vidA"] < 0.01 and abs(drift["vidB"] - 0.05) < 0.01 and (drift <= 0.1 + 1e-6).all()
+    assert (side["fidelity_video_sample_frames"] == 10).all()
     assert all(c.ok for c in validate(out))
 
 
@@ -139,7 +148,7 @@ def test_youcook2_bad_videos(youcook, tmp_path, damage, match):
     assert not (tmp_path / "out").exists()
 
 
-def test_ssv2(tmp_path, read_lerobot):
+def test_ssv2(tmp_path, read_lerobot, provenance_ok):
     vdir = tmp_path / "clips"
     vdir.mkdir()
     write_video(vdir / "101.webm", 24, fps=12)
@@ -155,6 +164,11 @@ def test_ssv2(tmp_path, read_lerobot):
     np.testing.assert_allclose(back["observation.images.frame"][:24, 0, 0, 0] * 255, 5 * np.arange(24), atol=4)
     meta = read_efm_episodes(tmp_path / "out")
     assert meta["template"].tolist() == ["Pushing [something] from left to right", "Holding [something]"]
+    side = provenance_ok(tmp_path / "out", "s")
+    assert side["source_file"].tolist() == ["101.webm", "102.webm"]
+    assert side["source_record"].tolist() == ["record 0 (id 101)", "record 1 (id 102)"]
+    np.testing.assert_allclose(side["source_end"], [2.0, 2.5], atol=0.1)
+    assert (side["fidelity_source_ts_drift_s"] < 0.01).all()
     assert all(c.ok for c in validate(tmp_path / "out"))
     del labels[1]["label"]
     (tmp_path / "l.json").write_text(json.dumps(labels))

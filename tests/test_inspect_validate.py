@@ -25,21 +25,26 @@ def lerobot_base(tmp_path_factory, write_plain_lerobot):
 @pytest.fixture(scope="module")
 def efm_base(tmp_path_factory):
     """The pipeline's writer: 3 episodes (6, 7, 8 frames) of tasks reach/push/reach, sidecar with
-    per-episode records, a demo subset and segments."""
+    per-episode records (with provenance and fidelity), a demo subset and segments."""
     from pipelines.data.lerobot_writer import EpisodeWriter, vector_feature, video_feature
+    from pipelines.data.provenance import source
 
     root = tmp_path_factory.mktemp("efm") / "demos"
     feats = {"observation.state": vector_feature(3), "action": vector_feature(2),
              "observation.images.cam": video_feature(16, 16)}
     rng = np.random.default_rng(0)
+    ramp = np.arange(16)[:, None, None] * 6 + np.arange(16)[None, :, None] * 3 + np.array([0, 30, 60])  # (16, 16, 3)
     with EpisodeWriter(root, 10, feats, card={"source": "test"}) as w:
         for e, task in enumerate(["reach", "push", "reach"]):
             n = 6 + e
             frames = {"observation.state": rng.normal(size=(n, 3)).astype(np.float32),
                       "action": rng.normal(size=(n, 2)).astype(np.float32),
-                      "observation.images.cam": rng.integers(0, 255, (n, 16, 16, 3), dtype=np.uint8)}
+                      # smooth images (a moving gradient), as cameras see: noise would not survive yuv420
+                      "observation.images.cam": np.clip(ramp[None] + 20 * np.arange(n)[:, None, None, None], 0, 255
+                                                        ).astype(np.uint8)}
             w.add_episode(frames, task, f"ep{e}", metadata={"task": task},
-                          segments=[{"level": 0, "start_frame": 0, "end_frame": n, "sentence": task}])
+                          segments=[{"level": 0, "start_frame": 0, "end_frame": n, "sentence": task}],
+                          provenance=source("demos.hdf5", f"episode {e}", 21 * e, 21 * e + n, "row", n))
         w.set_subsets({"1_demo": {"seed": 0, "episodes": {"reach": [2], "push": [1]}}})
     return root
 
@@ -341,6 +346,59 @@ def test_dataset_edited_without_its_sidecar_is_stale(efm_base, tmp_path):
     assert "meta/efm/episodes.parquet lists episodes [2] that the dataset does not have" in [f.message for f in fs]
 
 
+def _set_row(column, row, value):
+    def fn(d):
+        d[column] = d[column].astype(object)
+        d.loc[d["episode_index"] == row, column] = value
+        return d
+    return lambda r: edit_sidecar(r, "episodes.parquet", fn)
+
+
+BROKEN_PROVENANCE = {
+    "EFM-PV001 columns": (lambda r: edit_sidecar(r, "episodes.parquet", lambda d: d.drop(columns=["source_file"])),
+                          ["EFM-PV001"]),
+    "EFM-PV001 one episode": (_set_row("source_record", 1, None), ["EFM-PV001"]),
+    "EFM-PV001 bad json": (_set_row("fidelity_max_abs_err", 2, "not json"), ["EFM-PV001"]),
+    "EFM-PV002 frame count": (_set_row("fidelity_frames_source", 1, 9), ["EFM-PV002"]),
+    "EFM-PV002 max error": (_set_row("fidelity_max_abs_err", 0, json.dumps({"action": 0.5})), ["EFM-PV002"]),
+    "EFM-PV002 drift": (_set_row("fidelity_ts_drift_s", 2, 0.01), ["EFM-PV002"]),
+}
+
+
+@pytest.mark.parametrize("case", list(BROKEN_PROVENANCE))
+def test_each_provenance_break_gives_its_code(efm_base, tmp_path, case):
+    root = copy(efm_base, tmp_path)
+    breaker, expected = BROKEN_PROVENANCE[case]
+    breaker(root)
+    assert codes(root) == expected
+    assert codes(root, severity="warning") == []
+
+
+def test_video_samples_far_from_the_source_warn(efm_base, tmp_path, capsys):
+    root = copy(efm_base, tmp_path)
+    _set_row("fidelity_video_sample_mean_abs_err", 1, json.dumps({"observation.images.cam": 40.0}))(root)
+    assert codes(root) == [] and codes(root, severity="warning") == ["EFM-PV003"]
+    assert efm(["inspect", "validate", str(root), "--fail-on", "warning"]) == 1
+    assert "EFM-PV003 warning: episode 1: video 'observation.images.cam'" in capsys.readouterr().out
+
+
+def test_info_summarises_provenance_and_fidelity(efm_base, lerobot_base, capsys):
+    from pipelines.inspect.summary import dataset_info
+
+    prov = dataset_info(efm_base)["provenance"]
+    assert prov["episodes"] == prov["with_provenance"] == prov["with_fidelity"] == 3 and prov["units"] == ["row"]
+    assert prov["frame_count_mismatches"] == 0 and prov["worst_ts_drift_s"] < 1e-6  # float32 timestamps
+    assert prov["worst_source_ts_drift_s"] is None
+    assert prov["max_abs_err"] == {"action": 0.0, "observation.state": 0.0}
+    assert set(prov["video_sample_max_abs_err"]) == {"observation.images.cam"}
+    assert dataset_info(lerobot_base)["provenance"] is None
+    assert efm(["inspect", "info", str(efm_base)]) == 0
+    out = capsys.readouterr().out
+    assert "provenance 3/3 episodes  (units: row)" in out
+    assert "3 episodes re-read; frame count mismatches 0; worst timestamp drift" in out
+    assert "observation.images.cam" in out and "(sampled frames, >= 6 per episode)" in out
+
+
 def test_lerobot_merge_and_delete_episodes_outputs_pass(lerobot_base, tmp_path):
     """LeRobot's own edit tools (merge, delete-episodes) give datasets without error findings:
     concatenated data files and video segments at non-zero offsets are not misread as misalignment."""
@@ -366,7 +424,8 @@ def test_every_code_is_documented_and_tested():
     table = dict(re.findall(r"^\| (EFM-[A-Z]{2}\d{3}) \| (error|warning)\s*\|", v.__doc__, re.M))
     here = Path(v.__file__)
     src = here.read_text().replace(v.__doc__, "") + "".join(
-        here.with_name(n).read_text() for n in ("findings.py", "integrity.py", "sidecar_checks.py"))
+        here.with_name(n).read_text() for n in ("findings.py", "integrity.py", "sidecar_checks.py",
+                                                "provenance_checks.py"))
     assert set(re.findall(r'"(EFM-[A-Z]{2}\d{3})"', src)) == set(table)
     assert set(re.findall(r'warn\(out, "(EFM-[A-Z]{2}\d{3})"', src)) == {c for c, s in table.items() if s == "warning"}
     tested = set(re.findall(r"EFM-[A-Z]{2}\d{3}", Path(__file__).read_text() + Path(__file__).with_name("test_inspect.py").read_text()))

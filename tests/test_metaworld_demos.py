@@ -12,7 +12,7 @@ from pipelines.evaluation.metaworld_env import MetaworldEnv, expert_policy, task
 from pipelines.inspect.validate import validate
 
 
-def test_dataset_contents(smoke_demos, smoke_cfg, read_lerobot):
+def test_dataset_contents(smoke_demos, smoke_cfg, read_lerobot, provenance_ok):
     root, summary = smoke_demos
     data = read_lerobot(root)
     n_eps = len(smoke_cfg["tasks"]) * smoke_cfg["episodes_per_task"]
@@ -34,6 +34,9 @@ def test_dataset_contents(smoke_demos, smoke_cfg, read_lerobot):
         assert succ[-1]
         for cam in smoke_cfg["cameras"]:  # no black frames (the EGL context pitfall)
             assert data[f"observation.images.{cam}"][ep_idx == e].mean() > 0.1, (e, cam)
+    side = provenance_ok(root, "step")
+    assert side["source_file"].tolist() == [f"metaworld/{t}" for t in meta["task"]]
+    assert side["source_record"].tolist() == [f"env_seed {smoke_cfg['env_seed']}, placement {p}" for p in meta["placement"]]
     assert all(c.ok for c in validate(root)), [c.problems for c in validate(root)]
 
 

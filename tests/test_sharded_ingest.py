@@ -60,7 +60,7 @@ def assert_same_dataset(a, b, read_lerobot):
     assert all(c.ok for c in validate(b)), [c for c in validate(b) if not c.ok]
 
 
-def test_youcook2_in_two_shards_equals_one_process(youcook, tmp_path, read_lerobot):  # noqa: F811
+def test_youcook2_in_two_shards_equals_one_process(youcook, tmp_path, read_lerobot, provenance_ok):  # noqa: F811
     ann, vdir, _ = youcook
     kwargs = dict(annotations=str(ann), video_dir=str(vdir), n_frames=8, image_size=(48, 64))
     single = tmp_path / "single"
@@ -68,7 +68,9 @@ def test_youcook2_in_two_shards_equals_one_process(youcook, tmp_path, read_lerob
     merged = tmp_path / "merged"
     summary = ingest_sharded("youcook2", kwargs, merged, shards=2, workers=2)
     assert summary["episodes"] == 4 and summary["shards"] == 2 and summary["reused_shards"] == 0
-    assert_same_dataset(single, merged, read_lerobot)
+    assert_same_dataset(single, merged, read_lerobot)  # the sidecar too: provenance + fidelity rows, in order
+    side = provenance_ok(merged, "s")
+    assert side["source_record"].tolist() == sorted(side["source_record"]) == ["vidA", "vidB", "vidC", "vidD"]
     card = json.loads((merged / EFM_META / "card.json").read_text())
     assert card["merged_from"]["shards"] == 2 and card["ingest"]["episodes"] == 4
     assert not shards_root(merged.absolute()).exists()

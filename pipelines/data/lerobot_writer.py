@@ -8,8 +8,12 @@ finalize` and adds what conversions need:
   * reruns start clean: a stale partial folder from a crashed run is removed first, and an
     existing output is replaced whole (never appended to), so episodes are never duplicated;
   * validation of every episode before any frame reaches LeRobot (lengths, NaN/Inf, empty);
-  * project metadata beside LeRobot's (`meta/efm/`): per-episode records, named demo subsets,
-    and a provenance card.
+  * project metadata beside LeRobot's (`meta/efm/`): per-episode records with each episode's
+    provenance (`pipelines.data.provenance`: source file, record, start/end), named demo subsets,
+    and a provenance card;
+  * fidelity, as part of writing: after `finalize()` and before the move into place, every episode
+    is re-read and compared with what was handed in (`pipelines.data.fidelity`: max abs error per
+    feature, frames written vs source, timestamp drift), stored beside its provenance.
 Video frames are encoded while they arrive (LeRobot's streaming encoder), so memory does not
 grow with the number of episodes.
 """
@@ -20,6 +24,7 @@ import contextlib
 import json
 import logging
 import shutil
+import tempfile
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -29,6 +34,7 @@ import numpy as np
 
 from models.atomic_io import partial_dir, replace_dir
 from pipelines.config import EfmError
+from pipelines.data import fidelity
 
 log = logging.getLogger(__name__)
 EFM_META = Path("meta") / "efm"
@@ -113,7 +119,9 @@ class EpisodeWriter:
         self.episodes: list[dict[str, Any]] = []
         self.subsets: dict[str, Any] = {}
         self.segments: list[dict[str, Any]] = []
+        self._sources: list[dict[str, Any]] = []  # per episode: source frame count and timestamp drift
         self._ds = None
+        self._ref_dir: Path | None = None  # temporary (outside the output): fidelity references
 
     # -- lifecycle -------------------------------------------------------------------------
     def __enter__(self) -> EpisodeWriter:
@@ -136,6 +144,7 @@ class EpisodeWriter:
             rgb_encoder=RGBEncoderConfig(vcodec=self.vcodec, crf=self.crf),
             streaming_encoding=has_video,
         )
+        self._ref_dir = Path(tempfile.mkdtemp(prefix="efm-fidelity-"))
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -144,11 +153,23 @@ class EpisodeWriter:
             return
         try:
             self._ds.finalize()
+            self._measure_fidelity()
             self._write_efm_meta()
         except BaseException:
             self._abort()
             raise
+        finally:
+            self._drop_references()
         self._move_into_place()
+
+    def _measure_fidelity(self) -> None:
+        """Re-read the finalized episodes and add their fidelity columns (pipelines.data.fidelity)."""
+        for row, fid in zip(self.episodes, fidelity.measure(self.stage_dir, self._ref_dir, self._sources), strict=True):
+            row.update(fid)
+
+    def _drop_references(self) -> None:
+        if self._ref_dir is not None:
+            shutil.rmtree(self._ref_dir, ignore_errors=True)
 
     def _abort(self) -> None:
         # LeRobot's writer finalizes itself on garbage collection, which would write metadata into
@@ -160,6 +181,7 @@ class EpisodeWriter:
                     self._ds.finalize()
         finally:
             shutil.rmtree(self.stage_dir, ignore_errors=True)
+            self._drop_references()
 
     def _move_into_place(self) -> None:
         replace_dir(self.stage_dir, self.output_dir)
@@ -173,13 +195,16 @@ class EpisodeWriter:
         record: str,
         metadata: Mapping[str, Any] | None = None,
         segments: Sequence[Mapping[str, Any]] = (),
+        provenance: Mapping[str, Any] | None = None,
     ) -> int:
         """Validate and write one episode held in memory; returns its episode index.
 
         `frames` maps every feature to an array of shape (T, *feature_shape); `task` is one
         instruction for the whole episode or one per frame. Invalid data raises EpisodeError
         before anything is written. `segments` are rows of the episode's segment table
-        (e.g. {"level": 0, "start_s": ..., "end_s": ..., "sentence": ...}).
+        (e.g. {"level": 0, "start_s": ..., "end_s": ..., "sentence": ...}). `provenance`: where the
+        episode came from, made by `pipelines.data.provenance.source` (stored as sidecar columns).
+        Fidelity is measured against `frames` as given (before the cast to the feature dtypes).
         """
         n = check_episode(frames, self.features, record)
         tasks = [task] * n if isinstance(task, str) else list(task)
@@ -188,7 +213,11 @@ class EpisodeWriter:
         casted = {k: np.asarray(v, dtype=np.uint8 if self.features[k]["dtype"] == "video" else self.features[k]["dtype"])
                   for k, v in frames.items()}
         stream = ({**{k: v[i] for k, v in casted.items()}, "task": tasks[i]} for i in range(n))
-        return self.add_episode_stream(stream, record, metadata, segments, validated=True)
+        ref = fidelity.EpisodeReference(self.features)
+        for i in range(n):
+            ref.add({k: v[i] for k, v in frames.items()})
+        return self.add_episode_stream(stream, record, metadata, segments, validated=True, provenance=provenance,
+                                       reference=ref)
 
     def add_episode_stream(
         self,
@@ -197,9 +226,13 @@ class EpisodeWriter:
         metadata: Mapping[str, Any] | None = None,
         segments: Sequence[Mapping[str, Any]] = (),
         validated: bool = False,
+        provenance: Mapping[str, Any] | None = None,
+        reference: fidelity.EpisodeReference | None = None,
     ) -> int:
-        """Write one episode from an iterator of per-frame dicts (every feature plus "task").
-        (`validated`: the frames were already checked whole, by add_episode.)
+        """Write one episode from an iterator of per-frame dicts (every feature plus "task", and
+        optionally `fidelity.SOURCE_DRIFT_KEY`, which is not written); `provenance` as in add_episode.
+        (`validated`: the frames were already checked whole, by add_episode, which also hands in
+        the fidelity `reference` of the source frames.)
 
         Memory stays at one frame (videos are encoded as frames arrive), so an episode may be
         longer than memory. A frame that fails validation, or an exception raised by the
@@ -207,12 +240,16 @@ class EpisodeWriter:
         """
         index = len(self.episodes)
         n = 0
+        own_ref = reference is None
+        ref = fidelity.EpisodeReference(self.features) if own_ref else reference
         try:
             for n, frame in enumerate(frames, start=1):
                 if not validated:
                     self._check_frame(frame, record, n - 1)
+                if own_ref:
+                    ref.add(frame)
                 self._wait_for_encoder()
-                self._ds.add_frame(dict(frame))
+                self._ds.add_frame({k: v for k, v in frame.items() if k != fidelity.SOURCE_DRIFT_KEY})
             if n == 0:
                 raise EpisodeError(f"{record}: empty episode (0 frames)")
             if n == 1 and any(f["dtype"] == "video" for f in self.features.values()):
@@ -225,8 +262,12 @@ class EpisodeWriter:
             if n:
                 self._ds.writer.clear_episode_buffer()
             raise
+        prov = dict(provenance or {})
+        source_frames, drift = prov.pop("source_frames", n), prov.pop("source_ts_drift_s", None)
         self._ds.save_episode()
-        self.episodes.append({"episode_index": index, "record": record, "length": n, **(metadata or {})})
+        ref.save(self._ref_dir / f"{index}.npz")
+        self._sources.append({"frames": source_frames, "ts_drift_s": drift if drift is not None else ref.source_drift})
+        self.episodes.append({"episode_index": index, "record": record, "length": n, **(metadata or {}), **prov})
         self.segments.extend({"episode_index": index, **seg} for seg in segments)
         return index
 

@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from pipelines.data.demo_subsets import make_demo_subsets
 from pipelines.data.lerobot_writer import EpisodeWriter, vector_feature, video_feature
+from pipelines.data.provenance import source
 from pipelines.evaluation.metaworld_env import MetaworldEnv, check_task_names, expert_policy, task_sentences
 from pipelines.job_pool import n_workers, spawn_pool
 
@@ -153,10 +154,13 @@ def record_dataset(cfg: dict[str, Any], output: str | Path, action_free: bool = 
                 record = f"{meta['task']}/placement_{meta['placement']}"
                 if action_free:
                     result["frames"] = {k: v for k, v in result["frames"].items() if k not in ROBOT_KEYS}
-                idx = writer.add_episode(result["frames"], sentences[meta["task"]], record, meta)
+                n = len(next(iter(result["frames"].values())))
+                prov = source(f"metaworld/{meta['task']}", f"env_seed {meta['env_seed']}, placement {meta['placement']}",
+                              0, n, "step", n)  # generated: the env and the expert's seeded placement
+                idx = writer.add_episode(result["frames"], sentences[meta["task"]], record, meta, provenance=prov)
                 if meta["success"]:
                     kept_by_task[meta["task"]].append(idx)
-                n_frames += len(next(iter(result["frames"].values())))
+                n_frames += n
                 bar.set_postfix(frames=n_frames)
         if cfg.get("subsets"):
             subsets = make_demo_subsets(kept_by_task, cfg["subsets"]["demos"], cfg["subsets"]["seed"])

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from pipelines.data.lerobot_writer import vector_feature, video_feature
+from pipelines.data.provenance import source
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 
 log = logging.getLogger(__name__)
@@ -311,7 +312,10 @@ def ingest_chess_openings(
             except IngestError as e:
                 yield e
                 continue
-            yield Episode(f"{line.record} ({line.moves})", frames, tasks, meta, segs)
+            # the table row: its file, ECO code, name and moves (PGN movetext); frames = positions 0..k
+            prov = source(line.file, f"{line.eco} {line.name}: {line.moves}", 0, meta["n_plies"] + 1, "position",
+                          meta["n_plies"] + 1)
+            yield Episode(f"{line.record} ({line.moves})", frames, tasks, meta, segs, provenance=prov)
 
     summary = write_episodes(episodes(), output, fps, features(image_size), card, skip_bad=skip_bad,
                              vcodec=vcodec, total=len(chosen))

@@ -36,6 +36,7 @@ class Episode:
     metadata: dict[str, Any] = field(default_factory=dict)
     segments: list[dict[str, Any]] = field(default_factory=list)
     stream: Iterator[dict[str, Any]] | None = None  # per-frame dicts (features + "task"), for long videos
+    provenance: dict[str, Any] | None = None  # where it came from: pipelines.data.provenance.source(...)
 
 
 def check_output_dir(output: Path) -> None:
@@ -73,9 +74,11 @@ def write_episodes(
                 if isinstance(ep, Exception):
                     raise ep
                 if ep.stream is not None:
-                    writer.add_episode_stream(ep.stream, ep.record, ep.metadata, ep.segments)
+                    writer.add_episode_stream(ep.stream, ep.record, ep.metadata, ep.segments,
+                                              provenance=ep.provenance)
                 else:
-                    writer.add_episode(ep.frames, ep.task, ep.record, ep.metadata, ep.segments)
+                    writer.add_episode(ep.frames, ep.task, ep.record, ep.metadata, ep.segments,
+                                       provenance=ep.provenance)
                 frames += writer.episodes[-1]["length"]
             except (EpisodeError, IngestError) as e:
                 if not skip_bad:

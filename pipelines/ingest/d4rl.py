@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from pipelines.data.lerobot_writer import vector_feature, video_feature
+from pipelines.data.provenance import source
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 
 REQUIRED = ("observations", "actions", "rewards", "terminals")
@@ -145,7 +146,8 @@ def ingest_d4rl(
                     yield IngestError(f"{path}: episode {i} (rows {a}-{b - 1}): cannot read images: {e}")
                     continue
                 yield Episode(f"{path.name}: episode {i} (rows {a}-{b - 1})", frames, task,
-                              {"source_file": path.name, "source_rows": [a, b], "ended": ended})
+                              {"source_file": path.name, "source_rows": [a, b], "ended": ended},
+                              provenance=source(path.name, f"episode {i}", a, b, "row", b - a))
 
         card = {"source": f"D4RL HDF5 file {path.name}", "format": "d4rl", "franka_kitchen": kitchen,
                 "generated": False}

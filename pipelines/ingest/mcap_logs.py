@@ -29,6 +29,7 @@ import numpy as np
 import yaml
 
 from pipelines.data.lerobot_writer import vector_feature, video_feature
+from pipelines.data.provenance import relative_to_root, source
 from pipelines.ingest.common import Episode, IngestError, NoEpisodes, Shard, write_episodes
 
 
@@ -174,8 +175,11 @@ def resample_indices(stream: Stream, grid_ns: np.ndarray, tolerance_s: float, pa
     return idx
 
 
-def read_episode(path: Path, mapping: dict[str, Any]) -> tuple[dict[str, np.ndarray], list[str], dict]:
-    """Resampled (frames, per-frame tasks, metadata) of one MCAP file."""
+def read_episode(path: Path, mapping: dict[str, Any], root: Path | None = None
+                 ) -> tuple[dict[str, np.ndarray], list[str], dict, dict]:
+    """Resampled (frames, per-frame tasks, metadata, provenance) of one MCAP file. The provenance
+    names the file relative to `root` (the input folder), the mapped topics and the log times (ns)
+    of the first and last grid time; its drift is the oldest sample used (grid time - log time)."""
     wanted = {"state": mapping["state"], "action": mapping["action"],
               **{f"camera:{c}": spec for c, spec in mapping["cameras"].items()}}
     if isinstance(mapping["task"], dict):
@@ -189,10 +193,12 @@ def read_episode(path: Path, mapping: dict[str, Any]) -> tuple[dict[str, np.ndar
     step_ns = 1e9 / fps
     grid = start + np.round(np.arange(int(np.floor((end - start) / step_ns)) + 1) * step_ns).astype(np.int64)
     frames: dict[str, np.ndarray] = {}
+    age_ns = 0
     for name, s in streams.items():
         if name == "task":
             continue
         idx = resample_indices(s, grid, tol, path)
+        age_ns = max(age_ns, int(np.max(grid - s.times[idx])))
         where = f"{path}: topic {s.topic!r}"
         if name.startswith("camera:"):
             frames[f"observation.images.{name.split(':', 1)[1]}"] = np.stack(
@@ -211,7 +217,10 @@ def read_episode(path: Path, mapping: dict[str, Any]) -> tuple[dict[str, np.ndar
         tasks = [str(_field(s.values[i], s.field, f"{path}: topic {s.topic!r}")) if i >= 0 else first for i in idx]
     else:
         tasks = [str(mapping["task"])] * len(grid)
-    return frames, tasks, {"source_file": path.name, "start_ns": int(start), "n_frames": len(grid)}
+    topics = " ".join(f"{name}={s.topic}" for name, s in streams.items())
+    prov = source(relative_to_root(path, root or path), topics, int(grid[0]), int(grid[-1]), "ns", len(grid),
+                  ts_drift_s=age_ns / 1e9)
+    return frames, tasks, {"source_file": path.name, "start_ns": int(start), "n_frames": len(grid)}, prov
 
 
 def ingest_mcap(
@@ -233,7 +242,7 @@ def ingest_mcap(
     n_all = len(files)
     mapping = load_mapping(mapping_path)
     # the schema comes from the first file of the whole folder, in every shard alike
-    first_frames, first_tasks, first_meta = read_episode(files[0], mapping)
+    first_frames, first_tasks, first_meta, first_prov = read_episode(files[0], mapping, src)
     first_file = files[0]
     if shard is not None:
         files = shard.select(files)
@@ -250,14 +259,14 @@ def ingest_mcap(
     def episodes():
         for path in files:
             if path == first_file:
-                yield Episode(f"{path}", first_frames, first_tasks, first_meta)
+                yield Episode(f"{path}", first_frames, first_tasks, first_meta, provenance=first_prov)
                 continue
             try:
-                frames, tasks, meta = read_episode(path, mapping)
+                frames, tasks, meta, prov = read_episode(path, mapping, src)
             except IngestError as e:
                 yield e
                 continue
-            yield Episode(f"{path}", frames, tasks, meta)
+            yield Episode(f"{path}", frames, tasks, meta, provenance=prov)
 
     card = {"source": f"MCAP logs {src.name}", "format": "mcap", "generated": False,
             "mapping": {k: v for k, v in mapping.items()}}

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from pipelines.data.lerobot_writer import vector_feature, video_feature
+from pipelines.data.provenance import relative_to_root, source
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 
 
@@ -92,6 +93,9 @@ def ingest_minari(
     feats["next.done"] = vector_feature(1, ["done"], dtype="bool")
     task = task or ds.spec.dataset_id
     ids = [int(i) for i in ds.episode_indices]
+    # the episodes' file (Minari's HDF5 backend: data/main_data.hdf5), relative to the folder given
+    main = data_dir / "main_data.hdf5"
+    data_file = relative_to_root(main if main.exists() else data_dir, input_path) or data_dir.name
     if shard is not None:
         ids = shard.select(ids)
 
@@ -118,7 +122,8 @@ def ingest_minari(
             done = np.logical_or(ep.terminations, ep.truncations).reshape(-1, 1)
             frames["next.done"] = done
             yield Episode(record, frames, task, {"source_episode": int(ep.id),
-                                                 "terminated": bool(np.asarray(ep.terminations)[-1]) if n else False})
+                                                 "terminated": bool(np.asarray(ep.terminations)[-1]) if n else False},
+                          provenance=source(data_file, f"episode {int(ep.id)}", 0, n, "step", n))
 
     card = {"source": f"Minari dataset {ds.spec.dataset_id}", "format": "minari", "generated": False}
     if shard is not None:

@@ -15,14 +15,16 @@ from typing import Any
 
 import numpy as np
 
+from pipelines.data.fidelity import SOURCE_DRIFT_KEY
 from pipelines.data.lerobot_writer import vector_feature, video_feature
+from pipelines.data.provenance import relative_to_root, source
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.ingest.video_frames import (
     index_videos,
     probe_duration,
-    resampled_frames,
     safe_id,
     target_times,
+    timed_frames,
 )
 from pipelines.ingest.youcook2 import load_json
 
@@ -73,14 +75,17 @@ def ingest_ssv2(
                 continue
 
             def stream(path=path, times=times, label=label):
-                for t, img in resampled_frames(path, times, (h, w)):
-                    yield {"observation.images.frame": img, "source_time": np.array([t], np.float32), "task": label}
+                for t, pts, img in timed_frames(path, times, (h, w)):
+                    yield {"observation.images.frame": img, "source_time": np.array([t], np.float32), "task": label,
+                           SOURCE_DRIFT_KEY: abs(pts - t)}
 
             seg = [{"level": 0, "level_name": "clip", "start_s": 0.0, "end_s": float(duration), "start_frame": 0,
                     "end_frame": len(times), "sentence": label}]
             meta = {"video_id": vid, "template": str(entry.get("template", "")),
                     "placeholders": [str(p) for p in entry.get("placeholders", [])], "duration_s": duration}
-            yield Episode(f"{where} ({path.name})", None, None, meta, seg, stream=stream())
+            prov = source(relative_to_root(path, video_dir), f"record {j} (id {vid})", 0.0, float(duration), "s",
+                          len(times))
+            yield Episode(f"{where} ({path.name})", None, None, meta, seg, stream=stream(), provenance=prov)
 
     card = {"source": f"Something-Something-v2-format labels {labels_path.name} with clips from {video_dir}",
             "format": "ssv2", "generated": False, "sampling": {"fps": fps, "image_size": [h, w]}}

@@ -68,6 +68,14 @@ def resampled_frames(path: Path, times: np.ndarray, size: tuple[int, int] | None
     Raises IngestError naming the file when decoding fails or the stream ends more than
     `slack_s` before the last target (a truncated video).
     """
+    for t, _, img in timed_frames(path, times, size, slack_s):
+        yield t, img
+
+
+def timed_frames(path: Path, times: np.ndarray, size: tuple[int, int] | None = None,
+                 slack_s: float = 0.5) -> Iterator[tuple[float, float, np.ndarray]]:
+    """As `resampled_frames`, with the presentation time of the decoded frame used for each target:
+    (target time, source frame time, frame)."""
     import av
 
     k, last_t, last_img = 0, None, None
@@ -80,7 +88,7 @@ def resampled_frames(path: Path, times: np.ndarray, size: tuple[int, int] | None
                     continue
                 t = float(frame.pts * stream.time_base)
                 while k < len(times) and times[k] < t - TIMESTAMP_EPS_S and last_img is not None:
-                    yield float(times[k]), last_img
+                    yield float(times[k]), last_t, last_img
                     k += 1
                 if k >= len(times):
                     return
@@ -92,7 +100,7 @@ def resampled_frames(path: Path, times: np.ndarray, size: tuple[int, int] | None
     if k < len(times) and times[-1] - last_t > slack_s:
         raise IngestError(f"{path}: truncated video: frames end at {last_t:.2f} s, expected up to {times[-1]:.2f} s")
     while k < len(times):  # the last frame covers the final fraction of a frame interval
-        yield float(times[k]), last_img
+        yield float(times[k]), last_t, last_img
         k += 1
 
 

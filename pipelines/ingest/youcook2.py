@@ -25,14 +25,16 @@ from typing import Any
 
 import numpy as np
 
+from pipelines.data.fidelity import SOURCE_DRIFT_KEY
 from pipelines.data.lerobot_writer import vector_feature, video_feature
+from pipelines.data.provenance import relative_to_root, source
 from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 from pipelines.ingest.video_frames import (
     index_videos,
     probe_duration,
-    resampled_frames,
     safe_id,
     target_times,
+    timed_frames,
 )
 
 LEVELS = (("annotations", "step"), ("low_level_annotations", "primitive"))
@@ -152,13 +154,14 @@ def ingest_youcook2(
                 continue
 
             def stream(path=path, times=times, language=language):
-                for i, (t, img) in enumerate(resampled_frames(path, times, (h, w))):
+                for i, (t, pts, img) in enumerate(timed_frames(path, times, (h, w))):
                     yield {"observation.images.frame": img, "source_time": np.array([t], np.float32),
-                           "task": language[i]}
+                           "task": language[i], SOURCE_DRIFT_KEY: abs(pts - t)}
 
             meta = {"video_id": vid, "video_file": path.name, "recipe_type": recipe, "subset": entry.get("subset"),
                     "duration_s": duration}
-            yield Episode(f"{where} ({path.name})", None, None, meta, rows, stream=stream())
+            prov = source(relative_to_root(path, video_dir), vid, 0.0, duration, "s", len(times))
+            yield Episode(f"{where} ({path.name})", None, None, meta, rows, stream=stream(), provenance=prov)
 
     card = {"source": f"YouCook2-format annotations {ann_path.name} with videos from {video_dir}",
             "format": "youcook2", "generated": generated,

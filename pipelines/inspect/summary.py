@@ -8,10 +8,12 @@ from typing import Any
 from pipelines.data.demo_subsets import read_subsets
 from pipelines.data.lerobot_writer import read_card
 from pipelines.data.v3_layout import V3Dataset
+from pipelines.inspect.provenance_checks import format_summary, summary
 
 
 def dataset_info(root: str | Path) -> dict[str, Any]:
-    """Episodes, frames, fps, duration, features, tasks with counts, videos, size, subsets, card."""
+    """Episodes, frames, fps, duration, features, tasks with counts, videos, size, subsets, card, and
+    the provenance/fidelity summary (None for datasets without an efm sidecar)."""
     ds = V3Dataset(root)
     tasks = ds.tasks()
     counts = ds.data.groupby("task_index").agg(frames=("index", "size"), episodes=("episode_index", "nunique"))
@@ -47,6 +49,7 @@ def dataset_info(root: str | Path) -> dict[str, Any]:
         "subsets": subsets,
         "source": card.get("source"),
         "generated": card.get("generated"),
+        "provenance": summary(root),
     }
 
 
@@ -71,6 +74,7 @@ def format_info(info: dict[str, Any]) -> str:
     if info["subsets"]:
         lines.append("subsets:")
         lines += [f"  {n:<10} {s['episodes']} episodes over {s['tasks']} tasks (seed {s['seed']})" for n, s in info["subsets"].items()]
+    lines += format_summary(info.get("provenance"))
     return "\n".join(lines)
 
 

@@ -51,12 +51,16 @@ what the exit status says under `--fail-on`). Messages name the file, episode an
 | EFM-SD005 | error    | a demo subset (meta/efm/subsets.json) names an episode not in the dataset | recompute the subsets for this dataset |
 | EFM-SD006 | error    | a demo subset lists an episode under a task the sidecar gives another | recompute the subsets (indices shifted by an edit) |
 | EFM-SD007 | error    | a segment (meta/efm/segments.parquet) names a missing episode or lies outside it | recompute the segments |
+| EFM-PV001 | error    | an efm dataset's sidecar lacks an episode's provenance (source_file/record/start/end/unit) or fidelity columns | re-run the ingester (datasets written before provenance was recorded lack it) |
+| EFM-PV002 | error    | fidelity violated: frames written differ from the source's (or from meta/episodes), a numeric feature differs from the source beyond float32 rounding, or written timestamps drift beyond `--tolerance-s` | the writer or a later edit changed the data: re-run the ingester; find the record by its provenance |
+| EFM-PV003 | warning  | a video's sampled frames differ from the source by more than 8/255 on average (lossy encoding gives ~1) | check the episode (`efm inspect show`): wrong, shifted or dropped frames; lower the crf |
 
 A dataset that cannot be read (no info.json, a half-written parquet file, missing tables) gives
 layout findings naming the file and skips the checks that need what is missing: never a traceback.
 Statistics are checked for the user features, not the bookkeeping columns (timestamp, index, ...),
 whose own checks come first. A dataset without meta/efm/ is taken as foreign (LeRobot-written) and
-passes the sidecar check unless `--require-sidecar`.
+passes the sidecar check unless `--require-sidecar`. Provenance and fidelity (EFM-PV) are checked
+for datasets with meta/efm/episodes.parquet; the tolerances: pipelines/inspect/provenance_checks.py.
 """
 
 from __future__ import annotations
@@ -65,7 +69,7 @@ import json
 from dataclasses import dataclass, field
 
 from pipelines.data.v3_layout import LayoutError
-from pipelines.inspect import integrity, sidecar_checks
+from pipelines.inspect import integrity, provenance_checks, sidecar_checks
 from pipelines.inspect.findings import Finding, Tables, read_tables
 
 SEVERITY_RANK = {"warning": 1, "error": 2}
@@ -101,6 +105,7 @@ CHECKS = [
     ("statistics (meta/stats.json and per-episode stats vs data)", integrity.stats),
     ("frame counts (meta vs parquet vs decoded video)", integrity.videos),
     ("efm sidecar (meta/efm/)", sidecar_checks.sidecar),
+    ("provenance and fidelity (meta/efm/episodes.parquet)", provenance_checks.provenance),
 ]
 
 
