@@ -3,7 +3,15 @@
 import numpy as np
 import pytest
 
-from pipelines.data.lerobot_writer import EpisodeError, EpisodeWriter, vector_feature, video_feature
+from pipelines.data.fidelity import SOURCE_DRIFT_KEY, VIDEO_SAMPLES, EpisodeReference
+from pipelines.data.lerobot_writer import (
+    EpisodeError,
+    EpisodeWriter,
+    read_efm_episodes,
+    vector_feature,
+    video_feature,
+)
+from pipelines.data.provenance import source
 from pipelines.data.v3_layout import V3Dataset
 
 FEATS = {"observation.state": vector_feature(3), "action": vector_feature(2),
@@ -78,16 +86,17 @@ def test_bad_frame_mid_stream_discards_only_that_episode(tmp_path):
     def frames(n, bad_at=None):
         ep = episode(n)
         for i in range(n):
-            f = {k: v[i] for k, v in ep.items()} | {"task": "t"}
+            f = {k: v[i] for k, v in ep.items()} | {"task": "t", SOURCE_DRIFT_KEY: 0.01 * (i % 3)}  # not written
             if i == bad_at:
                 f["action"] = np.array([np.inf, 0], np.float32)
             yield f
 
     with EpisodeWriter(tmp_path / "out", 10, FEATS) as w:
-        w.add_episode_stream(frames(6), "ep0", segments=[{"level": 0, "start_s": 0.0, "end_s": 0.6, "sentence": "a"}])
+        w.add_episode_stream(frames(6), "ep0", segments=[{"level": 0, "start_s": 0.0, "end_s": 0.6, "sentence": "a"}],
+                             provenance=source("v.mp4", "ep0", 0.0, 0.6, "s", 6))
         with pytest.raises(EpisodeError, match="ep1: action: non-finite value at frame 3"):
-            w.add_episode_stream(frames(7, bad_at=3), "ep1")
-        w.add_episode_stream(frames(8), "ep2")
+            w.add_episode_stream(frames(7, bad_at=3), "ep1", provenance=source("v.mp4", "ep1", 0.0, 0.7, "s", 7))
+        w.add_episode_stream(frames(8), "ep2", provenance=source("v.mp4", "ep2", 0.0, 0.8, "s", 8))
     ds = V3Dataset(tmp_path / "out")
     assert ds.info["total_episodes"] == 2 and ds.info["total_frames"] == 14
     from pipelines.data.lerobot_writer import read_segments
@@ -95,3 +104,25 @@ def test_bad_frame_mid_stream_discards_only_that_episode(tmp_path):
 
     assert all(c.ok for c in validate(tmp_path / "out"))
     assert read_segments(tmp_path / "out")["sentence"].tolist() == ["a"]
+    side = read_efm_episodes(tmp_path / "out")
+    assert side["source_record"].tolist() == ["ep0", "ep2"]  # the failed episode left no row
+    assert side["fidelity_frames_written"].tolist() == side["fidelity_frames_source"].tolist() == [6, 8]
+    assert side["fidelity_source_ts_drift_s"].tolist() == [0.02, 0.02]
+
+
+def test_stream_reference_keeps_a_bounded_evenly_spaced_video_sample():
+    ref = EpisodeReference(FEATS)
+    ep = episode(1000)
+    for i in range(1000):
+        ref.add({k: v[i] for k, v in ep.items()} | {SOURCE_DRIFT_KEY: i / 1000})
+    idx = sorted(ref.samples)
+    assert VIDEO_SAMPLES <= len(idx) < 2 * VIDEO_SAMPLES and idx == list(range(0, 1000, ref.stride))
+    np.testing.assert_array_equal(ref.samples[idx[-1]]["observation.images.cam"], ep["observation.images.cam"][idx[-1]])
+    assert len(ref.numeric["action"]) == 1000 and ref.source_drift == 0.999
+
+
+def test_provenance_refuses_absolute_paths_and_unknown_units():
+    with pytest.raises(ValueError, match="relative to the input root"):
+        source("/data/kitchen.hdf5", "episode 0", 0, 10, "row", 10)
+    with pytest.raises(ValueError, match="source unit"):
+        source("kitchen.hdf5", "episode 0", 0, 10, "rows", 10)

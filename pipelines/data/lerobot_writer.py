@@ -163,9 +163,13 @@ class EpisodeWriter:
         self._move_into_place()
 
     def _measure_fidelity(self) -> None:
-        """Re-read the finalized episodes and add their fidelity columns (pipelines.data.fidelity)."""
+        """Re-read the finalized episodes and add their fidelity columns (pipelines.data.fidelity);
+        a frame count that differs from the source's is logged (and reported by `efm inspect validate`)."""
         for row, fid in zip(self.episodes, fidelity.measure(self.stage_dir, self._ref_dir, self._sources), strict=True):
             row.update(fid)
+            if fid["fidelity_frames_written"] != fid["fidelity_frames_source"]:
+                log.warning("%s: %d frames written, the source has %d", row["record"],
+                            fid["fidelity_frames_written"], fid["fidelity_frames_source"])
 
     def _drop_references(self) -> None:
         if self._ref_dir is not None:
