@@ -131,7 +131,8 @@ def dataset_card(name: str, root: Path, sheet: dict) -> tuple[str, list[Any]]:
             ["generated", generated if isinstance(generated, str) else ("yes" if generated else "no (real data)")],
             ["cameras", ", ".join(f"{k} {v.get('resolution')}" for k, v in (info.get("videos") or {}).items()) or "none"],
             ["subsets", ", ".join(f"{k} ({v['episodes']} ep.)" for k, v in (info.get("subsets") or {}).items()) or "none"],
-            ["size", f"{fmt(info.get('size_on_disk_mb'), 1)} MiB"]]
+            ["size", f"{fmt(info.get('size_on_disk_mb'), 1)} MiB"],
+            ["provenance / fidelity", provenance_line(info.get("provenance"))]]
     try:
         sheet_png = contact_sheet(root, int(sheet.get("episodes", 4)), int(sheet.get("frames_per_episode", 2)),
                                   int(sheet.get("thumb_height", 80)))
@@ -142,6 +143,21 @@ def dataset_card(name: str, root: Path, sheet: dict) -> tuple[str, list[Any]]:
     md_row = [name, info.get("episodes"), info.get("frames"), len(tasks),
               "yes" if generated else "no", str(info.get("source") or "unknown")[:80]]
     return head + table(["", ""], rows, left=2) + pic + "</div>", md_row
+
+
+def provenance_line(s: dict | None) -> str:
+    """One line of the dataset's provenance and fidelity summary (pipelines/inspect/provenance_checks.py)."""
+    if not s:
+        return "not recorded (no efm sidecar)"
+    text = f"{s['with_provenance']}/{s['episodes']} episodes with a source record"
+    if not s.get("with_fidelity"):
+        return text + "; fidelity not measured"
+    errs = [v for v in (s.get("max_abs_err") or {}).values() if v is not None]
+    worst = max(errs, default=None)
+    vid = {k: v for k, v in (s.get("video_sample_mean_abs_err") or {}).items() if v is not None}
+    return (text + f"; re-read: {s['frame_count_mismatches']} frame-count mismatches, timestamp drift ≤ "
+            f"{s['worst_ts_drift_s']:.2g} s" + (f", numeric error ≤ {worst:.2g}" if worst is not None else "")
+            + (f", video mean error ≤ {max(vid.values()):.2g}/255 (sampled frames)" if vid else ""))
 
 
 def contact_sheet(root: Path, episodes: int, frames: int, height: int) -> bytes | None:
