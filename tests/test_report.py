@@ -116,8 +116,7 @@ def write_tiny_dataset(root: Path) -> None:
                 out.mux(p)
         for p in st.encode():
             out.mux(p)
-    (root / "meta" / "efm" / "card.json").write_text(json.dumps({"source": "fixture source", "generated": False,
-                                                                 "recording": {"seconds": 3.5}}))
+    (root / "meta" / "efm" / "card.json").write_text(json.dumps({"source": "fixture source", "generated": False}))
 
 
 def write_fixtures(root: Path) -> None:
@@ -132,7 +131,7 @@ def write_fixtures(root: Path) -> None:
                                               "chess_openings": {"sherlock_with_comment": {"mean": 45.67, "std": 1.0,
                                                                                            "n_seeds": 3}}},
                 "mof": {"human_corpus": {"uniform": {"mean": 61.5, "std": 0.1, "n_seeds": 3}}},
-                "kmeans_best_k": {"human_corpus": [8, 8, 6]}, "seconds": {"human_corpus": 11.0}}
+                "kmeans_best_k": {"human_corpus": [8, 8, 6]}}
     (rep / "sherlock").mkdir(parents=True)
     (rep / "sherlock" / "metrics.json").write_text(json.dumps(sherlock))
     _png(rep / "sherlock" / "timelines_human_corpus.png")
@@ -146,7 +145,7 @@ def write_fixtures(root: Path) -> None:
     v2s = {"fixture": "test", "dynamics_rmse": {h: {m: {"epochs_1": {"mean": 0.1234, "se": 0.0012, "n_seeds": 2}}
                                                     for m in ("dnn", "video2skill")} for h in ("step_2", "step_5", "full")},
            "analogy_score": {"video2skill": 0.321, "shuffled_baseline": 0.01, "measures": "fixture measure"},
-           "zero_shot_dtw": {"video2skill": {"mean": 0.4}, "measures": "fixture dtw"}, "seconds": {"total": 5.0}}
+           "zero_shot_dtw": {"video2skill": {"mean": 0.4}, "measures": "fixture dtw"}}
     (rep / "video2skill").mkdir()
     (rep / "video2skill" / "metrics.json").write_text(json.dumps(v2s))
     frames = [Image.new("RGB", (16, 16), c) for c in ((255, 0, 0), (0, 255, 0))]
@@ -155,8 +154,7 @@ def write_fixtures(root: Path) -> None:
     bc = {"fixture": "test", "bc_success": {f"demos_{n}": {m: {"mean": v, "ci95_low": v - 0.1, "ci95_high": v + 0.1,
                                                               "n_tasks": 2, "n_episodes": 20}
                                                           for m, v in (("scratch", 0.25), ("robogpt_2to18", 0.5),
-                                                                       ("expert", 1.0))} for n in (1, 3)},
-          "seconds": 42.0}
+                                                                       ("expert", 1.0))} for n in (1, 3)}}
     (rep / "bc_eval" / "videos").mkdir(parents=True)
     (rep / "bc_eval" / "metrics.json").write_text(json.dumps(bc))
     with open(rep / "bc_eval" / "per_task.csv", "w", newline="") as f:
@@ -168,9 +166,15 @@ def write_fixtures(root: Path) -> None:
     _mp4(rep / "bc_eval" / "videos" / "expert_reach-v3_placement_10.mp4")
     (rep / "robogpt").mkdir()
     (rep / "robogpt" / "metrics.json").write_text(json.dumps({"robogpt": {
-        "fixture": "test", "robogpt_2to1": {"best_val_mse": 0.0321, "best_epoch": 2, "epochs": 2}, "seconds": 9.0}}))
+        "fixture": "test", "robogpt_2to1": {"best_val_mse": 0.0321, "best_epoch": 2, "epochs": 2}}}))
     (rep / "robogpt" / "curve_robogpt_2to1.csv").write_text("epoch,train_mse,val_mse\n1,0.5,0.6\n2,0.3,0.4\n")
     (rep / "eval_bench.json").write_text(json.dumps({"eval_bench": {"fixture": "test", "ratio": 0.876}}))
+    from pipelines.run_timings import (
+        write_timing,  # run times: beside the outputs, as `efm stage` writes them
+    )
+
+    write_timing("metaworld_demos", 3.5, "default", {"workers": 2}, folder=rep / "timings")
+    write_timing("bc_eval", 42.0, "default", {"workers": 2}, folder=rep / "timings")
 
 
 def _build(cfg, root: Path) -> tuple[str, Page]:
@@ -218,9 +222,10 @@ def test_fixture_values_appear_in_tables(fixture_report):
 def test_dataset_card_and_contact_sheet(fixture_report):
     root, text, page = fixture_report
     s = page.section_text["datasets"]
-    assert "fixture source" in s and "no (real data)" in s and "3.5 s" in s
+    assert "fixture source" in s and "no (real data)" in s
     assert s.count("not run") == 3  # the three configured datasets the fixture does not write
     assert "3.5 s" in page.section_text["provenance"] and "42.0 s" in page.section_text["provenance"]
+    assert "Stage wall time of the last run: 42.0 s on" in page.section_text["robot"]  # reports/timings/bc_eval.json
     sheet = next(a["src"] for t, a in page.attrs if t == "img" and a.get("alt") == "metaworld_demos contact sheet")
     with Image.open(io.BytesIO(base64.b64decode(sheet.split(",", 1)[1]))) as im:
         assert im.size[1] == 2 * 80 + 3 * 2  # 2 episodes of 80-pixel thumbnails with 2-pixel gaps

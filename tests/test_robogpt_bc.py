@@ -67,8 +67,10 @@ def test_robogpt_learns_and_resume_equals_unbroken_run(tmp_path):
     full = train_robogpt(cfg, train, val, tmp_path / "a", RoboGPTTraining(epochs=3, **args))
     first = train_robogpt(cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=2, **args))  # a finished run
     resumed = train_robogpt(cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=3, **args))  # extended to 3
-    # epochs 1-2 were read back from the checkpoint, not recomputed (their timings are the first run's) ...
-    assert resumed["history"][:2] == first["history"]
+    # epochs 1-2 were read back from the checkpoint, not recomputed (it keeps no run times; only the
+    # epoch this call ran is timed) ...
+    assert resumed["history"][:2] == [{k: v for k, v in h.items() if k != "seconds"} for h in first["history"]]
+    assert "seconds" in resumed["history"][2]
     # ... and the extension equals the unbroken run (optimiser state and batches continued exactly)
     strip = [{k: v for k, v in h.items() if k != "seconds"} for h in full["history"]]
     assert strip == [{k: v for k, v in h.items() if k != "seconds"} for h in resumed["history"]]

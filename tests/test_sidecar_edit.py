@@ -21,8 +21,10 @@ N = 8  # frames per episode: all equal, so only the fingerprints tell reordered 
 @pytest.fixture(scope="module")
 def demos(tmp_path_factory):
     """The efm writer: 4 episodes x 8 frames (reach, push, reach, push), a 32x32 camera, segments, demo
-    subsets, and a column another writer added (`provenance`) that every edit must keep."""
+    subsets, per-episode provenance and fidelity, and a column of the ingester's own (`origin`) that every
+    edit must keep."""
     from pipelines.data.lerobot_writer import EpisodeWriter, vector_feature, video_feature
+    from pipelines.data.provenance import source
 
     root = tmp_path_factory.mktemp("efm") / "demos"
     feats = {"observation.state": vector_feature(3), "action": vector_feature(2),
@@ -33,7 +35,8 @@ def demos(tmp_path_factory):
             frames = {"observation.state": rng.normal(size=(N, 3)).astype(np.float32),
                       "action": rng.normal(size=(N, 2)).astype(np.float32),
                       "observation.images.cam": np.full((N, 32, 32, 3), 30 * e, np.uint8)}
-            w.add_episode(frames, task, f"ep{e}", metadata={"task": task, "provenance": f"file{e}.hdf5"},
+            w.add_episode(frames, task, f"ep{e}", metadata={"task": task, "origin": f"file{e}.hdf5"},
+                          provenance=source(f"file{e}.hdf5", f"episode {e}", 0, N, "row", N),
                           segments=[{"level": 0, "start_frame": 0, "end_frame": N // 2, "sentence": f"{task} a"},
                                     {"level": 0, "start_frame": N // 2, "end_frame": N, "sentence": f"{task} b"}])
         w.set_subsets({"1_demo": {"seed": 0, "episodes": {"reach": [2], "push": [1]}},
@@ -73,7 +76,8 @@ def test_delete_episodes_carries_the_sidecar(demos, tmp_path):
     assert_valid(out)
     eps, seg, subsets, card = sidecar(out)
     assert eps["record"].tolist() == ["ep0", "ep2", "ep3"] and eps["episode_index"].tolist() == [0, 1, 2]
-    assert eps["provenance"].tolist() == ["file0.hdf5", "file2.hdf5", "file3.hdf5"]  # columns carried generically
+    assert eps["origin"].tolist() == ["file0.hdf5", "file2.hdf5", "file3.hdf5"]  # columns carried generically
+    assert eps["source_file"].tolist() == ["file0.hdf5", "file2.hdf5", "file3.hdf5"]  # provenance too
     assert seg["episode_index"].tolist() == [0, 0, 1, 1, 2, 2] and seg["sentence"].tolist()[2] == "reach a"
     # 1_demo's push episode (1) is gone: the subset keeps its reach episode (2 -> 1) and says what it lost
     assert subsets == {"1_demo": {"seed": 0, "episodes": {"reach": [1]}},
