@@ -41,8 +41,10 @@ def available_cpus() -> int:
 
 
 def write_timing(stage: str, wall_s: float, profile: str | None, details: dict[str, Any] | None = None,
-                 item: str | None = None, folder: Path = TIMINGS_DIR) -> Path:
-    """Write (atomically, replacing the previous run's) the timing record of one stage run; returns its path."""
+                 item: str | None = None, folder: Path | None = None) -> Path:
+    """Write (atomically, replacing the previous run's) the timing record of one stage run into `folder`
+    (default TIMINGS_DIR); returns its path."""
+    folder = TIMINGS_DIR if folder is None else folder
     record = {"stage": stage, "item": item, "profile": profile, "wall_s": round(float(wall_s), 1),
               "cpus": available_cpus(), "cpu_model": cpu_model(), "details": details or {}}
     path = Path(folder) / (f"{stage}.{item}.json" if item else f"{stage}.json")
@@ -51,8 +53,10 @@ def write_timing(stage: str, wall_s: float, profile: str | None, details: dict[s
     return path
 
 
-def read_timings(folder: Path = TIMINGS_DIR) -> dict[str, dict[str, Any]]:
-    """Every record in `folder`, keyed by file stem (e.g. "embeddings.human_corpus"); unreadable files skipped."""
+def read_timings(folder: Path | None = None) -> dict[str, dict[str, Any]]:
+    """Every record in `folder` (default TIMINGS_DIR), keyed by file stem (e.g. "embeddings.human_corpus");
+    unreadable files skipped."""
+    folder = TIMINGS_DIR if folder is None else folder
     out = {}
     for path in sorted(Path(folder).glob("*.json")):
         try:

@@ -1,3 +1,5 @@
+import json
+
 import pytest
 
 from pipelines.config import ConfigError, deep_merge, load_stage_config
@@ -50,15 +52,19 @@ def test_cli_output_redirects_every_output(monkeypatch, tmp_path):
     import importlib
     import types
 
-    from pipelines import cli
+    from pipelines import cli, run_timings
     from pipelines.config import Outputs, stage_output
 
     seen = []
     fake = types.SimpleNamespace(run=lambda cfg, outputs, **kw: seen.append(outputs))
     monkeypatch.setattr(importlib, "import_module", lambda name: fake)
+    monkeypatch.setattr(run_timings, "TIMINGS_DIR", tmp_path / "timings")
     assert cli.main(["stage", "bc", "--profile", "smoke", "--output", str(tmp_path / "x")]) == 0
     assert seen[-1] == Outputs(tmp_path / "x", tmp_path / "x" / "checkpoints")
     assert cli.main(["stage", "bc", "--profile", "smoke"]) == 0
     assert seen[-1] == Outputs(stage_output("bc"), stage_output("checkpoints") / "bc")
     assert cli.main(["stage", "embeddings", "--profile", "smoke", "--item", "human_corpus"]) == 0
     assert seen[-1].main == stage_output("embeddings") / "human_corpus"
+    # runs at the configured paths record their run time (reports/timings/), redirected ones do not
+    assert sorted(p.name for p in (tmp_path / "timings").iterdir()) == ["bc.json", "embeddings.human_corpus.json"]
+    assert json.loads((tmp_path / "timings" / "bc.json").read_text())["profile"] == "smoke"
