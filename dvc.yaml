@@ -135,6 +135,7 @@ stages:
       - models/soft_dtw.py
       - pipelines/config.py
       - pipelines/evaluation/soft_dtw_timing.py
+      - pipelines/run_timings.py
       - pipelines/stages/soft_dtw_bench.py
     params:
       - conf/profile.yaml:

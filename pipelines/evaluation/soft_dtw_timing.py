@@ -31,6 +31,7 @@ import numba
 import torch
 
 from models.soft_dtw import soft_dtw
+from pipelines.run_timings import cpu_model
 
 Impl = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -164,7 +165,7 @@ def measure(cfg: dict) -> dict:
     top = threads[-1]
     out: dict = {"threads": threads, "peers_installed": sorted(k for k in impls if k != "efm"),
                  "peers_missing": missing, "repeat": int(cfg["repeat"]),
-                 "cpu": _cpu_name(), "torch_version": torch.__version__, "numba_version": numba.__version__}
+                 "cpu": cpu_model(), "torch_version": torch.__version__, "numba_version": numba.__version__}
     for case in cfg["cases"]:
         B, N, M, d = (int(v) for v in case)
         name = case_name(B, N, M, d)
@@ -190,12 +191,3 @@ def measure(cfg: dict) -> dict:
     set_threads(top)
     return out
 
-
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown"
