@@ -1,6 +1,6 @@
 """Byte-stable outputs: the same config and seed give the same bytes in every file a stage writes,
 whatever the number of worker processes and however loaded the machine is (so a fresh `dvc repro`
-matches the committed dvc.lock on the same stack)."""
+matches the committed dvc.lock on the same stack). The generated corpus: tests/test_procedural_corpus.py."""
 
 from __future__ import annotations
 
@@ -47,18 +47,6 @@ def test_metaworld_demos_same_bytes_any_worker_count(tmp_path, smoke_cfg):
     record_dataset({**cfg, "workers": 1}, tmp_path / "a")
     with cpu_load():
         record_dataset({**cfg, "workers": 2}, tmp_path / "b")
-    assert_same_tree(tmp_path / "a", tmp_path / "b")
-
-
-@pytest.mark.heavy
-def test_procedural_corpus_same_bytes_any_worker_count_under_load(tmp_path):
-    from pipelines.stages.procedural_corpus import run
-
-    cfg = dict(seed=0, n_videos=4, n_recipes=2, fps=10, frames_per_video=[30, 40], image_size=[48, 64],
-               validation_fraction=0.2, crf=23, profile="smoke")
-    run(cfg | {"workers": 1}, tmp_path / "a")
-    with cpu_load():
-        run(cfg | {"workers": 2}, tmp_path / "b")
     assert_same_tree(tmp_path / "a", tmp_path / "b")
 
 

@@ -1,6 +1,5 @@
 """The Metaworld demonstration stage: real scripted-expert rollouts written through LeRobot."""
 
-import json
 
 import numpy as np
 import pytest
@@ -101,18 +100,6 @@ def test_failed_expert_episodes_are_dropped_and_counted(tmp_path, smoke_cfg):
     with pytest.raises(ValueError, match="drawer-open-v3: 0 usable episodes"):
         run(cfg, tmp_path / "out")
     assert not (tmp_path / "out").exists() and not list(tmp_path.iterdir())
-
-
-def test_same_config_same_data_any_worker_count(tmp_path, smoke_cfg):
-    from pipelines.evaluation.expert_demos import record_dataset as run
-
-    cfg = {**smoke_cfg, "tasks": ["reach-v3"], "episodes_per_task": 2, "cameras": [], "subsets": {"seed": 0, "demos": [1]}}
-    run({**cfg, "workers": 1}, tmp_path / "a")
-    run({**cfg, "workers": 2}, tmp_path / "b")
-    a, b = V3Dataset(tmp_path / "a"), V3Dataset(tmp_path / "b")
-    assert np.array_equal(a.column("observation.state"), b.column("observation.state"))
-    assert np.array_equal(a.column("action"), b.column("action"))
-    assert json.loads((tmp_path / "a/meta/efm/subsets.json").read_text()) == json.loads((tmp_path / "b/meta/efm/subsets.json").read_text())
 
 
 def test_expert_actions_are_replayable():

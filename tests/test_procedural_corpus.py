@@ -24,19 +24,22 @@ def decode(path) -> tuple[np.ndarray, av.VideoStream]:
 
 @pytest.fixture(scope="module")
 def corpora(tmp_path_factory):
-    """The tiny corpus generated twice: in this process and with two spawned workers."""
+    """The tiny corpus generated twice: in this process, and with two spawned workers while other
+    processes load the cores (as on a busy CI machine)."""
+    from test_byte_stable import cpu_load
+
     root = tmp_path_factory.mktemp("proc")
     one = run(CFG | {"workers": 1}, root / "one")
-    two = run(CFG | {"workers": 2}, root / "two")
+    with cpu_load():
+        two = run(CFG | {"workers": 2}, root / "two")
     return root / "one", root / "two", one, two
 
 
-def test_deterministic_across_runs_and_workers(corpora):
+def test_same_bytes_across_runs_workers_and_load(corpora):
+    from test_byte_stable import assert_same_tree
+
     a, b, sa, sb = corpora
-    assert (a / "annotations.json").read_bytes() == (b / "annotations.json").read_bytes()
-    assert sorted(p.name for p in (a / "videos").iterdir()) == sorted(p.name for p in (b / "videos").iterdir())
-    for p in (a / "videos").iterdir():
-        np.testing.assert_array_equal(decode(p)[0], decode(b / "videos" / p.name)[0])
+    assert_same_tree(a, b)  # every file, videos included, byte for byte
     assert sa["n_frames"] == sb["n_frames"] and sa["n_videos"] == 4 and sa["n_recipes"] == 2
 
 
