@@ -288,6 +288,41 @@ stages:
       - ${paths.robogpt}/samples_robogpt_2to18.png:
           cache: false
 
+  representation_probe:
+    cmd: efm stage representation_probe
+    deps:
+      - models/atomic_io.py
+      - models/checkpoint_io.py
+      - models/encoders.py
+      - models/linear_probe.py
+      - models/robogpt.py
+      - models/robogpt_training.py
+      - models/train_curves.py
+      - models/train_engine.py
+      - pipelines/config.py
+      - pipelines/data/episode_arrays.py
+      - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/v3_layout.py
+      - pipelines/stages/representation_probe.py
+      - ${paths.datasets}/metaworld_demos
+      - ${paths.checkpoints}/robogpt
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/representation_probe.yaml:
+      - conf/bc.yaml:
+          - dataset
+          - camera
+          - tasks_1_demo
+          - tasks_3_demos
+      - conf/profiles/${profile}.yaml:
+          - representation_probe
+          - bc
+    metrics:
+      - ${paths.representation_probe}/metrics.json:
+          cache: false
+
   bc:
     cmd: efm stage bc
     deps:
@@ -462,6 +497,7 @@ stages:
       - ${paths.bc_eval}/per_task.png
       - ${paths.bc_eval}/videos
       - ${paths.robogpt}/metrics.json
+      - ${paths.representation_probe}/metrics.json
       - ${paths.robogpt}/curve_robogpt_2to1.csv
       - ${paths.robogpt}/curve_robogpt_2to18.csv
       - ${paths.eval_bench}

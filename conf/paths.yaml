@@ -9,6 +9,7 @@ paths:
   soft_dtw_bench: reports/soft_dtw_bench.json
   sherlock: reports/sherlock                   # SHERLock metrics and figures
   robogpt: reports/robogpt                     # RoboGPT pretraining metrics and curves
+  representation_probe: reports/representation_probe   # linear probes of the frozen backbones
   bc: reports/bc                               # behaviour-cloning training summaries
   bc_eval: reports/bc_eval                     # Metaworld evaluation metrics, plots, rollout videos
   eval_bench: reports/eval_bench.json          # evaluation-harness throughput

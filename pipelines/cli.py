@@ -32,6 +32,7 @@ STAGES = {
     "sherlock": "pipelines.stages.sherlock",
     "metaworld_videos": "pipelines.stages.metaworld_videos",
     "robogpt": "pipelines.stages.robogpt",
+    "representation_probe": "pipelines.stages.representation_probe",
     "bc": "pipelines.stages.bc",
     "bc_eval": "pipelines.stages.bc_eval",
     "eval_bench": "pipelines.stages.eval_bench",

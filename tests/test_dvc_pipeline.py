@@ -66,6 +66,9 @@ def test_dvc_repro_smoke_profile(tmp_path):
     robogpt = json.loads((proj / "reports" / "robogpt" / "metrics.json").read_text())["robogpt"]
     assert robogpt["robogpt_2to18"]["n_future"] == 18 and robogpt["robogpt_2to1"]["best_val_mse"] > 0
     assert json.loads((proj / "reports" / "eval_bench.json").read_text())["eval_bench"]["ratio"] > 0
+    probe = json.loads((proj / "reports" / "representation_probe" / "metrics.json").read_text())
+    assert {"random_init", "robogpt_2to1", "robogpt_2to18", "imagenet"} <= set(probe["probe_r2"])
+    assert "robogpt_2to18_vs_random_init" in probe["probe_r2_diff"]
     assert list((proj / "reports" / "bc_eval" / "videos").glob("*.mp4"))
     html = (proj / "reports" / "report" / "index.html").read_text()
     assert "Behaviour cloning" in html or "behaviour cloning" in html.lower()

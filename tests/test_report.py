@@ -169,6 +169,16 @@ def write_fixtures(root: Path) -> None:
         "fixture": "test", "robogpt_2to1": {"best_val_mse": 0.0321, "best_epoch": 2, "epochs": 2}}}))
     (rep / "robogpt" / "curve_robogpt_2to1.csv").write_text("epoch,train_mse,val_mse\n1,0.5,0.6\n2,0.3,0.4\n")
     (rep / "eval_bench.json").write_text(json.dumps({"eval_bench": {"fixture": "test", "ratio": 0.876}}))
+    (rep / "representation_probe").mkdir()
+    probe = {"probe_r2": {"random_init": {"hand_pos": {"mean": 0.5, "ci95_low": 0.4, "ci95_high": 0.6},
+                                          "action": {"mean": 0.1, "ci95_low": 0.0, "ci95_high": 0.2}},
+                          "robogpt_2to18": {"hand_pos": {"mean": 0.812, "ci95_low": 0.7, "ci95_high": 0.9},
+                                            "action": {"mean": 0.2, "ci95_low": 0.1, "ci95_high": 0.3}}},
+             "probe_r2_diff": {"robogpt_2to18_vs_random_init": {
+                 "hand_pos": {"mean": 0.312, "ci95_low": 0.2, "ci95_high": 0.4},
+                 "action": {"mean": 0.1, "ci95_low": -0.1, "ci95_high": 0.3}}},
+             "protocol": {"episodes": 36, "frames": 3000, "folds": 6, "ci": "fixture ci"}}
+    (rep / "representation_probe" / "metrics.json").write_text(json.dumps(probe))
     from pipelines.run_timings import (
         write_timing,  # run times: beside the outputs, as `efm stage` writes them
     )
@@ -214,6 +224,7 @@ def test_fixture_values_appear_in_tables(fixture_report):
     assert "50.0 [40.0, 60.0]" in s["robot"] and "100.0 [90.0, 110.0]" in s["robot"]
     assert "40 (n=2)" in s["robot"]  # per-task mean over training seeds
     assert "0.03210" in s["robot"] and "0.876" in s["robot"] and "VC-1" in s["robot"]
+    assert "0.812 [0.700, 0.900]" in s["robot"] and "0.312 [0.200, 0.400]" in s["robot"]  # the probe table
     assert "not run" not in s["sherlock"] + s["video2skill"]
     md = (root / "reports" / "report" / "summary.md").read_text()
     assert "12.34 ± 0.56" in md and "0.1234 ± 0.0012" in md

@@ -10,6 +10,7 @@ soft_dtw_bench: {}
 sherlock: {}
 metaworld_videos: {}
 robogpt: {}
+representation_probe: {}
 bc: {}
 bc_eval: {}
 eval_bench: {}

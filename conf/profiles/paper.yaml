@@ -59,6 +59,8 @@ robogpt:                      # the paper pretrains on Something-Something-v2: s
   threads: 0
   workers: 1               # one variant after another, each on the whole GPU (or data-parallel under
                            # `accelerate launch`); a process per variant would copy the decoded video
+representation_probe:          # EfficientNet at the paper's BC input size
+  imagenet_input: 224
 bc:                           # 1 demo on 31 tasks, 3 demos on 6 tasks, 3 training seeds
   tasks_1_demo: [assembly-v3, basketball-v3, bin-picking-v3, box-close-v3, button-press-topdown-v3,
                  button-press-v3, coffee-button-v3, coffee-pull-v3, coffee-push-v3, dial-turn-v3,

@@ -56,6 +56,9 @@ robogpt:
   batch_size: 4
   val_windows: 4
   threads: 1
+representation_probe:
+  imagenet_input: 32
+  bootstrap: 100
 bc:
   tasks_1_demo: [drawer-open-v3]
   tasks_3_demos: [drawer-open-v3]

@@ -292,7 +292,7 @@ def _demos(name: str) -> int:
 
 
 def bc_section(bc_eval: Path, robogpt: Path, eval_bench: Path, paper: dict, budget: MediaBudget,
-               max_videos: int) -> Section:
+               max_videos: int, probe: Path | None = None) -> Section:
     body, md = [], ["## RoboGPT / behaviour cloning"]
     metrics, why = load_json(bc_eval / "metrics.json")
     success = dig(metrics, "bc_success")
@@ -325,6 +325,8 @@ def bc_section(bc_eval: Path, robogpt: Path, eval_bench: Path, paper: dict, budg
     rollouts = sorted((bc_eval / "videos").glob("*.mp4"), key=lambda p: (not p.name.startswith("expert"), p.name))
     body += [figures(bc_eval, ("*.png", "*.gif")), videos(rollouts, budget, max_videos)]  # expert's video first
     body += ["<h3>RoboGPT pretraining</h3>", robogpt_block(robogpt, md)]
+    if probe is not None:
+        body += ["<h3>Representation probe (linear, held-out demonstrations)</h3>", probe_block(probe, md)]
     body += ["<h3>Evaluation-harness throughput</h3>", eval_bench_block(eval_bench)]
     refs = dig(paper, "points") or []
     if refs:
@@ -356,6 +358,29 @@ def per_task_tables(path: Path) -> Html:
         out += [f"<h3>Success % per task, {esc(d)} demo(s) (mean over training seeds)</h3>",
                 table(["task", *methods, "expert"], rows, col_class=[""] * (len(methods) + 1) + ["expert"])]
     return Html("\n".join(out) if out else not_run("per-task success", "per_task.csv has no rows"))
+
+
+def probe_block(folder: Path, md: list[str]) -> Html:
+    """R² [95% CI] of the linear probes per frozen backbone and the paired differences to random init."""
+    metrics, why = load_json(folder / "metrics.json")
+    r2, diff = dig(metrics, "probe_r2"), dig(metrics, "probe_r2_diff")
+    if not isinstance(r2, dict):
+        md.append(f"Representation probe: not run ({why})")
+        return not_run("stage representation_probe", why or "no probe_r2 in metrics.json")
+
+    def ci(e: Any) -> str:
+        m, lo, hi = (num(dig(e, k)) for k in ("mean", "ci95_low", "ci95_high"))
+        return "—" if m is None else f"{m:.3f} [{lo:.3f}, {hi:.3f}]"
+
+    targets = ["hand_pos", "action"]
+    rows = [[b, *[ci(dig(r2, b, t)) for t in targets]] for b in r2]
+    rows += [[f"Δ {k.replace('_vs_', ' − ')}", *[ci(dig(diff, k, t)) for t in targets]] for k in (diff or {})]
+    p = dig(metrics, "protocol") or {}
+    md += ["", "Linear-probe R² [95% CI] on held-out demonstrations:", "",
+           md_table(["backbone", *targets], rows)]
+    return Html(table(["backbone", "hand position R²", "next action R²"], rows)
+                + note(f"{p.get('episodes', '?')} demonstrations ({p.get('frames', '?')} frames) of the BC tasks, "
+                       f"{p.get('folds', '?')} folds by episode; {p.get('ci', '')}"))
 
 
 def robogpt_block(folder: Path, md: list[str]) -> Html:
