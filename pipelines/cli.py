@@ -51,9 +51,11 @@ def _stage(args: argparse.Namespace) -> None:
     from pipelines.config import Outputs, UserError, load_stage_config, stage_output
 
     if launched() and args.name not in DATA_PARALLEL_STAGES:
-        raise UserError(f"stage {args.name} is not data-parallel: it runs independent jobs over a process pool "
-                        f"(`workers` in conf/{args.name}.yaml) or none at all; run it without `accelerate launch`. "
-                        f"Data-parallel stages: {', '.join(DATA_PARALLEL_STAGES)}")
+        raise UserError(
+            f"stage {args.name} is not data-parallel: it runs independent jobs over a process pool "
+            f"(`workers` in conf/{args.name}.yaml) or none at all; run it without `accelerate launch`. "
+            f"Data-parallel stages: {', '.join(DATA_PARALLEL_STAGES)}"
+        )
     module = importlib.import_module(STAGES[args.name])
     cfg = load_stage_config(args.name, profile=args.profile)
     # --output redirects everything the stage writes (its checkpoints too: <output>/checkpoints)
@@ -63,7 +65,9 @@ def _stage(args: argparse.Namespace) -> None:
         from pipelines.data.shards import Shard
 
         if args.name not in SHARDED_STAGES:
-            raise UserError(f"stage {args.name} has no --shard (stages with one: {', '.join(SHARDED_STAGES)})")
+            raise UserError(
+                f"stage {args.name} has no --shard (stages with one: {', '.join(SHARDED_STAGES)})"
+            )
         result = module.run(cfg, outputs, shard=Shard.parse(args.shard))
     elif args.item:  # a per-dataset stage (e.g. embeddings): its output is a folder per item
         if not args.output:
@@ -112,8 +116,11 @@ def _dataset(args: argparse.Namespace) -> None:
 
 
 def _add_dataset_parsers(sub) -> None:
-    dataset = sub.add_parser("dataset", help="LeRobot's dataset edits (split, merge, delete-episodes) that "
-                                             "carry the efm sidecar (meta/efm/) over")
+    dataset = sub.add_parser(
+        "dataset",
+        help="LeRobot's dataset edits (split, merge, delete-episodes) that "
+        "carry the efm sidecar (meta/efm/) over",
+    )
     cmd = dataset.add_subparsers(dest="dataset_command", required=True)
     p = cmd.add_parser("delete-episodes", help="a copy without some episodes (OUTPUT may be SOURCE)")
     p.add_argument("source")
@@ -122,7 +129,9 @@ def _add_dataset_parsers(sub) -> None:
     p = cmd.add_parser("split", help="OUTPUT/<name> for each split")
     p.add_argument("source")
     p.add_argument("output", help="folder for the splits (each OUTPUT/<name> is replaced whole)")
-    p.add_argument("--splits", required=True, help='JSON: {"train": [0, 1, 2], "val": [3]} or {"train": 0.8, "val": 0.2}')
+    p.add_argument(
+        "--splits", required=True, help='JSON: {"train": [0, 1, 2], "val": [3]} or {"train": 0.8, "val": 0.2}'
+    )
     p = cmd.add_parser("merge", help="the sources' episodes one after the other")
     p.add_argument("output")
     p.add_argument("sources", nargs="+")
@@ -135,18 +144,26 @@ def build_parser() -> argparse.ArgumentParser:
     from pipelines.inspect import cli as inspect_cli
     from pipelines.report import compare as report_compare
 
-    parser = argparse.ArgumentParser(prog="efm", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="efm", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("stage", help="run one pipeline stage (what dvc repro calls)")
     p.add_argument("name", choices=sorted(STAGES))
     p.add_argument("--profile", choices=["default", "smoke", "paper"], help="override conf/profile.yaml")
-    p.add_argument("--output", help="write here instead of the paths in conf/paths.yaml (checkpoints "
-                                    "go to OUTPUT/checkpoints)")
+    p.add_argument(
+        "--output",
+        help="write here instead of the paths in conf/paths.yaml (checkpoints go to OUTPUT/checkpoints)",
+    )
     p.add_argument("--item", help="for per-dataset stages (embeddings): the dataset name in conf/paths.yaml")
-    p.add_argument("--shard", metavar="K/N", help=f"for {', '.join(SHARDED_STAGES)}: run only block K of N of the "
-                                                  "job grid (an array-job task); the unsharded run merges them")
+    p.add_argument(
+        "--shard",
+        metavar="K/N",
+        help=f"for {', '.join(SHARDED_STAGES)}: run only block K of N of the "
+        "job grid (an array-job task); the unsharded run merges them",
+    )
     p.set_defaults(func=_stage)
 
     p = sub.add_parser("export", help="write a LeRobot dataset out as D4RL HDF5 or MCAP logs")
@@ -166,8 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
     from pipelines.config import EfmError
 
     try:

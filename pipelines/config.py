@@ -46,6 +46,8 @@ def portable_path(path: str | Path) -> str:
             continue
         return str(rel) if label is None else f"<{label}>/{rel}"
     return str(path)
+
+
 CONF_DIR = REPO_ROOT / "conf"
 PROFILES = ("default", "smoke", "paper")
 

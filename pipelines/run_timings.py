@@ -40,13 +40,26 @@ def available_cpus() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-def write_timing(stage: str, wall_s: float, profile: str | None, details: dict[str, Any] | None = None,
-                 item: str | None = None, folder: Path | None = None) -> Path:
+def write_timing(
+    stage: str,
+    wall_s: float,
+    profile: str | None,
+    details: dict[str, Any] | None = None,
+    item: str | None = None,
+    folder: Path | None = None,
+) -> Path:
     """Write (atomically, replacing the previous run's) the timing record of one stage run into `folder`
     (default TIMINGS_DIR); returns its path."""
     folder = TIMINGS_DIR if folder is None else folder
-    record = {"stage": stage, "item": item, "profile": profile, "wall_s": round(float(wall_s), 1),
-              "cpus": available_cpus(), "cpu_model": cpu_model(), "details": details or {}}
+    record = {
+        "stage": stage,
+        "item": item,
+        "profile": profile,
+        "wall_s": round(float(wall_s), 1),
+        "cpus": available_cpus(),
+        "cpu_model": cpu_model(),
+        "details": details or {},
+    }
     path = Path(folder) / (f"{stage}.{item}.json" if item else f"{stage}.json")
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(path, json.dumps(record, indent=2, sort_keys=True, default=str) + "\n")

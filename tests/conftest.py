@@ -51,16 +51,27 @@ def _write_plain_lerobot(root):
     """LeRobot's own API only: 2 episodes x 20 frames at 10 fps, one 32x32 camera, tasks 'task 0'/'task 1'."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    feats = {"observation.state": {"dtype": "float32", "shape": (3,), "names": ["a", "b", "c"]},
-             "action": {"dtype": "float32", "shape": (2,), "names": None},
-             "observation.images.cam": {"dtype": "video", "shape": (32, 32, 3), "names": ["height", "width", "channels"]}}
+    feats = {
+        "observation.state": {"dtype": "float32", "shape": (3,), "names": ["a", "b", "c"]},
+        "action": {"dtype": "float32", "shape": (2,), "names": None},
+        "observation.images.cam": {
+            "dtype": "video",
+            "shape": (32, 32, 3),
+            "names": ["height", "width", "channels"],
+        },
+    }
     ds = LeRobotDataset.create("test/plain", fps=10, features=feats, root=root, use_videos=True)
     rng = np.random.default_rng(0)
     for e in range(2):
         for i in range(20):
-            ds.add_frame({"observation.state": rng.normal(size=3).astype(np.float32),
-                          "action": rng.normal(size=2).astype(np.float32),
-                          "observation.images.cam": np.full((32, 32, 3), 10 * i, np.uint8), "task": f"task {e}"})
+            ds.add_frame(
+                {
+                    "observation.state": rng.normal(size=3).astype(np.float32),
+                    "action": rng.normal(size=2).astype(np.float32),
+                    "observation.images.cam": np.full((32, 32, 3), 10 * i, np.uint8),
+                    "task": f"task {e}",
+                }
+            )
         ds.save_episode()
     ds.finalize()
     return root

@@ -5,6 +5,9 @@ matches the committed dvc.lock on the same stack). The generated corpus: tests/t
 from __future__ import annotations
 
 import hashlib
+import json
+import os
+import signal
 import subprocess
 import sys
 from contextlib import contextmanager
@@ -15,8 +18,11 @@ import pytest
 
 def tree_digest(root: Path) -> dict[str, str]:
     """relative path -> sha256 of every file under `root` (what DVC's directory hash covers)."""
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(root.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
 
 
 def assert_same_tree(a: Path, b: Path) -> None:
@@ -38,15 +44,52 @@ def cpu_load(n: int = 2):
             p.wait()
 
 
+def run_fresh(function: str, cfg: dict, output: Path, timeout: float = 900) -> dict:
+    """`function(cfg, output)` (a dotted name) run in a fresh Python process, as `efm stage` runs a
+    stage, and its JSON-able return value. The test fails, with the child's output, if the child
+    errors or is still running after `timeout` s (its process group, pool workers included, is
+    killed), so a wedged worker pool costs minutes, never the whole CI run."""
+    module, name = function.rsplit(".", 1)
+    code = (
+        "import json, sys; from importlib import import_module; "
+        f"r = getattr(import_module({module!r}), {name!r})(json.loads(sys.argv[1]), sys.argv[2]); "
+        "print('RESULT ' + json.dumps(r, default=str))"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, json.dumps(cfg), str(output)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        env=os.environ.copy(),
+    )
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, _ = proc.communicate()
+        pytest.fail(
+            f"{function} in a fresh process did not finish in {timeout:.0f} s; its output:\n{out[-6000:]}"
+        )
+    assert proc.returncode == 0, f"{function} in a fresh process failed ({proc.returncode}):\n{out[-6000:]}"
+    lines = [ln for ln in out.splitlines() if ln.startswith("RESULT ")]
+    return json.loads(lines[-1][len("RESULT ") :])
+
+
 @pytest.mark.heavy
 def test_metaworld_demos_same_bytes_any_worker_count(tmp_path, smoke_cfg):
     from pipelines.evaluation.expert_demos import record_dataset
 
-    cfg = {**smoke_cfg, "tasks": ["reach-v3"], "episodes_per_task": 2, "cameras": ["corner"],
-           "subsets": {"seed": 0, "demos": [1]}}
+    cfg = {
+        **smoke_cfg,
+        "tasks": ["reach-v3"],
+        "episodes_per_task": 2,
+        "cameras": ["corner"],
+        "subsets": {"seed": 0, "demos": [1]},
+    }
     record_dataset({**cfg, "workers": 1}, tmp_path / "a")
     with cpu_load():
-        record_dataset({**cfg, "workers": 2}, tmp_path / "b")
+        run_fresh("pipelines.evaluation.expert_demos.record_dataset", {**cfg, "workers": 2}, tmp_path / "b")
     assert_same_tree(tmp_path / "a", tmp_path / "b")
 
 

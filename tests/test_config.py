@@ -32,7 +32,10 @@ def test_bad_yaml_names_the_file(tmp_path):
 
 
 def test_deep_merge():
-    assert deep_merge({"a": {"b": 1, "c": 2}, "d": [1]}, {"a": {"b": 3}, "d": [2]}) == {"a": {"b": 3, "c": 2}, "d": [2]}
+    assert deep_merge({"a": {"b": 1, "c": 2}, "d": [1]}, {"a": {"b": 3}, "d": [2]}) == {
+        "a": {"b": 3, "c": 2},
+        "d": [2],
+    }
 
 
 def test_default_profile_overlay_is_empty():
@@ -42,7 +45,9 @@ def test_default_profile_overlay_is_empty():
 
     import yaml
 
-    sections = yaml.safe_load((Path(__file__).resolve().parent.parent / "conf/profiles/default.yaml").read_text())
+    sections = yaml.safe_load(
+        (Path(__file__).resolve().parent.parent / "conf/profiles/default.yaml").read_text()
+    )
     assert sections and all(v == {} for v in sections.values()), sections
 
 
@@ -66,5 +71,8 @@ def test_cli_output_redirects_every_output(monkeypatch, tmp_path):
     assert cli.main(["stage", "embeddings", "--profile", "smoke", "--item", "human_corpus"]) == 0
     assert seen[-1].main == stage_output("embeddings") / "human_corpus"
     # runs at the configured paths record their run time (reports/timings/), redirected ones do not
-    assert sorted(p.name for p in (tmp_path / "timings").iterdir()) == ["bc.json", "embeddings.human_corpus.json"]
+    assert sorted(p.name for p in (tmp_path / "timings").iterdir()) == [
+        "bc.json",
+        "embeddings.human_corpus.json",
+    ]
     assert json.loads((tmp_path / "timings" / "bc.json").read_text())["profile"] == "smoke"

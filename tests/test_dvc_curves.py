@@ -24,7 +24,7 @@ TRAINING_STAGES = ("sherlock", "robogpt", "bc", "video2skill")  # the stages tha
 def _entries(body: dict, key: str) -> dict[str, dict]:
     out = {}
     for e in body.get(key, []):
-        (path, opts), = e.items() if isinstance(e, dict) else ((e, {}),)
+        ((path, opts),) = e.items() if isinstance(e, dict) else ((e, {}),)
         out[path] = opts or {}
     return out
 
@@ -73,7 +73,7 @@ TRAIN = textwrap.dedent('''\
     write_summary("live")
 ''')
 
-DVC_YAML = textwrap.dedent('''\
+DVC_YAML = textwrap.dedent("""\
     stages:
       train:
         cmd: python train.py
@@ -87,7 +87,7 @@ DVC_YAML = textwrap.dedent('''\
               cache: false
               x: step
               template: linear
-''')
+""")
 
 
 @pytest.mark.heavy
@@ -97,9 +97,21 @@ def test_exp_run_set_param_shows_in_exp_show_and_plots_diff_overlays(tmp_path):
     (proj / "train.py").write_text(TRAIN)
     (proj / "dvc.yaml").write_text(DVC_YAML)
     (proj / "params.yaml").write_text("train:\n  lr: 0.1\n  epochs: 3\n")
-    who = {"GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t", "GIT_COMMITTER_EMAIL": "t@t"}
-    env = {**os.environ, **who, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
-           "PYTHONPATH": str(ROOT), "DVC_NO_ANALYTICS": "1", "DO_NOT_TRACK": "1", "HF_HUB_OFFLINE": "1"}
+    who = {
+        "GIT_AUTHOR_NAME": "t",
+        "GIT_AUTHOR_EMAIL": "t@t",
+        "GIT_COMMITTER_NAME": "t",
+        "GIT_COMMITTER_EMAIL": "t@t",
+    }
+    env = {
+        **os.environ,
+        **who,
+        "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+        "PYTHONPATH": str(ROOT),
+        "DVC_NO_ANALYTICS": "1",
+        "DO_NOT_TRACK": "1",
+        "HF_HUB_OFFLINE": "1",
+    }
 
     def run(*args):
         r = subprocess.run(args, cwd=proj, env=env, capture_output=True, text=True, timeout=600)
@@ -140,7 +152,10 @@ def test_exp_run_set_param_shows_in_exp_show_and_plots_diff_overlays(tmp_path):
     diff = json.loads(dvc("plots", "diff", "HEAD", "--json"))
     assert not diff.get("errors"), diff["errors"]
     (plot,) = diff["data"]["live/plots/metrics/toy/seed_0/val_loss.tsv"]  # one chart, both revisions in it
-    assert set(plot["revisions"]) == {"HEAD", "workspace"} and plot["content"]["encoding"]["x"]["field"] == "step"
+    assert (
+        set(plot["revisions"]) == {"HEAD", "workspace"}
+        and plot["content"]["encoding"]["x"]["field"] == "step"
+    )
     values = plot["content"]["data"]["values"]
     for rev, text in (("HEAD", base), ("workspace", curve.read_bytes())):
         want = [tuple(line.split("\t")) for line in text.decode().splitlines()[1:]]

@@ -33,10 +33,18 @@ def _strings(path: Path) -> tuple[set[str], set[str]]:
     tree = ast.parse(path.read_text())
     files, stages = set(), set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.Constant) and isinstance(node.value, str) and re.fullmatch(r"\w+\.yaml", node.value):
+        if (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, str)
+            and re.fullmatch(r"\w+\.yaml", node.value)
+        ):
             files.add(node.value)
-        if (isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", None)) == "load_stage_config"
-                and node.args and isinstance(node.args[0], ast.Constant)):
+        if (
+            isinstance(node, ast.Call)
+            and getattr(node.func, "id", getattr(node.func, "attr", None)) == "load_stage_config"
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+        ):
             stages.add(node.args[0].value)
     return files, stages
 
@@ -44,7 +52,7 @@ def _strings(path: Path) -> tuple[set[str], set[str]]:
 def _params(body: dict) -> dict[str, list | None]:
     out = {}
     for entry in body.get("params", []):
-        (path, keys), = entry.items() if isinstance(entry, dict) else ((entry, None),)
+        ((path, keys),) = entry.items() if isinstance(entry, dict) else ((entry, None),)
         out[path] = keys
     return out
 
@@ -74,8 +82,12 @@ def test_stage_deps_are_its_import_closure_and_the_conf_it_reads(name):
             continue
         assert path in deps or path in params, f"{name}: reads {path} but neither deps nor params track it"
     for stage in sorted(loaded):
-        assert f"conf/{stage}.yaml" in params, f"{name}: loads the {stage} config but does not track conf/{stage}.yaml"
-        assert stage in (params.get(OVERLAY) or []), f"{name}: the active overlay's {stage} section is not tracked"
+        assert f"conf/{stage}.yaml" in params, (
+            f"{name}: loads the {stage} config but does not track conf/{stage}.yaml"
+        )
+        assert stage in (params.get(OVERLAY) or []), (
+            f"{name}: the active overlay's {stage} section is not tracked"
+        )
 
 
 @pytest.mark.parametrize("name", sorted(DVC["stages"]))

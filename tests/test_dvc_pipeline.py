@@ -14,8 +14,16 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_dvc_repro_smoke_profile(tmp_path):
     proj = tmp_path / "proj"
     proj.mkdir()
-    for name in ("dvc.yaml", "conf", "pipelines", "models", "benchmarks", ".dvc/config", ".dvcignore",
-                 "reports/timings/README.md"):
+    for name in (
+        "dvc.yaml",
+        "conf",
+        "pipelines",
+        "models",
+        "benchmarks",
+        ".dvc/config",
+        ".dvcignore",
+        "reports/timings/README.md",
+    ):
         src = ROOT / name
         dst = proj / name
         dst.parent.mkdir(parents=True, exist_ok=True)
@@ -24,8 +32,12 @@ def test_dvc_repro_smoke_profile(tmp_path):
         else:
             shutil.copy(src, dst)
     (proj / "conf" / "profile.yaml").write_text("profile: smoke\n")
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
-           "DVC_NO_ANALYTICS": "1", "EFM_ROOT": str(proj)}
+    env = {
+        **os.environ,
+        "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+        "DVC_NO_ANALYTICS": "1",
+        "EFM_ROOT": str(proj),
+    }
     bindir = Path(sys.executable).parent
 
     def dvc(*args):
@@ -44,8 +56,15 @@ def test_dvc_repro_smoke_profile(tmp_path):
 
     metrics = json.loads((proj / "reports" / "sherlock" / "metrics.json").read_text())
     for corpus in ("human_corpus", "chess_openings"):
-        for method in ("sherlock_with_comment", "sherlock_without_comment", "uniform", "kmeans_k4", "kmeans_best",
-                       "gru_change_point", "gru_supervised_segments"):
+        for method in (
+            "sherlock_with_comment",
+            "sherlock_without_comment",
+            "uniform",
+            "kmeans_k4",
+            "kmeans_best",
+            "gru_change_point",
+            "gru_supervised_segments",
+        ):
             entry = metrics["tw_iou"][corpus][method]
             assert 0 <= entry["mean"] <= 100 and entry["n_seeds"] == 1, (corpus, method, entry)
     assert "sherlock_without_l2" in metrics["tw_iou"]["human_corpus"]
@@ -59,10 +78,19 @@ def test_dvc_repro_smoke_profile(tmp_path):
     bc = json.loads((proj / "reports" / "bc_eval" / "metrics.json").read_text())["bc_success"]
     for group in ("demos_1", "demos_3"):
         idm = ("robogpt_idm",) if group == "demos_3" else ()
-        for method in ("scratch", "imagenet_frozen", "imagenet_finetuned", "robogpt_2to1", "robogpt_2to18",
-                       "expert", *idm):
+        for method in (
+            "scratch",
+            "imagenet_frozen",
+            "imagenet_finetuned",
+            "robogpt_2to1",
+            "robogpt_2to18",
+            "expert",
+            *idm,
+        ):
             entry = bc[group][method]
-            assert entry["ci95_low"] <= entry["mean"] <= entry["ci95_high"] and entry["n_episodes"] == 2, entry
+            assert entry["ci95_low"] <= entry["mean"] <= entry["ci95_high"] and entry["n_episodes"] == 2, (
+                entry
+            )
     robogpt = json.loads((proj / "reports" / "robogpt" / "metrics.json").read_text())["robogpt"]
     assert robogpt["robogpt_2to18"]["n_future"] == 18 and robogpt["robogpt_2to1"]["best_val_mse"] > 0
     assert json.loads((proj / "reports" / "eval_bench.json").read_text())["eval_bench"]["ratio"] > 0

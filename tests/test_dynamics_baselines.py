@@ -25,11 +25,29 @@ def test_loss_falls_and_rollout_shapes(name):
     members, prob = BASELINES[name]
     s, a, s1, _ = linear_system()
     torch.manual_seed(0)
-    model = DynamicsEnsemble(DynamicsConfig(5, 2, hidden=32, n_layers=2, n_members=members, probabilistic=prob))
+    model = DynamicsEnsemble(
+        DynamicsConfig(5, 2, hidden=32, n_layers=2, n_members=members, probabilistic=prob)
+    )
     mse = []
-    hist = train_epochs(model, s, a, s1, epochs=15, seed=0, batch_size=64, lr=3e-3,
-                        on_epoch=lambda e, m: mse.append(m({"state": torch.from_numpy(s), "action": torch.from_numpy(a),
-                                                              "next_state": torch.from_numpy(s1)})[1]["mse"]))
+    hist = train_epochs(
+        model,
+        s,
+        a,
+        s1,
+        epochs=15,
+        seed=0,
+        batch_size=64,
+        lr=3e-3,
+        on_epoch=lambda e, m: mse.append(
+            m(
+                {
+                    "state": torch.from_numpy(s),
+                    "action": torch.from_numpy(a),
+                    "next_state": torch.from_numpy(s1),
+                }
+            )[1]["mse"]
+        ),
+    )
     assert hist[-1] < hist[0]
     assert mse[-1] < 0.5 * mse[0]
     traj = model.rollout(torch.zeros(3, 5), torch.zeros(3, 7, 2))

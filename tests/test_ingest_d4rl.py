@@ -35,10 +35,13 @@ def test_round_trip_metaworld_demos(smoke_demos, tmp_path, read_lerobot):
 
 def write_h5(path, n=30, obs_dim=5, act_dim=2, ends=(9, 19), **overrides):
     rng = np.random.default_rng(0)
-    arrays = {"observations": rng.normal(size=(n, obs_dim)).astype(np.float32),
-              "actions": rng.normal(size=(n, act_dim)).astype(np.float32),
-              "rewards": rng.normal(size=n).astype(np.float32),
-              "terminals": np.isin(np.arange(n), ends), "timeouts": np.zeros(n, bool)}
+    arrays = {
+        "observations": rng.normal(size=(n, obs_dim)).astype(np.float32),
+        "actions": rng.normal(size=(n, act_dim)).astype(np.float32),
+        "rewards": rng.normal(size=n).astype(np.float32),
+        "terminals": np.isin(np.arange(n), ends),
+        "timeouts": np.zeros(n, bool),
+    }
     arrays.update(overrides)
     with h5py.File(path, "w") as f:
         for k, v in arrays.items():
@@ -74,15 +77,26 @@ def test_infos_become_features(tmp_path, provenance_ok):
     # provenance: the HDF5 file and each episode's half-open row range; fidelity measured on re-read
     side = provenance_ok(tmp_path / "out", "row")
     assert side[["source_file", "source_record", "source_start", "source_end"]].values.tolist() == [
-        ["f.hdf5", "episode 0", 0, 10], ["f.hdf5", "episode 1", 10, 20], ["f.hdf5", "episode 2", 20, 30]]
+        ["f.hdf5", "episode 0", 0, 10],
+        ["f.hdf5", "episode 1", 10, 20],
+        ["f.hdf5", "episode 2", 20, 30],
+    ]
     assert json.loads(side["fidelity_max_abs_err"][0]) == {
-        "action": 0.0, "info.qpos": 0.0, "next.done": 0.0, "next.reward": 0.0, "observation.state": 0.0}
+        "action": 0.0,
+        "info.qpos": 0.0,
+        "next.done": 0.0,
+        "next.reward": 0.0,
+        "observation.state": 0.0,
+    }
 
 
-@pytest.mark.parametrize("overrides, match", [
-    ({"actions": None}, r"missing required key\(s\) \['actions'\]"),
-    ({"actions": np.zeros((29, 2), np.float32)}, "key 'actions' has 29 rows but 'observations' has 30"),
-])
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        ({"actions": None}, r"missing required key\(s\) \['actions'\]"),
+        ({"actions": np.zeros((29, 2), np.float32)}, "key 'actions' has 29 rows but 'observations' has 30"),
+    ],
+)
 def test_bad_file_structure(tmp_path, overrides, match):
     write_h5(tmp_path / "bad.hdf5", **overrides)
     with pytest.raises(IngestError, match=match):
@@ -94,7 +108,9 @@ def test_nan_action_names_record_and_key_and_can_be_skipped(tmp_path, capsys):
     actions = np.zeros((30, 2), np.float32)
     actions[12, 1] = np.nan  # inside episode 1 (rows 10-19)
     write_h5(tmp_path / "nan.hdf5", actions=actions)
-    with pytest.raises(EpisodeError, match=r"nan.hdf5: episode 1 \(rows 10-19\): action: non-finite value nan at frame 2"):
+    with pytest.raises(
+        EpisodeError, match=r"nan.hdf5: episode 1 \(rows 10-19\): action: non-finite value nan at frame 2"
+    ):
         ingest_d4rl(tmp_path / "nan.hdf5", tmp_path / "out")
     assert not (tmp_path / "out").exists()
     assert efm(["ingest", "d4rl", str(tmp_path / "nan.hdf5"), str(tmp_path / "out")]) == 2

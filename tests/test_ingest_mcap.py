@@ -36,7 +36,9 @@ def test_round_trip_with_jitter(smoke_demos, tmp_path, encoding, read_lerobot):
     np.testing.assert_allclose(back["action"], src["action"][sel], atol=1e-6)
     assert back["task"] == [t for t, s in zip(src["task"], sel, strict=True) if s]
     for cam in ("corner", "topview"):
-        assert np.abs(back[f"observation.images.{cam}"] - src[f"observation.images.{cam}"][sel]).mean() < 3 / 255
+        assert (
+            np.abs(back[f"observation.images.{cam}"] - src[f"observation.images.{cam}"][sel]).mean() < 3 / 255
+        )
     assert all(c.ok for c in validate(out))
 
 
@@ -57,12 +59,21 @@ def _json_log(path, topics):
 
 
 def _simple(tmp_path, state_times, fps=10, **mapping):
-    _json_log(tmp_path / "ep.mcap", {
-        "/s": [(t, {"q": [t, 2 * t]}) for t in state_times],
-        "/a": [(t, {"v": [t]}) for t in np.arange(0, 1.0001, 0.05)],
-    })
-    m = {"fps": fps, "tolerance_s": 0.06, "state": {"topic": "/s", "field": "q"},
-         "action": {"topic": "/a", "field": "v"}, "task": "wave", **mapping}
+    _json_log(
+        tmp_path / "ep.mcap",
+        {
+            "/s": [(t, {"q": [t, 2 * t]}) for t in state_times],
+            "/a": [(t, {"v": [t]}) for t in np.arange(0, 1.0001, 0.05)],
+        },
+    )
+    m = {
+        "fps": fps,
+        "tolerance_s": 0.06,
+        "state": {"topic": "/s", "field": "q"},
+        "action": {"topic": "/a", "field": "v"},
+        "task": "wave",
+        **mapping,
+    }
     (tmp_path / "m.yaml").write_text(yaml.safe_dump(m))
     return tmp_path / "ep.mcap", tmp_path / "m.yaml"
 

@@ -13,10 +13,12 @@ class ToyReach(gym.Env):
     """A point that moves by its action; Dict observation with a state vector and a camera image."""
 
     def __init__(self, horizon=12):
-        self.observation_space = gym.spaces.Dict({
-            "agent": gym.spaces.Dict({"pos": gym.spaces.Box(-10, 10, (3,), np.float32)}),
-            "camera": gym.spaces.Box(0, 255, (16, 16, 3), np.uint8),
-        })
+        self.observation_space = gym.spaces.Dict(
+            {
+                "agent": gym.spaces.Dict({"pos": gym.spaces.Box(-10, 10, (3,), np.float32)}),
+                "camera": gym.spaces.Box(0, 255, (16, 16, 3), np.uint8),
+            }
+        )
         self.action_space = gym.spaces.Box(-1, 1, (3,), np.float32)
         self.horizon = horizon
 

@@ -16,7 +16,9 @@ from pipelines.inspect.validate import validate
 
 def write_video(path, n_frames, fps=10, size=(48, 64), codec=None):
     """Frame i is a flat grey of brightness 5*i (so the decoded frame tells which source frame it was)."""
-    codec = codec or {".mp4": "libx264", ".webm": "libvpx-vp9", ".mkv": "libx264", ".avi": "mpeg4"}[path.suffix]
+    codec = (
+        codec or {".mp4": "libx264", ".webm": "libvpx-vp9", ".mkv": "libx264", ".avi": "mpeg4"}[path.suffix]
+    )
     with av.open(str(path), "w") as out:
         s = out.add_stream(codec, rate=fps)
         s.height, s.width, s.pix_fmt = size[0], size[1], "yuv420p"
@@ -38,18 +40,40 @@ def youcook(tmp_path):
     write_video(tmp_path / "videos" / "vidC.mkv", 20)
     write_video(tmp_path / "videos" / "vidD.avi", 20)
     db = {
-        "vidA": {"duration": 4.0, "subset": "training", "recipe_type": "soup",
-                 "annotations": [{"id": 0, "segment": [0.5, 2.0], "sentence": "chop the onion"},
-                                 {"id": 1, "segment": [2.0, 3.5], "sentence": "stir the pot"}],
-                 "low_level_annotations": [{"id": 0, "segment": [0.5, 1.2], "sentence": "chop", "motion": "chop"},
-                                           {"id": 1, "segment": [1.2, 2.0], "sentence": "chop more", "motion": "chop"}]},
-        "vidB": {"duration": 3.0, "subset": "validation", "recipe_type": "soup",
-                 "annotations": [{"id": 0, "segment": [0.0, 1.0], "sentence": "pour water"},
-                                 {"id": 1, "segment": [0.6, 2.5], "sentence": "stir"}]},
-        "vidC": {"duration": 2.0, "subset": "training", "recipe_type": "salad",
-                 "annotations": [{"id": 0, "segment": [0.2, 1.8], "sentence": "toss"}]},
-        "vidD": {"duration": 2.0, "subset": "training", "recipe_type": "salad",
-                 "annotations": [{"id": 0, "segment": [0.0, 2.0], "sentence": "serve"}]},
+        "vidA": {
+            "duration": 4.0,
+            "subset": "training",
+            "recipe_type": "soup",
+            "annotations": [
+                {"id": 0, "segment": [0.5, 2.0], "sentence": "chop the onion"},
+                {"id": 1, "segment": [2.0, 3.5], "sentence": "stir the pot"},
+            ],
+            "low_level_annotations": [
+                {"id": 0, "segment": [0.5, 1.2], "sentence": "chop", "motion": "chop"},
+                {"id": 1, "segment": [1.2, 2.0], "sentence": "chop more", "motion": "chop"},
+            ],
+        },
+        "vidB": {
+            "duration": 3.0,
+            "subset": "validation",
+            "recipe_type": "soup",
+            "annotations": [
+                {"id": 0, "segment": [0.0, 1.0], "sentence": "pour water"},
+                {"id": 1, "segment": [0.6, 2.5], "sentence": "stir"},
+            ],
+        },
+        "vidC": {
+            "duration": 2.0,
+            "subset": "training",
+            "recipe_type": "salad",
+            "annotations": [{"id": 0, "segment": [0.2, 1.8], "sentence": "toss"}],
+        },
+        "vidD": {
+            "duration": 2.0,
+            "subset": "training",
+            "recipe_type": "salad",
+            "annotations": [{"id": 0, "segment": [0.0, 2.0], "sentence": "serve"}],
+        },
     }
     ann = tmp_path / "ann.json"
     ann.write_text(json.dumps({"database": db}))
@@ -68,13 +92,19 @@ def test_youcook2_fixed_count(youcook, tmp_path, read_lerobot, provenance_ok):
     sel = back["episode_index"] == a
     # 10 frames over 4 s: bin centres 0.2, 0.6, ... 3.8 s -> source frames 2, 6, ..., 38 (nearest earlier)
     np.testing.assert_allclose(back["source_time"][sel], np.arange(10) * 0.4 + 0.2, atol=1e-5)
-    np.testing.assert_allclose(back["observation.images.frame"][sel][:, 0, 0, 0] * 255, 5 * (np.arange(10) * 4 + 2), atol=4)
+    np.testing.assert_allclose(
+        back["observation.images.frame"][sel][:, 0, 0, 0] * 255, 5 * (np.arange(10) * 4 + 2), atol=4
+    )
     langs = [t for t, s in zip(back["task"], sel, strict=True) if s]
     assert langs == ["soup"] + ["chop the onion"] * 4 + ["stir the pot"] * 4 + ["soup"]
     seg = read_segments(out)
     sa = seg[seg.episode_index == a].sort_values(["level", "start_s"])
     assert sa[["level", "start_s", "end_s", "sentence"]].values.tolist() == [
-        [0, 0.5, 2.0, "chop the onion"], [0, 2.0, 3.5, "stir the pot"], [1, 0.5, 1.2, "chop"], [1, 1.2, 2.0, "chop more"]]
+        [0, 0.5, 2.0, "chop the onion"],
+        [0, 2.0, 3.5, "stir the pot"],
+        [1, 0.5, 1.2, "chop"],
+        [1, 1.2, 2.0, "chop more"],
+    ]
     assert sa["start_frame"].tolist() == [1, 5, 1, 3] and sa["end_frame"].tolist() == [5, 9, 3, 5]
     assert (sa["motion"].iloc[2:] == "chop").all()
     # overlapping segments (vidB): the later-starting one wins for per-frame language
@@ -84,7 +114,10 @@ def test_youcook2_fixed_count(youcook, tmp_path, read_lerobot, provenance_ok):
     assert meta.loc["vidA", "recipe_type"] == "soup"
     # provenance: the video file relative to the video folder, the seconds it covers
     side = provenance_ok(out, "s").set_index("video_id")
-    assert side.loc["vidA", "source_file"] == "training/soup/vidA.mp4" and side.loc["vidA", "source_record"] == "vidA"
+    assert (
+        side.loc["vidA", "source_file"] == "training/soup/vidA.mp4"
+        and side.loc["vidA", "source_record"] == "vidA"
+    )
     assert side.loc["vidA", ["source_start", "source_end"]].tolist() == [0.0, 4.0]
     # vidA's targets 0.2, 0.6, ... s fall on its 10 fps frames; vidB's 0.15, 0.45, ... s take the frame
     # 0.05 s before: the drift against the source's own timestamps is at most one source frame interval
@@ -109,14 +142,23 @@ def test_streaming_decode_holds_one_frame(tmp_path):
     assert sum(1 for _ in gen) == 59
 
 
-@pytest.mark.parametrize("mutate, match", [
-    (lambda db: db["vidA"]["annotations"][0].update(segment=[2.0, 1.0]), r"database\['vidA'\]: annotations\[0\]: segment end 1.0 <= start 2.0"),
-    (lambda db: db["vidA"]["annotations"][1].update(segment=[3.0, 9.0]), r"annotations\[1\]: segment \[3.0, 9.0\] lies outside the video's duration 4.0"),
-    (lambda db: db.update({"../etc": dict(db["vidC"])}), r"video id '../etc' is not a plain name"),
-    (lambda db: db.update({"a/b": dict(db["vidC"])}), r"video id 'a/b' is not a plain name"),
-    (lambda db: db.update({"vidZ": dict(db["vidC"])}), r"database\['vidZ'\]: no video file vidZ"),
-    (lambda db: db["vidC"].pop("duration"), r"database\['vidC'\]: needs a numeric 'duration'"),
-])
+@pytest.mark.parametrize(
+    "mutate, match",
+    [
+        (
+            lambda db: db["vidA"]["annotations"][0].update(segment=[2.0, 1.0]),
+            r"database\['vidA'\]: annotations\[0\]: segment end 1.0 <= start 2.0",
+        ),
+        (
+            lambda db: db["vidA"]["annotations"][1].update(segment=[3.0, 9.0]),
+            r"annotations\[1\]: segment \[3.0, 9.0\] lies outside the video's duration 4.0",
+        ),
+        (lambda db: db.update({"../etc": dict(db["vidC"])}), r"video id '../etc' is not a plain name"),
+        (lambda db: db.update({"a/b": dict(db["vidC"])}), r"video id 'a/b' is not a plain name"),
+        (lambda db: db.update({"vidZ": dict(db["vidC"])}), r"database\['vidZ'\]: no video file vidZ"),
+        (lambda db: db["vidC"].pop("duration"), r"database\['vidC'\]: needs a numeric 'duration'"),
+    ],
+)
 def test_youcook2_bad_records(youcook, tmp_path, mutate, match):
     ann, vdir, db = youcook
     mutate(db)
@@ -135,11 +177,17 @@ def test_youcook2_malformed_json_gives_line_and_column(tmp_path):
         ingest_youcook2(tmp_path / "a.json", tmp_path / "v", tmp_path / "out")
 
 
-@pytest.mark.parametrize("damage, match", [
-    (lambda p: p.write_bytes(b""), "video file is empty"),
-    (lambda p: p.write_bytes(p.read_bytes()[: len(p.read_bytes()) // 3]), "truncated|cannot open|decoding failed"),
-    (lambda p: p.write_bytes(b"\x00\x01garbage" * 500), "cannot open video"),
-])
+@pytest.mark.parametrize(
+    "damage, match",
+    [
+        (lambda p: p.write_bytes(b""), "video file is empty"),
+        (
+            lambda p: p.write_bytes(p.read_bytes()[: len(p.read_bytes()) // 3]),
+            "truncated|cannot open|decoding failed",
+        ),
+        (lambda p: p.write_bytes(b"\x00\x01garbage" * 500), "cannot open video"),
+    ],
+)
 def test_youcook2_bad_videos(youcook, tmp_path, damage, match):
     ann, vdir, _ = youcook
     damage(vdir / "training" / "soup" / "vidA.mp4")
@@ -153,15 +201,25 @@ def test_ssv2(tmp_path, read_lerobot, provenance_ok):
     vdir.mkdir()
     write_video(vdir / "101.webm", 24, fps=12)
     write_video(vdir / "102.webm", 30, fps=12)
-    labels = [{"id": "101", "label": "pushing cup from left to right", "template": "Pushing [something] from left to right",
-               "placeholders": ["cup"]},
-              {"id": "102", "label": "holding a pen", "template": "Holding [something]", "placeholders": ["a pen"]}]
+    labels = [
+        {
+            "id": "101",
+            "label": "pushing cup from left to right",
+            "template": "Pushing [something] from left to right",
+            "placeholders": ["cup"],
+        },
+        {"id": "102", "label": "holding a pen", "template": "Holding [something]", "placeholders": ["a pen"]},
+    ]
     (tmp_path / "l.json").write_text(json.dumps(labels))
     summary = ingest_ssv2(tmp_path / "l.json", vdir, tmp_path / "out", fps=12, image_size=(24, 32))
     assert summary["frames"] == 54
     back = read_lerobot(tmp_path / "out")
-    assert back["task"][:24] == ["pushing cup from left to right"] * 24 and back["task"][24] == "holding a pen"
-    np.testing.assert_allclose(back["observation.images.frame"][:24, 0, 0, 0] * 255, 5 * np.arange(24), atol=4)
+    assert (
+        back["task"][:24] == ["pushing cup from left to right"] * 24 and back["task"][24] == "holding a pen"
+    )
+    np.testing.assert_allclose(
+        back["observation.images.frame"][:24, 0, 0, 0] * 255, 5 * np.arange(24), atol=4
+    )
     meta = read_efm_episodes(tmp_path / "out")
     assert meta["template"].tolist() == ["Pushing [something] from left to right", "Holding [something]"]
     side = provenance_ok(tmp_path / "out", "s")

@@ -50,9 +50,13 @@ def test_dropped_video_frame_fails_with_episode_and_camera(lerobot_written, caps
     _drop_frame(mp4, 25)  # episode 1, frame 5
     checks = {c.name: c for c in validate(lerobot_written)}
     problems = checks["frame counts (meta vs parquet vs decoded video)"].problems
-    assert problems == ["episode 1: observation.images.cam: 19 decoded video frames in [2.000, 4.000) s of "
-                        "videos/observation.images.cam/chunk-000/file-000.mp4, data parquet has 20"]
-    assert [f.code for f in checks["frame counts (meta vs parquet vs decoded video)"].findings] == ["EFM-VD003"]
+    assert problems == [
+        "episode 1: observation.images.cam: 19 decoded video frames in [2.000, 4.000) s of "
+        "videos/observation.images.cam/chunk-000/file-000.mp4, data parquet has 20"
+    ]
+    assert [f.code for f in checks["frame counts (meta vs parquet vs decoded video)"].findings] == [
+        "EFM-VD003"
+    ]
     assert efm(["inspect", "validate", str(lerobot_written)]) == 1
     assert "FAIL" in capsys.readouterr().out
 
@@ -64,7 +68,8 @@ def test_nan_action_fails_naming_episode_and_frame(lerobot_written):
     df.to_parquet(path, index=False)
     checks = {c.name: c for c in validate(lerobot_written)}
     assert checks["finite numeric features (no NaN/Inf)"].problems == [
-        "feature 'action': 1 non-finite value(s); first in episode 1 frame 3 (dim 1)"]
+        "feature 'action': 1 non-finite value(s); first in episode 1 frame 3 (dim 1)"
+    ]
     assert checks["frame counts (meta vs parquet vs decoded video)"].ok
 
 
@@ -77,7 +82,8 @@ def test_timestamps_off_grid_and_broken_indices(lerobot_written):
     checks = {c.name: c for c in validate(lerobot_written)}
     assert "episode 0: frame 4 timestamp" in checks["timestamps (monotonic, on the fps grid)"].problems[0]
     assert checks["contiguous indices"].problems == [
-        "episode 1: frame_index is not 0..19 (row 10 of the episode has frame_index 99)"]
+        "episode 1: frame_index is not 0..19 (row 10 of the episode has frame_index 99)"
+    ]
     assert [f.code for c in checks.values() for f in c.findings] == ["EFM-IX003", "EFM-TS001"]
 
 
@@ -91,7 +97,10 @@ def test_info_stats_show(lerobot_written, tmp_path, capsys):
     info = dataset_info(lerobot_written)
     assert (info["episodes"], info["frames"], info["fps"]) == (2, 40, 10)
     assert info["videos"]["observation.images.cam"]["resolution"] == "32x32"
-    assert [(t["task"], t["episodes"], t["frames"]) for t in info["tasks"]] == [("task 0", 1, 20), ("task 1", 1, 20)]
+    assert [(t["task"], t["episodes"], t["frames"]) for t in info["tasks"]] == [
+        ("task 0", 1, 20),
+        ("task 1", 1, 20),
+    ]
     assert info["features"]["observation.state"]["names"] == ["a", "b", "c"]
     stats = feature_stats(lerobot_written)
     assert stats["observation.state"]["count"] == 40 and len(stats["action"]["mean"]) == 2

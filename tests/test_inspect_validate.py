@@ -30,21 +30,34 @@ def efm_base(tmp_path_factory):
     from pipelines.data.provenance import source
 
     root = tmp_path_factory.mktemp("efm") / "demos"
-    feats = {"observation.state": vector_feature(3), "action": vector_feature(2),
-             "observation.images.cam": video_feature(16, 16)}
+    feats = {
+        "observation.state": vector_feature(3),
+        "action": vector_feature(2),
+        "observation.images.cam": video_feature(16, 16),
+    }
     rng = np.random.default_rng(0)
-    ramp = np.arange(16)[:, None, None] * 6 + np.arange(16)[None, :, None] * 3 + np.array([0, 30, 60])  # (16, 16, 3)
+    ramp = (
+        np.arange(16)[:, None, None] * 6 + np.arange(16)[None, :, None] * 3 + np.array([0, 30, 60])
+    )  # (16, 16, 3)
     with EpisodeWriter(root, 10, feats, card={"source": "test"}) as w:
         for e, task in enumerate(["reach", "push", "reach"]):
             n = 6 + e
-            frames = {"observation.state": rng.normal(size=(n, 3)).astype(np.float32),
-                      "action": rng.normal(size=(n, 2)).astype(np.float32),
-                      # smooth images (a moving gradient), as cameras see: noise would not survive yuv420
-                      "observation.images.cam": np.clip(ramp[None] + 20 * np.arange(n)[:, None, None, None], 0, 255
-                                                        ).astype(np.uint8)}
-            w.add_episode(frames, task, f"ep{e}", metadata={"task": task},
-                          segments=[{"level": 0, "start_frame": 0, "end_frame": n, "sentence": task}],
-                          provenance=source("demos.hdf5", f"episode {e}", 21 * e, 21 * e + n, "row", n))
+            frames = {
+                "observation.state": rng.normal(size=(n, 3)).astype(np.float32),
+                "action": rng.normal(size=(n, 2)).astype(np.float32),
+                # smooth images (a moving gradient), as cameras see: noise would not survive yuv420
+                "observation.images.cam": np.clip(
+                    ramp[None] + 20 * np.arange(n)[:, None, None, None], 0, 255
+                ).astype(np.uint8),
+            }
+            w.add_episode(
+                frames,
+                task,
+                f"ep{e}",
+                metadata={"task": task},
+                segments=[{"level": 0, "start_frame": 0, "end_frame": n, "sentence": task}],
+                provenance=source("demos.hdf5", f"episode {e}", 21 * e, 21 * e + n, "row", n),
+            )
         w.set_subsets({"1_demo": {"seed": 0, "episodes": {"reach": [2], "push": [1]}}})
     return root
 
@@ -76,7 +89,7 @@ def edit_episodes(root, column, values):
     table = pq.read_table(path)
     col = table.column(column)
     new = col.to_pylist()
-    for row, v in (values.items() if isinstance(values, dict) else enumerate(values)):
+    for row, v in values.items() if isinstance(values, dict) else enumerate(values):
         new[row] = v
     table = table.set_column(table.schema.get_field_index(column), column, pa.array(new, type=col.type))
     pq.write_table(table, path)
@@ -133,41 +146,76 @@ def undeclared_column(root):
 
 
 BROKEN_LEROBOT = {  # id: (how to break the LeRobot-written dataset, the error codes expected)
-    "EFM-LY002 info.json": (lambda r: (r / "meta/info.json").write_text("{\"fps\": 10,"), ["EFM-LY002"]),
+    "EFM-LY002 info.json": (lambda r: (r / "meta/info.json").write_text('{"fps": 10,'), ["EFM-LY002"]),
     "EFM-LY002 stats.json": (lambda r: (r / "meta/stats.json").write_text("{"), ["EFM-LY002"]),
     "EFM-LY003": (truncate_data, ["EFM-LY003"]),
     "EFM-LY004": (lambda r: (r / "meta/tasks.parquet").unlink(), ["EFM-LY004"]),
     "EFM-LY005": (lambda r: edit_episodes(r, "data/file_index", {1: 5}), ["EFM-LY005"]),
-    "EFM-SC001": (lambda r: edit_json(r, "meta/info.json", lambda i: i.update(codebase_version="v2.1")), ["EFM-SC001"]),
-    "EFM-SC002": (lambda r: edit_json(r, "meta/info.json", lambda i: i["features"].update(
-        {"observation.extra": {"dtype": "float32", "shape": [2], "names": None}})), ["EFM-SC002"]),
-    "EFM-SC003": (lambda r: edit_json(r, "meta/info.json", lambda i: i["features"]["action"].update(shape=[3])),
-                  ["EFM-SC003"]),
-    "EFM-SC004": (lambda r: edit_json(r, "meta/info.json", lambda i: i.update(total_frames=41)), ["EFM-SC004"]),
+    "EFM-SC001": (
+        lambda r: edit_json(r, "meta/info.json", lambda i: i.update(codebase_version="v2.1")),
+        ["EFM-SC001"],
+    ),
+    "EFM-SC002": (
+        lambda r: edit_json(
+            r,
+            "meta/info.json",
+            lambda i: i["features"].update(
+                {"observation.extra": {"dtype": "float32", "shape": [2], "names": None}}
+            ),
+        ),
+        ["EFM-SC002"],
+    ),
+    "EFM-SC003": (
+        lambda r: edit_json(r, "meta/info.json", lambda i: i["features"]["action"].update(shape=[3])),
+        ["EFM-SC003"],
+    ),
+    "EFM-SC004": (
+        lambda r: edit_json(r, "meta/info.json", lambda i: i.update(total_frames=41)),
+        ["EFM-SC004"],
+    ),
     "EFM-IX001": (lambda r: edit_data(r, lambda d: set_at(d, 10, "index", 11)), ["EFM-IX001"]),
-    "EFM-IX002 renumbered": (lambda r: edit_episodes(r, "episode_index", {1: 2}),
-                             ["EFM-EP001", "EFM-IX002", "EFM-IX004", "EFM-VD003"]),
+    "EFM-IX002 renumbered": (
+        lambda r: edit_episodes(r, "episode_index", {1: 2}),
+        ["EFM-EP001", "EFM-IX002", "EFM-IX004", "EFM-VD003"],
+    ),
     "EFM-IX003": (lambda r: edit_data(r, lambda d: set_at(d, 30, "frame_index", 99)), ["EFM-IX003"]),
     "EFM-IX005": (lambda r: edit_episodes(r, "dataset_from_index", {1: 21}), ["EFM-IX005"]),
     "EFM-EP001": (lambda r: edit_episodes(r, "length", {1: 19}), ["EFM-EP001"]),
-    "EFM-TS001": (lambda r: edit_data(r, lambda d: set_at(d, 4, "timestamp", d.at[4, "timestamp"] + 0.03)),
-                  ["EFM-TS001"]),
-    "EFM-TS002": (lambda r: edit_data(r, lambda d: set_at(d, 5, "timestamp", d.at[4, "timestamp"])), ["EFM-TS002"]),
-    "EFM-TK001": (lambda r: edit_data(r, lambda d: d.__setitem__("task_index", np.where(d["episode_index"] == 1, 7, 0))),
-                  ["EFM-TK001"]),
+    "EFM-TS001": (
+        lambda r: edit_data(r, lambda d: set_at(d, 4, "timestamp", d.at[4, "timestamp"] + 0.03)),
+        ["EFM-TS001"],
+    ),
+    "EFM-TS002": (
+        lambda r: edit_data(r, lambda d: set_at(d, 5, "timestamp", d.at[4, "timestamp"])),
+        ["EFM-TS002"],
+    ),
+    "EFM-TK001": (
+        lambda r: edit_data(
+            r, lambda d: d.__setitem__("task_index", np.where(d["episode_index"] == 1, 7, 0))
+        ),
+        ["EFM-TK001"],
+    ),
     "EFM-TK002": (tasks_with_duplicate, ["EFM-TK002"]),
     "EFM-TK003": (lambda r: edit_episodes(r, "tasks", {1: ["task 0"]}), ["EFM-TK003"]),
-    "EFM-NF001": (lambda r: edit_data(r, lambda d: set_at(d, 23, "action", np.array([0.0, np.nan], np.float32))),
-                  ["EFM-NF001"]),
+    "EFM-NF001": (
+        lambda r: edit_data(r, lambda d: set_at(d, 23, "action", np.array([0.0, np.nan], np.float32))),
+        ["EFM-NF001"],
+    ),
     "EFM-ST002": (lambda r: edit_json(r, "meta/stats.json", lambda s: s.pop("action")), ["EFM-ST002"]),
-    "EFM-ST003": (lambda r: edit_json(r, "meta/stats.json", lambda s: s["action"]["max"].__setitem__(0, 9.0)),
-                  ["EFM-ST003"]),
-    "EFM-ST005": (lambda r: edit_episodes(r, "stats/action/mean", {1: [5.0, 5.0]}),
-                  ["EFM-ST005"]),
+    "EFM-ST003": (
+        lambda r: edit_json(r, "meta/stats.json", lambda s: s["action"]["max"].__setitem__(0, 9.0)),
+        ["EFM-ST003"],
+    ),
+    "EFM-ST005": (lambda r: edit_episodes(r, "stats/action/mean", {1: [5.0, 5.0]}), ["EFM-ST005"]),
     "EFM-VD001": (lambda r: next((r / "videos").rglob("*.mp4")).unlink(), ["EFM-VD001"]),
-    "EFM-VD002": (lambda r: next((r / "videos").rglob("*.mp4")).write_bytes(b"not a video" * 100), ["EFM-VD002"]),
-    "EFM-VD004": (lambda r: edit_episodes(r, "videos/observation.images.cam/to_timestamp", {1: 4.5}),
-                  ["EFM-VD004"]),
+    "EFM-VD002": (
+        lambda r: next((r / "videos").rglob("*.mp4")).write_bytes(b"not a video" * 100),
+        ["EFM-VD002"],
+    ),
+    "EFM-VD004": (
+        lambda r: edit_episodes(r, "videos/observation.images.cam/to_timestamp", {1: 4.5}),
+        ["EFM-VD004"],
+    ),
 }
 
 
@@ -182,7 +230,9 @@ def test_each_break_gives_its_code(lerobot_base, tmp_path, case):
 def unused_task(root):
     path = root / "meta" / "tasks.parquet"
     t = pd.read_parquet(path)
-    pd.concat([t, pd.DataFrame({"task_index": [2]}, index=pd.Index(["task 2"], name=t.index.name))]).to_parquet(path)
+    pd.concat(
+        [t, pd.DataFrame({"task_index": [2]}, index=pd.Index(["task 2"], name=t.index.name))]
+    ).to_parquet(path)
     edit_json(root, "meta/info.json", lambda i: i.__setitem__("total_tasks", 3))
 
 
@@ -190,7 +240,10 @@ WARNED_LEROBOT = {  # id: (how to break it, the warning codes expected; no error
     "EFM-SC005": (undeclared_column, ["EFM-SC005"]),
     "EFM-TK004": (unused_task, ["EFM-TK004"]),
     "EFM-ST001": (lambda r: (r / "meta/stats.json").unlink(), ["EFM-ST001"]),
-    "EFM-ST004": (lambda r: edit_json(r, "meta/stats.json", lambda s: s["action"].update(count=[41])), ["EFM-ST004"]),
+    "EFM-ST004": (
+        lambda r: edit_json(r, "meta/stats.json", lambda s: s["action"].update(count=[41])),
+        ["EFM-ST004"],
+    ),
 }
 
 
@@ -209,7 +262,8 @@ def test_ix006_episode_pointed_at_the_wrong_data_file(lerobot_base, tmp_path):
     edit_episodes(root, "data/file_index", [0, 0])
     msgs = [f.message for f in findings(validate(root)) if f.code == "EFM-IX006"]
     assert codes(root) == ["EFM-IX006"] and msgs == [
-        "episode 1: meta/episodes names data file data/chunk-000/file-000.parquet, which holds none of its frames"]
+        "episode 1: meta/episodes names data file data/chunk-000/file-000.parquet, which holds none of its frames"
+    ]
 
 
 def test_messages_name_episode_frame_and_file(lerobot_base, tmp_path):
@@ -245,11 +299,20 @@ def test_json_output_shape(lerobot_base, tmp_path, capsys):
     assert efm(["inspect", "validate", str(root), "--json"]) == 1
     doc = json.loads(capsys.readouterr().out)
     assert doc["dataset"] == str(root) and doc["fail_on"] == "error" and doc["tolerance_s"] == 1e-4
-    assert "timestamps (monotonic, on the fps grid)" in doc["checks"] and "efm sidecar (meta/efm/)" in doc["checks"]
+    assert (
+        "timestamps (monotonic, on the fps grid)" in doc["checks"]
+        and "efm sidecar (meta/efm/)" in doc["checks"]
+    )
     assert doc["summary"] == {"errors": 1, "warnings": 1, "ok": False, "failed": True}
-    assert [(f["code"], f["severity"]) for f in doc["findings"]] == [("EFM-SC005", "warning"), ("EFM-NF001", "error")]
+    assert [(f["code"], f["severity"]) for f in doc["findings"]] == [
+        ("EFM-SC005", "warning"),
+        ("EFM-NF001", "error"),
+    ]
     assert set(doc["findings"][1]) == {"code", "severity", "check", "message"}
-    assert doc["findings"][1]["message"] == "feature 'action': 1 non-finite value(s); first in episode 1 frame 3 (dim 1)"
+    assert (
+        doc["findings"][1]["message"]
+        == "feature 'action': 1 non-finite value(s); first in episode 1 frame 3 (dim 1)"
+    )
     assert efm(["inspect", "validate", str(root), "--json", "--fail-on", "warning"]) == 1
     edit_data(root, lambda d: set_at(d, 23, "action", np.array([0.0, 0.0], np.float32)))
     edit_data(root, lambda d: d.drop(columns="extra", inplace=True))
@@ -283,7 +346,9 @@ os._exit(1)  # killed before finalize()
 
 def test_dataset_left_by_a_crash_is_an_error_not_a_traceback(tmp_path, capsys):
     root = tmp_path / "crashed"
-    proc = subprocess.run([sys.executable, "-c", CRASH, str(root)], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", CRASH, str(root)], capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 1, proc.stderr
     # LeRobot 0.6.1 keeps the data file's footer and the episode metadata (buffered, 10 episodes) until finalize()
     assert codes(root) == ["EFM-LY003", "EFM-LY004"]
@@ -309,23 +374,45 @@ def garbage(path):
 BROKEN_SIDECAR = {
     "EFM-SD001": (lambda r: (r / "meta/efm/subsets.json").unlink(), ["EFM-SD001"]),
     "EFM-SD002": (lambda r: garbage(r / "meta/efm/episodes.parquet"), ["EFM-SD002"]),
-    "EFM-SD003 missing": (lambda r: edit_sidecar(r, "episodes.parquet", lambda d: d[d["episode_index"] != 1]),
-                          ["EFM-SD003"]),
-    "EFM-SD003 extra": (lambda r: edit_sidecar(r, "episodes.parquet", lambda d: pd.concat(
-        [d, d.tail(1).assign(episode_index=3)])), ["EFM-SD003"]),
-    "EFM-SD004": (lambda r: edit_sidecar(r, "episodes.parquet", lambda d: d.assign(length=d["length"] + 1)),
-                  ["EFM-SD004"]),
-    "EFM-SD005": (lambda r: edit_json(r, "meta/efm/subsets.json", lambda s: s["1_demo"]["episodes"].update(push=[9])),
-                  ["EFM-SD005"]),
-    "EFM-SD006": (lambda r: edit_json(r, "meta/efm/subsets.json", lambda s: s["1_demo"]["episodes"].update(push=[0])),
-                  ["EFM-SD006"]),
-    "EFM-SD007 episode": (lambda r: edit_sidecar(r, "segments.parquet", lambda d: d.assign(episode_index=d["episode_index"] + 1)),
-                          ["EFM-SD007"]),
-    "EFM-SD007 frames": (lambda r: edit_sidecar(r, "segments.parquet", lambda d: d.assign(end_frame=d["end_frame"] + 1)),
-                         ["EFM-SD007"]),
+    "EFM-SD003 missing": (
+        lambda r: edit_sidecar(r, "episodes.parquet", lambda d: d[d["episode_index"] != 1]),
+        ["EFM-SD003"],
+    ),
+    "EFM-SD003 extra": (
+        lambda r: edit_sidecar(
+            r, "episodes.parquet", lambda d: pd.concat([d, d.tail(1).assign(episode_index=3)])
+        ),
+        ["EFM-SD003"],
+    ),
+    "EFM-SD004": (
+        lambda r: edit_sidecar(r, "episodes.parquet", lambda d: d.assign(length=d["length"] + 1)),
+        ["EFM-SD004"],
+    ),
+    "EFM-SD005": (
+        lambda r: edit_json(r, "meta/efm/subsets.json", lambda s: s["1_demo"]["episodes"].update(push=[9])),
+        ["EFM-SD005"],
+    ),
+    "EFM-SD006": (
+        lambda r: edit_json(r, "meta/efm/subsets.json", lambda s: s["1_demo"]["episodes"].update(push=[0])),
+        ["EFM-SD006"],
+    ),
+    "EFM-SD007 episode": (
+        lambda r: edit_sidecar(
+            r, "segments.parquet", lambda d: d.assign(episode_index=d["episode_index"] + 1)
+        ),
+        ["EFM-SD007"],
+    ),
+    "EFM-SD007 frames": (
+        lambda r: edit_sidecar(r, "segments.parquet", lambda d: d.assign(end_frame=d["end_frame"] + 1)),
+        ["EFM-SD007"],
+    ),
     # the sidecar's records in another order than the data's episodes (counts and lengths can still agree)
-    "EFM-SD008": (lambda r: edit_sidecar(r, "episodes.parquet", lambda d: d.assign(fingerprint=d["fingerprint"].values[::-1])),
-                  ["EFM-SD008"]),
+    "EFM-SD008": (
+        lambda r: edit_sidecar(
+            r, "episodes.parquet", lambda d: d.assign(fingerprint=d["fingerprint"].values[::-1])
+        ),
+        ["EFM-SD008"],
+    ),
 }
 
 
@@ -353,7 +440,9 @@ def test_dataset_edited_without_its_sidecar_is_stale(efm_base, tmp_path):
     edit_json(root, "meta/info.json", lambda i: i.update(total_episodes=2, total_frames=13))
     fs = [f for f in findings(validate(root)) if f.check == "efm sidecar (meta/efm/)"]
     assert {f.code for f in fs} == {"EFM-SD003", "EFM-SD005", "EFM-SD007"}
-    assert "meta/efm/episodes.parquet lists episodes [2] that the dataset does not have" in [f.message for f in fs]
+    assert "meta/efm/episodes.parquet lists episodes [2] that the dataset does not have" in [
+        f.message for f in fs
+    ]
 
 
 def _set_row(column, row, value):
@@ -361,12 +450,15 @@ def _set_row(column, row, value):
         d[column] = d[column].astype(object)
         d.loc[d["episode_index"] == row, column] = value
         return d
+
     return lambda r: edit_sidecar(r, "episodes.parquet", fn)
 
 
 BROKEN_PROVENANCE = {
-    "EFM-PV001 columns": (lambda r: edit_sidecar(r, "episodes.parquet", lambda d: d.drop(columns=["source_file"])),
-                          ["EFM-PV001"]),
+    "EFM-PV001 columns": (
+        lambda r: edit_sidecar(r, "episodes.parquet", lambda d: d.drop(columns=["source_file"])),
+        ["EFM-PV001"],
+    ),
     "EFM-PV001 one episode": (_set_row("source_record", 1, None), ["EFM-PV001"]),
     "EFM-PV001 bad json": (_set_row("fidelity_max_abs_err", 2, "not json"), ["EFM-PV001"]),
     "EFM-PV002 frame count": (_set_row("fidelity_frames_source", 1, 9), ["EFM-PV002"]),
@@ -396,7 +488,9 @@ def test_info_summarises_provenance_and_fidelity(efm_base, lerobot_base, capsys)
     from pipelines.inspect.summary import dataset_info
 
     prov = dataset_info(efm_base)["provenance"]
-    assert prov["episodes"] == prov["with_provenance"] == prov["with_fidelity"] == 3 and prov["units"] == ["row"]
+    assert prov["episodes"] == prov["with_provenance"] == prov["with_fidelity"] == 3 and prov["units"] == [
+        "row"
+    ]
     assert prov["frame_count_mismatches"] == 0 and prov["worst_ts_drift_s"] < 1e-6  # float32 timestamps
     assert prov["worst_source_ts_drift_s"] is None
     assert prov["max_abs_err"] == {"action": 0.0, "observation.state": 0.0}
@@ -434,9 +528,17 @@ def test_every_code_is_documented_and_tested():
     table = dict(re.findall(r"^\| (EFM-[A-Z]{2}\d{3}) \| (error|warning)\s*\|", v.__doc__, re.M))
     here = Path(v.__file__)
     src = here.read_text().replace(v.__doc__, "") + "".join(
-        here.with_name(n).read_text() for n in ("findings.py", "integrity.py", "sidecar_checks.py",
-                                                "provenance_checks.py"))
+        here.with_name(n).read_text()
+        for n in ("findings.py", "integrity.py", "sidecar_checks.py", "provenance_checks.py")
+    )
     assert set(re.findall(r'"(EFM-[A-Z]{2}\d{3})"', src)) == set(table)
-    assert set(re.findall(r'warn\(out, "(EFM-[A-Z]{2}\d{3})"', src)) == {c for c, s in table.items() if s == "warning"}
-    tested = set(re.findall(r"EFM-[A-Z]{2}\d{3}", Path(__file__).read_text() + Path(__file__).with_name("test_inspect.py").read_text()))
+    assert set(re.findall(r'warn\(out, "(EFM-[A-Z]{2}\d{3})"', src)) == {
+        c for c, s in table.items() if s == "warning"
+    }
+    tested = set(
+        re.findall(
+            r"EFM-[A-Z]{2}\d{3}",
+            Path(__file__).read_text() + Path(__file__).with_name("test_inspect.py").read_text(),
+        )
+    )
     assert set(table) <= tested, sorted(set(table) - tested)

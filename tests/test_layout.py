@@ -29,13 +29,28 @@ def test_cli_help_on_every_subcommand():
     from pipelines.cli import build_parser
 
     parser = build_parser()
-    for argv in (["--help"], ["stage", "--help"], ["ingest", "--help"], ["ingest", "d4rl", "--help"],
-                 ["ingest", "minari", "--help"], ["ingest", "mcap", "--help"], ["ingest", "youcook2", "--help"], ["ingest", "ssv2", "--help"],
-                 ["ingest", "chess-openings", "--help"], ["inspect", "--help"],
-                 ["inspect", "info", "--help"], ["inspect", "validate", "--help"], ["inspect", "show", "--help"],
-                 ["inspect", "stats", "--help"], ["inspect", "view", "--help"], ["export", "--help"],
-                 ["dataset", "--help"], ["dataset", "split", "--help"], ["dataset", "merge", "--help"],
-                 ["dataset", "delete-episodes", "--help"]):
+    for argv in (
+        ["--help"],
+        ["stage", "--help"],
+        ["ingest", "--help"],
+        ["ingest", "d4rl", "--help"],
+        ["ingest", "minari", "--help"],
+        ["ingest", "mcap", "--help"],
+        ["ingest", "youcook2", "--help"],
+        ["ingest", "ssv2", "--help"],
+        ["ingest", "chess-openings", "--help"],
+        ["inspect", "--help"],
+        ["inspect", "info", "--help"],
+        ["inspect", "validate", "--help"],
+        ["inspect", "show", "--help"],
+        ["inspect", "stats", "--help"],
+        ["inspect", "view", "--help"],
+        ["export", "--help"],
+        ["dataset", "--help"],
+        ["dataset", "split", "--help"],
+        ["dataset", "merge", "--help"],
+        ["dataset", "delete-episodes", "--help"],
+    ):
         try:
             parser.parse_args(argv)
         except SystemExit as e:
@@ -49,6 +64,7 @@ def test_dvc_telemetry_off():
 
 # ---- the plan of the house (static import graph, tests/import_graph.py) ----
 
+
 def _graph():
     from import_graph import import_graph
 
@@ -56,8 +72,11 @@ def _graph():
 
 
 def test_models_never_import_pipelines():
-    bad = {m: sorted(d for d in deps if d.startswith("pipelines")) for m, deps in _graph().items()
-           if m.startswith("models")}
+    bad = {
+        m: sorted(d for d in deps if d.startswith("pipelines"))
+        for m, deps in _graph().items()
+        if m.startswith("models")
+    }
     assert not {m: d for m, d in bad.items() if d}, bad
 
 
@@ -72,8 +91,11 @@ def test_only_the_cli_imports_stage_modules():
     from import_graph import imports_of, project_modules
 
     graph = _graph()
-    importers = {m: sorted(d for d in deps if d.startswith("pipelines.stages")) for m, deps in graph.items()
-                 if m != "pipelines.cli"}
+    importers = {
+        m: sorted(d for d in deps if d.startswith("pipelines.stages"))
+        for m, deps in graph.items()
+        if m != "pipelines.cli"
+    }
     assert not {m: d for m, d in importers.items() if d}, importers
     modules = project_modules()
     allowed: set[str] = set()
@@ -103,6 +125,7 @@ def test_one_stage_module_per_dvc_stage_each_with_run():
 
 def test_stages_do_not_import_each_other_and_arrows_run_one_way():
     """cli -> stages -> {evaluation, report, ingest, inspect} -> data -> config, job_pool -> models."""
+
     def floor(m: str) -> int:
         if m.startswith("models"):
             return 0
@@ -114,8 +137,12 @@ def test_stages_do_not_import_each_other_and_arrows_run_one_way():
             return 4
         return 5 if m == "pipelines.cli" else 3
 
-    up = [(m, d) for m, deps in _graph().items() for d in deps if floor(d) > floor(m)
-          or (floor(m) == floor(d) == 4)]
+    up = [
+        (m, d)
+        for m, deps in _graph().items()
+        for d in deps
+        if floor(d) > floor(m) or (floor(m) == floor(d) == 4)
+    ]
     assert not up, up
 
 

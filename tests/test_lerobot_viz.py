@@ -13,8 +13,9 @@ import pytest
 
 from pipelines.cli import main as efm
 
-needs_rerun = pytest.mark.skipif(importlib.util.find_spec("rerun") is None,
-                                 reason="rerun-sdk is not installed (pip install -e '.[viz]')")
+needs_rerun = pytest.mark.skipif(
+    importlib.util.find_spec("rerun") is None, reason="rerun-sdk is not installed (pip install -e '.[viz]')"
+)
 
 
 @pytest.fixture(scope="module")
@@ -23,15 +24,23 @@ def demos(tmp_path_factory):
     from pipelines.data.lerobot_writer import EpisodeWriter, vector_feature, video_feature
 
     root = tmp_path_factory.mktemp("efm") / "demos"
-    feats = {"observation.state": vector_feature(3, ["x", "y", "z"]), "action": vector_feature(2),
-             "observation.images.cam": video_feature(32, 32)}
+    feats = {
+        "observation.state": vector_feature(3, ["x", "y", "z"]),
+        "action": vector_feature(2),
+        "observation.images.cam": video_feature(32, 32),
+    }
     rng = np.random.default_rng(0)
     with EpisodeWriter(root, 10, feats, card={"source": "test"}) as w:
         for e, n in enumerate([6, 9]):
-            w.add_episode({"observation.state": rng.normal(size=(n, 3)).astype(np.float32),
-                           "action": rng.normal(size=(n, 2)).astype(np.float32),
-                           "observation.images.cam": rng.integers(0, 255, (n, 32, 32, 3), dtype=np.uint8)},
-                          "reach", f"ep{e}")
+            w.add_episode(
+                {
+                    "observation.state": rng.normal(size=(n, 3)).astype(np.float32),
+                    "action": rng.normal(size=(n, 2)).astype(np.float32),
+                    "observation.images.cam": rng.integers(0, 255, (n, 32, 32, 3), dtype=np.uint8),
+                },
+                "reach",
+                f"ep{e}",
+            )
     return root
 
 
@@ -48,9 +57,27 @@ def assert_recording(rrd: Path):
 def test_lerobot_dataset_viz_saves_an_efm_episode(demos, tmp_path):
     viz = Path(sys.executable).with_name("lerobot-dataset-viz")
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
-    proc = subprocess.run([str(viz), "--repo-id", "efm/demos", "--root", str(demos), "--episode-index", "1",
-                           "--save", "1", "--output-dir", str(tmp_path), "--num-workers", "0"],
-                          capture_output=True, text=True, timeout=600, env=env)
+    proc = subprocess.run(
+        [
+            str(viz),
+            "--repo-id",
+            "efm/demos",
+            "--root",
+            str(demos),
+            "--episode-index",
+            "1",
+            "--save",
+            "1",
+            "--output-dir",
+            str(tmp_path),
+            "--num-workers",
+            "0",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert_recording(tmp_path / "efm_demos_episode_1.rrd")
 
@@ -65,6 +92,8 @@ def test_efm_inspect_view_writes_a_recording(demos, tmp_path, capsys):
 
 def test_efm_inspect_view_without_rerun_names_the_extra(demos, monkeypatch, capsys):
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "rerun" else real(name, *a))
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "rerun" else real(name, *a)
+    )
     assert efm(["inspect", "view", str(demos)]) == 2
     assert ".[viz]" in capsys.readouterr().err

@@ -16,7 +16,9 @@ def ridge_path(X, Y, Xq, alphas):
     sd = np.where(sd > 1e-8, sd, 1.0)
     U, s, Vt = np.linalg.svd((X - mu) / sd, full_matrices=False)
     UtY = U.T @ (Y - Y.mean(0))
-    return np.stack([((Xq - mu) / sd) @ Vt.T @ ((s / (s * s + a))[:, None] * UtY) + Y.mean(0) for a in alphas])
+    return np.stack(
+        [((Xq - mu) / sd) @ Vt.T @ ((s / (s * s + a))[:, None] * UtY) + Y.mean(0) for a in alphas]
+    )
 
 
 def test_grouped_ridge_equals_the_normal_equations_on_every_training_set():
@@ -33,12 +35,17 @@ def test_grouped_ridge_equals_the_normal_equations_on_every_training_set():
             W = np.linalg.solve(Xs.T @ Xs + alpha * np.eye(6), Xs.T @ (Y[train] - Y[train].mean(0)))
             want = ((X[query] - mu) / sd) @ W + Y[train].mean(0)
             np.testing.assert_allclose(ridge.predict(train, Y, query, [alpha])[0], want, rtol=1e-8, atol=1e-9)
-            np.testing.assert_allclose(ridge_path(Xt, Y[train], X[query], [alpha])[0], want, rtol=1e-8, atol=1e-9)
+            np.testing.assert_allclose(
+                ridge_path(Xt, Y[train], X[query], [alpha])[0], want, rtol=1e-8, atol=1e-9
+            )
     # a vanishing penalty is ordinary least squares with an intercept
     A = np.c_[X[outer != 0], np.ones(40)]
     coef = np.linalg.lstsq(A, Y[outer != 0], rcond=None)[0]
-    np.testing.assert_allclose(ridge.predict(outer != 0, Y, outer == 0, [1e-10])[0],
-                               np.c_[X[outer == 0], np.ones(20)] @ coef, atol=1e-6)
+    np.testing.assert_allclose(
+        ridge.predict(outer != 0, Y, outer == 0, [1e-10])[0],
+        np.c_[X[outer == 0], np.ones(20)] @ coef,
+        atol=1e-6,
+    )
     with pytest.raises(ValueError, match="whole atoms"):
         ridge.predict(np.arange(60) < 7, Y, outer == 0, [1.0])
 
@@ -74,12 +81,12 @@ def test_out_of_fold_predictions_never_see_their_own_episode():
     """An episode-identity feature predicts a per-episode offset perfectly in sample, not out of fold."""
     rng, episode, stratum, rank, _ = _episodes()
     n_eps = episode.max() + 1
-    X = np.eye(n_eps)[episode]                          # one-hot episode id
-    Y = rng.normal(size=(n_eps, 1))[episode]            # a constant per episode
+    X = np.eye(n_eps)[episode]  # one-hot episode id
+    Y = rng.normal(size=(n_eps, 1))[episode]  # a constant per episode
     in_sample = ridge_path(X, Y, X, [1e-6])[0]
     assert r2_score(Y, in_sample) > 0.999
     oof, _ = grouped_ridge_oof(X, Y, rank, rank, [1e-6, 1.0])
-    assert r2_score(Y, oof) < 0.0                       # nothing learned carries over to unseen episodes
+    assert r2_score(Y, oof) < 0.0  # nothing learned carries over to unseen episodes
 
 
 def test_paired_bootstrap():
@@ -88,11 +95,11 @@ def test_paired_bootstrap():
     good = Y + 0.3 * rng.normal(size=Y.shape)
     bad = Y + 1.0 * rng.normal(size=Y.shape)
     boot = episode_bootstrap({"good": good, "bad": bad, "same": good.copy()}, Y, episode, stratum, 300, 0)
-    assert np.array_equal(boot["good"], boot["same"])            # the same resamples for every method
+    assert np.array_equal(boot["good"], boot["same"])  # the same resamples for every method
     d = interval(boot["good"] - boot["bad"], r2_score(Y, good) - r2_score(Y, bad))
     assert d["ci95_low"] > 0 and d["ci95_low"] <= d["mean"] <= d["ci95_high"]
     again = episode_bootstrap({"good": good}, Y, episode, stratum, 300, 0)
-    assert np.array_equal(again["good"], boot["good"])           # seeded
+    assert np.array_equal(again["good"], boot["good"])  # seeded
 
 
 def test_folds_hold_out_one_demonstration_of_every_task():

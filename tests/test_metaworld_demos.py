@@ -1,6 +1,5 @@
 """The Metaworld demonstration stage: real scripted-expert rollouts written through LeRobot."""
 
-
 import numpy as np
 import pytest
 
@@ -35,7 +34,9 @@ def test_dataset_contents(smoke_demos, smoke_cfg, read_lerobot, provenance_ok):
             assert data[f"observation.images.{cam}"][ep_idx == e].mean() > 0.1, (e, cam)
     side = provenance_ok(root, "step")
     assert side["source_file"].tolist() == [f"metaworld/{t}" for t in meta["task"]]
-    assert side["source_record"].tolist() == [f"env_seed {smoke_cfg['env_seed']}, placement {p}" for p in meta["placement"]]
+    assert side["source_record"].tolist() == [
+        f"env_seed {smoke_cfg['env_seed']}, placement {p}" for p in meta["placement"]
+    ]
     assert all(c.ok for c in validate(root)), [c.problems for c in validate(root)]
 
 
@@ -44,7 +45,9 @@ def test_images_upright_and_match_simulator(smoke_demos, smoke_cfg):
     root, _ = smoke_demos
     meta = read_efm_episodes(root)
     row = meta.iloc[0]
-    env = MetaworldEnv(row["task"], int(row["env_seed"]), smoke_cfg["cameras"], tuple(smoke_cfg["image_size"]))
+    env = MetaworldEnv(
+        row["task"], int(row["env_seed"]), smoke_cfg["cameras"], tuple(smoke_cfg["image_size"])
+    )
     env.reset(int(row["placement"]))
     rendered = env.render()
     env.close()
@@ -86,7 +89,9 @@ def test_subsets_nested_disjoint_and_seeded(smoke_demos, smoke_cfg):
         assert len(one) == 1 and len(three) == 3 and one[0] in three
         assert not set(three) & set(held)
         assert all(meta.loc[e, "task"] == task for e in three + held)
-    assert load_subset(root, "3_demos", tasks=["reach-v3"]) == sorted(subsets["3_demos"]["episodes"]["reach-v3"])
+    assert load_subset(root, "3_demos", tasks=["reach-v3"]) == sorted(
+        subsets["3_demos"]["episodes"]["reach-v3"]
+    )
     with pytest.raises(KeyError, match="available"):
         load_subset(root, "5_demos")
 
@@ -95,8 +100,14 @@ def test_failed_expert_episodes_are_dropped_and_counted(tmp_path, smoke_cfg):
     from pipelines.evaluation.expert_demos import record_dataset as run
 
     # 20 steps are too few for the drawer-open expert: every episode fails and is dropped.
-    cfg = {**smoke_cfg, "tasks": ["reach-v3", "drawer-open-v3"], "episodes_per_task": 2, "max_steps": 20,
-           "cameras": ["corner"], "subsets": {"seed": 0, "demos": [1]}}
+    cfg = {
+        **smoke_cfg,
+        "tasks": ["reach-v3", "drawer-open-v3"],
+        "episodes_per_task": 2,
+        "max_steps": 20,
+        "cameras": ["corner"],
+        "subsets": {"seed": 0, "demos": [1]},
+    }
     with pytest.raises(ValueError, match="drawer-open-v3: 0 usable episodes"):
         run(cfg, tmp_path / "out")
     assert not (tmp_path / "out").exists() and not list(tmp_path.iterdir())

@@ -11,8 +11,17 @@ import pytest
 from pipelines.data import procedural_scenes as scenes
 from pipelines.stages.procedural_corpus import ACTIONS, RECIPES, check_config, food_colour, recipe_book, run
 
-CFG = dict(seed=0, n_videos=4, n_recipes=2, fps=10, frames_per_video=[30, 40], image_size=[48, 64],
-           validation_fraction=0.2, crf=23, profile="smoke")
+CFG = dict(
+    seed=0,
+    n_videos=4,
+    n_recipes=2,
+    fps=10,
+    frames_per_video=[30, 40],
+    image_size=[48, 64],
+    validation_fraction=0.2,
+    crf=23,
+    profile="smoke",
+)
 
 
 def decode(path) -> tuple[np.ndarray, av.VideoStream]:
@@ -24,14 +33,14 @@ def decode(path) -> tuple[np.ndarray, av.VideoStream]:
 
 @pytest.fixture(scope="module")
 def corpora(tmp_path_factory):
-    """The tiny corpus generated twice: in this process, and with two spawned workers while other
-    processes load the cores (as on a busy CI machine)."""
-    from test_byte_stable import cpu_load
+    """The tiny corpus generated twice: in this process, and in a fresh process with two spawned workers
+    while other processes load the cores (as on a busy CI machine)."""
+    from test_byte_stable import cpu_load, run_fresh
 
     root = tmp_path_factory.mktemp("proc")
     one = run(CFG | {"workers": 1}, root / "one")
     with cpu_load():
-        two = run(CFG | {"workers": 2}, root / "two")
+        two = run_fresh("pipelines.stages.procedural_corpus.run", CFG | {"workers": 2}, root / "two")
     return root / "one", root / "two", one, two
 
 
@@ -51,7 +60,14 @@ def test_youcook2_schema(corpora):
     assert sorted(db) == [f"proc_{i:06d}" for i in range(4)]
     names = {name for name, _ in recipe_book(2)}
     for vid, e in db.items():
-        assert list(e) == ["duration", "subset", "recipe_type", "video_url", "annotations", "low_level_annotations"]
+        assert list(e) == [
+            "duration",
+            "subset",
+            "recipe_type",
+            "video_url",
+            "annotations",
+            "low_level_annotations",
+        ]
         assert e["subset"] in ("training", "validation") and e["recipe_type"] in names
         assert e["video_url"] == f"generated://{vid}"
         assert 30 <= round(e["duration"] * CFG["fps"]) <= 40
@@ -66,11 +82,17 @@ def test_youcook2_schema(corpora):
             last_end = end
             parts = [p for p in low if start <= p["segment"][0] < end]
             assert 1 <= len(parts) <= 3
-            assert parts[0]["segment"][0] == start and parts[-1]["segment"][1] == end  # primitives tile the step
+            assert (
+                parts[0]["segment"][0] == start and parts[-1]["segment"][1] == end
+            )  # primitives tile the step
             assert all(p["segment"][1] == q["segment"][0] for p, q in zip(parts, parts[1:], strict=False))
-            assert all(p["segment"][0] < p["segment"][1] and p["motion"] in scenes.PRIMITIVES and p["sentence"]
-                       for p in parts)
-        assert sum(1 for p in low for a in high if a["segment"][0] <= p["segment"][0] < a["segment"][1]) == len(low)
+            assert all(
+                p["segment"][0] < p["segment"][1] and p["motion"] in scenes.PRIMITIVES and p["sentence"]
+                for p in parts
+            )
+        assert sum(
+            1 for p in low for a in high if a["segment"][0] <= p["segment"][0] < a["segment"][1]
+        ) == len(low)
     subsets = [e["subset"] for e in db.values()]
     assert subsets.count("validation") == 2  # one of each recipe's two videos
     assert summary["n_frames"] == sum(round(e["duration"] * CFG["fps"]) for e in db.values())
@@ -108,10 +130,16 @@ def test_replaces_output_whole_and_refuses_foreign_folders(tmp_path):
         run(cfg, foreign)
 
 
-@pytest.mark.parametrize("change, key", [
-    ({"image_size": [47, 64]}, "image_size"), ({"frames_per_video": [40, 30]}, "frames_per_video"),
-    ({"n_recipes": 0}, "n_recipes"), ({"validation_fraction": 1.5}, "validation_fraction"), ({"fps": "10"}, "fps"),
-])
+@pytest.mark.parametrize(
+    "change, key",
+    [
+        ({"image_size": [47, 64]}, "image_size"),
+        ({"frames_per_video": [40, 30]}, "frames_per_video"),
+        ({"n_recipes": 0}, "n_recipes"),
+        ({"validation_fraction": 1.5}, "validation_fraction"),
+        ({"fps": "10"}, "fps"),
+    ],
+)
 def test_bad_config_names_the_key(change, key):
     with pytest.raises(ValueError, match=key):
         check_config(CFG | change)
@@ -140,14 +168,22 @@ def test_primitives_have_distinct_dynamics():
     sc["cam"].update(th_amp=0.0, s_amp=0.0, sh_amp=np.zeros(2))
     sc["light"]["amp"] = 0.0
     prims = ["chop", "stir", "pour", "whisk", "spread"]
-    plan = [dict(prim=p, obj="board" if p in ("chop", "spread") else "bowl", food="soup", f0=40 * k, f1=40 * k + 40)
-            for k, p in enumerate(prims)]
-    frames = np.stack(list(scenes.render(sc, plan, 200, 10, {"soup": food_colour("soup")}, rng))).astype(float)
+    plan = [
+        dict(
+            prim=p, obj="board" if p in ("chop", "spread") else "bowl", food="soup", f0=40 * k, f1=40 * k + 40
+        )
+        for k, p in enumerate(prims)
+    ]
+    frames = np.stack(list(scenes.render(sc, plan, 200, 10, {"soup": food_colour("soup")}, rng))).astype(
+        float
+    )
     tips = scenes.trajectory(sc, plan, 200, 10, np.random.default_rng(1))[0]
     motion, change = {}, {}
     for k, p in enumerate(prims):
-        motion[p] = np.abs(np.diff(tips[40 * k + 5: 40 * k + 40], axis=0)).mean(0)  # mean |dx|, |dy| per frame
-        change[p] = np.abs(np.diff(frames[40 * k + 5: 40 * k + 40], axis=0)).mean()
+        motion[p] = np.abs(np.diff(tips[40 * k + 5 : 40 * k + 40], axis=0)).mean(
+            0
+        )  # mean |dx|, |dy| per frame
+        change[p] = np.abs(np.diff(frames[40 * k + 5 : 40 * k + 40], axis=0)).mean()
     assert motion["chop"][1] > 3 * motion["chop"][0]
     assert motion["spread"][0] > 3 * motion["spread"][1]
     assert 0.33 < motion["stir"][1] / motion["stir"][0] < 3

@@ -73,7 +73,9 @@ def _mp4(path: Path, n: int = 4) -> None:
         s = out.add_stream("libx264", rate=10)
         s.width, s.height, s.pix_fmt = 32, 32, "yuv420p"
         for i in range(n):
-            for p in s.encode(av.VideoFrame.from_ndarray(np.full((32, 32, 3), 40 * i, np.uint8), format="rgb24")):
+            for p in s.encode(
+                av.VideoFrame.from_ndarray(np.full((32, 32, 3), 40 * i, np.uint8), format="rgb24")
+            ):
                 out.mux(p)
         for p in s.encode():
             out.mux(p)
@@ -89,21 +91,48 @@ def write_tiny_dataset(root: Path) -> None:
     (root / "meta" / "episodes" / "chunk-000").mkdir(parents=True)
     (root / "data" / "chunk-000").mkdir(parents=True)
     (root / "meta" / "efm").mkdir()
-    info = {"codebase_version": "v3.0", "fps": 10, "robot_type": None, "total_episodes": 2, "total_frames": 12,
-            "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
-            "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4",
-            "features": {key: {"dtype": "video", "shape": [32, 32, 3], "info": {"video.codec": "h264",
-                                                                                "video.width": 32, "video.height": 32}},
-                         "index": {"dtype": "int64", "shape": [1]}, "episode_index": {"dtype": "int64", "shape": [1]},
-                         "frame_index": {"dtype": "int64", "shape": [1]}, "task_index": {"dtype": "int64", "shape": [1]}}}
+    info = {
+        "codebase_version": "v3.0",
+        "fps": 10,
+        "robot_type": None,
+        "total_episodes": 2,
+        "total_frames": 12,
+        "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
+        "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4",
+        "features": {
+            key: {
+                "dtype": "video",
+                "shape": [32, 32, 3],
+                "info": {"video.codec": "h264", "video.width": 32, "video.height": 32},
+            },
+            "index": {"dtype": "int64", "shape": [1]},
+            "episode_index": {"dtype": "int64", "shape": [1]},
+            "frame_index": {"dtype": "int64", "shape": [1]},
+            "task_index": {"dtype": "int64", "shape": [1]},
+        },
+    }
     (root / "meta" / "info.json").write_text(json.dumps(info))
     pd.DataFrame({"task_index": [0, 1], "task": ["fixture task a", "fixture task b"]}).to_parquet(
-        root / "meta" / "tasks.parquet")
-    pd.DataFrame({"episode_index": [0, 1], "length": [6, 6], f"videos/{key}/chunk_index": [0, 0],
-                  f"videos/{key}/file_index": [0, 0], f"videos/{key}/from_timestamp": [0.0, 0.6],
-                  f"videos/{key}/to_timestamp": [0.6, 1.2]}).to_parquet(root / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
-    pd.DataFrame({"index": range(12), "episode_index": [0] * 6 + [1] * 6, "frame_index": list(range(6)) * 2,
-                  "task_index": [0] * 6 + [1] * 6}).to_parquet(root / "data" / "chunk-000" / "file-000.parquet")
+        root / "meta" / "tasks.parquet"
+    )
+    pd.DataFrame(
+        {
+            "episode_index": [0, 1],
+            "length": [6, 6],
+            f"videos/{key}/chunk_index": [0, 0],
+            f"videos/{key}/file_index": [0, 0],
+            f"videos/{key}/from_timestamp": [0.0, 0.6],
+            f"videos/{key}/to_timestamp": [0.6, 1.2],
+        }
+    ).to_parquet(root / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
+    pd.DataFrame(
+        {
+            "index": range(12),
+            "episode_index": [0] * 6 + [1] * 6,
+            "frame_index": list(range(6)) * 2,
+            "task_index": [0] * 6 + [1] * 6,
+        }
+    ).to_parquet(root / "data" / "chunk-000" / "file-000.parquet")
     mp4 = root / "videos" / key / "chunk-000" / "file-000.mp4"
     mp4.parent.mkdir(parents=True)
     with av.open(str(mp4), "w", format="mp4") as out:
@@ -116,7 +145,9 @@ def write_tiny_dataset(root: Path) -> None:
                 out.mux(p)
         for p in st.encode():
             out.mux(p)
-    (root / "meta" / "efm" / "card.json").write_text(json.dumps({"source": "fixture source", "generated": False}))
+    (root / "meta" / "efm" / "card.json").write_text(
+        json.dumps({"source": "fixture source", "generated": False})
+    )
 
 
 def write_fixtures(root: Path) -> None:
@@ -124,60 +155,114 @@ def write_fixtures(root: Path) -> None:
     write_tiny_dataset(root / "datasets" / "metaworld_demos")
     rep = root / "reports"
     entry = {"mean": 12.34, "std": 0.56, "n_seeds": 3}
-    sherlock = {"fixture": "test", "tw_iou": {"human_corpus": {"sherlock_with_comment": entry,
-                                                               "uniform": {"mean": 50.0, "std": 0.0, "n_seeds": 3},
-                                                               "sherlock_without_l2": {"mean": 7.77, "std": 0.0,
-                                                                                       "n_seeds": 1}},
-                                              "chess_openings": {"sherlock_with_comment": {"mean": 45.67, "std": 1.0,
-                                                                                           "n_seeds": 3}}},
-                "mof": {"human_corpus": {"uniform": {"mean": 61.5, "std": 0.1, "n_seeds": 3}}},
-                "kmeans_best_k": {"human_corpus": [8, 8, 6]}}
+    sherlock = {
+        "fixture": "test",
+        "tw_iou": {
+            "human_corpus": {
+                "sherlock_with_comment": entry,
+                "uniform": {"mean": 50.0, "std": 0.0, "n_seeds": 3},
+                "sherlock_without_l2": {"mean": 7.77, "std": 0.0, "n_seeds": 1},
+            },
+            "chess_openings": {"sherlock_with_comment": {"mean": 45.67, "std": 1.0, "n_seeds": 3}},
+        },
+        "mof": {"human_corpus": {"uniform": {"mean": 61.5, "std": 0.1, "n_seeds": 3}}},
+        "kmeans_best_k": {"human_corpus": [8, 8, 6]},
+    }
     (rep / "sherlock").mkdir(parents=True)
     (rep / "sherlock" / "metrics.json").write_text(json.dumps(sherlock))
     _png(rep / "sherlock" / "timelines_human_corpus.png")
     _png(rep / "sherlock" / "tsne_low_events_human_corpus.png", (30, 30, 200))
-    (rep / "soft_dtw_bench.json").write_text(json.dumps({"fixture": "test", "threads": [1, 2], "cpu": "fixture cpu",
-        "peers_missing": {"torchdtw": "exact DTW only"}, "b4_n50_m40_d8": {
-            "efm": {"fwd_s": 0.125, "bwd_s": 0.125, "total_s": 0.25, "peak_mb": 12.5},
-            "pysdtw": {"fwd_s": 0.25, "bwd_s": 0.25, "total_s": 0.5, "peak_mb": 25.0},
-            "speedup_vs_fastest_peer": 2.0,
-            "threads_1": {"efm": {"total_s": 0.375}, "pysdtw": {"total_s": 1.125}, "speedup_vs_fastest_peer": 3.0}}}))
-    v2s = {"fixture": "test", "dynamics_rmse": {h: {m: {"epochs_1": {"mean": 0.1234, "se": 0.0012, "n_seeds": 2}}
-                                                    for m in ("dnn", "video2skill")} for h in ("step_2", "step_5", "full")},
-           "analogy_score": {"video2skill": 0.321, "shuffled_baseline": 0.01, "measures": "fixture measure"},
-           "zero_shot_dtw": {"video2skill": {"mean": 0.4}, "measures": "fixture dtw"}}
+    (rep / "soft_dtw_bench.json").write_text(
+        json.dumps(
+            {
+                "fixture": "test",
+                "threads": [1, 2],
+                "cpu": "fixture cpu",
+                "peers_missing": {"torchdtw": "exact DTW only"},
+                "b4_n50_m40_d8": {
+                    "efm": {"fwd_s": 0.125, "bwd_s": 0.125, "total_s": 0.25, "peak_mb": 12.5},
+                    "pysdtw": {"fwd_s": 0.25, "bwd_s": 0.25, "total_s": 0.5, "peak_mb": 25.0},
+                    "speedup_vs_fastest_peer": 2.0,
+                    "threads_1": {
+                        "efm": {"total_s": 0.375},
+                        "pysdtw": {"total_s": 1.125},
+                        "speedup_vs_fastest_peer": 3.0,
+                    },
+                },
+            }
+        )
+    )
+    v2s = {
+        "fixture": "test",
+        "dynamics_rmse": {
+            h: {m: {"epochs_1": {"mean": 0.1234, "se": 0.0012, "n_seeds": 2}} for m in ("dnn", "video2skill")}
+            for h in ("step_2", "step_5", "full")
+        },
+        "analogy_score": {"video2skill": 0.321, "shuffled_baseline": 0.01, "measures": "fixture measure"},
+        "zero_shot_dtw": {"video2skill": {"mean": 0.4}, "measures": "fixture dtw"},
+    }
     (rep / "video2skill").mkdir()
     (rep / "video2skill" / "metrics.json").write_text(json.dumps(v2s))
     frames = [Image.new("RGB", (16, 16), c) for c in ((255, 0, 0), (0, 255, 0))]
     frames[0].save(rep / "video2skill" / "skill.gif", save_all=True, append_images=frames[1:], duration=100)
     _mp4(rep / "video2skill" / "videos" / "zero_shot.mp4")
-    bc = {"fixture": "test", "bc_success": {f"demos_{n}": {m: {"mean": v, "ci95_low": v - 0.1, "ci95_high": v + 0.1,
-                                                              "n_tasks": 2, "n_episodes": 20}
-                                                          for m, v in (("scratch", 0.25), ("robogpt_2to18", 0.5),
-                                                                       ("expert", 1.0))} for n in (1, 3)}}
+    bc = {
+        "fixture": "test",
+        "bc_success": {
+            f"demos_{n}": {
+                m: {"mean": v, "ci95_low": v - 0.1, "ci95_high": v + 0.1, "n_tasks": 2, "n_episodes": 20}
+                for m, v in (("scratch", 0.25), ("robogpt_2to18", 0.5), ("expert", 1.0))
+            }
+            for n in (1, 3)
+        },
+    }
     (rep / "bc_eval" / "videos").mkdir(parents=True)
     (rep / "bc_eval" / "metrics.json").write_text(json.dumps(bc))
     with open(rep / "bc_eval" / "per_task.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["demos", "method", "task", "seed", "success", "n_episodes", "mean_return"])
-        w.writerows([[1, "scratch", "reach-v3", 0, 0.3, 10, 1.0], [1, "scratch", "reach-v3", 1, 0.5, 10, 1.0],
-                     [0, "expert", "reach-v3", 0, 1.0, 10, 9.0]])
+        w.writerows(
+            [
+                [1, "scratch", "reach-v3", 0, 0.3, 10, 1.0],
+                [1, "scratch", "reach-v3", 1, 0.5, 10, 1.0],
+                [0, "expert", "reach-v3", 0, 1.0, 10, 9.0],
+            ]
+        )
     _png(rep / "bc_eval" / "success.png", (10, 150, 10))
     _mp4(rep / "bc_eval" / "videos" / "expert_reach-v3_placement_10.mp4")
     (rep / "robogpt").mkdir()
-    (rep / "robogpt" / "metrics.json").write_text(json.dumps({"robogpt": {
-        "fixture": "test", "robogpt_2to1": {"best_val_mse": 0.0321, "best_epoch": 2, "epochs": 2}}}))
+    (rep / "robogpt" / "metrics.json").write_text(
+        json.dumps(
+            {
+                "robogpt": {
+                    "fixture": "test",
+                    "robogpt_2to1": {"best_val_mse": 0.0321, "best_epoch": 2, "epochs": 2},
+                }
+            }
+        )
+    )
     (rep / "robogpt" / "curve_robogpt_2to1.csv").write_text("epoch,train_mse,val_mse\n1,0.5,0.6\n2,0.3,0.4\n")
     (rep / "eval_bench.json").write_text(json.dumps({"eval_bench": {"fixture": "test", "ratio": 0.876}}))
     (rep / "representation_probe").mkdir()
-    probe = {"probe_r2": {"random_init": {"hand_pos": {"mean": 0.5, "ci95_low": 0.4, "ci95_high": 0.6},
-                                          "action": {"mean": 0.1, "ci95_low": 0.0, "ci95_high": 0.2}},
-                          "robogpt_2to18": {"hand_pos": {"mean": 0.812, "ci95_low": 0.7, "ci95_high": 0.9},
-                                            "action": {"mean": 0.2, "ci95_low": 0.1, "ci95_high": 0.3}}},
-             "probe_r2_diff": {"robogpt_2to18_vs_random_init": {
-                 "hand_pos": {"mean": 0.312, "ci95_low": 0.2, "ci95_high": 0.4},
-                 "action": {"mean": 0.1, "ci95_low": -0.1, "ci95_high": 0.3}}},
-             "protocol": {"episodes": 36, "frames": 3000, "folds": 6, "ci": "fixture ci"}}
+    probe = {
+        "probe_r2": {
+            "random_init": {
+                "hand_pos": {"mean": 0.5, "ci95_low": 0.4, "ci95_high": 0.6},
+                "action": {"mean": 0.1, "ci95_low": 0.0, "ci95_high": 0.2},
+            },
+            "robogpt_2to18": {
+                "hand_pos": {"mean": 0.812, "ci95_low": 0.7, "ci95_high": 0.9},
+                "action": {"mean": 0.2, "ci95_low": 0.1, "ci95_high": 0.3},
+            },
+        },
+        "probe_r2_diff": {
+            "robogpt_2to18_vs_random_init": {
+                "hand_pos": {"mean": 0.312, "ci95_low": 0.2, "ci95_high": 0.4},
+                "action": {"mean": 0.1, "ci95_low": -0.1, "ci95_high": 0.3},
+            }
+        },
+        "protocol": {"episodes": 36, "frames": 3000, "folds": 6, "ci": "fixture ci"},
+    }
     (rep / "representation_probe" / "metrics.json").write_text(json.dumps(probe))
     from pipelines.run_timings import (
         write_timing,  # run times: beside the outputs, as `efm stage` writes them
@@ -217,10 +302,16 @@ def test_fixture_values_appear_in_tables(fixture_report):
     s = page.section_text
     assert "12.34 ± 0.56" in s["sherlock"] and "45.67 ± 1.00" in s["sherlock"]
     assert "7.77" in s["sherlock"] and "7.77 ±" not in s["sherlock"]  # one seed: no spread shown
-    assert "47.44 ± 1.64" in s["sherlock"] and "paper, reported (not this run)" in s["sherlock"]  # conf paper_reference
+    assert (
+        "47.44 ± 1.64" in s["sherlock"] and "paper, reported (not this run)" in s["sherlock"]
+    )  # conf paper_reference
     assert "61.50" in s["sherlock"] and "2.00×" in s["sherlock"] and "3.00×" in s["sherlock"]
     assert "0.3750" in s["sherlock"] and "12.5" in s["sherlock"] and "exact DTW only" in s["sherlock"]
-    assert "0.1234 ± 0.0012" in s["video2skill"] and "0.0511" in s["video2skill"] and "0.3210" in s["video2skill"]
+    assert (
+        "0.1234 ± 0.0012" in s["video2skill"]
+        and "0.0511" in s["video2skill"]
+        and "0.3210" in s["video2skill"]
+    )
     assert "50.0 [40.0, 60.0]" in s["robot"] and "100.0 [90.0, 110.0]" in s["robot"]
     assert "40 (n=2)" in s["robot"]  # per-task mean over training seeds
     assert "0.03210" in s["robot"] and "0.876" in s["robot"] and "VC-1" in s["robot"]
@@ -236,8 +327,12 @@ def test_dataset_card_and_contact_sheet(fixture_report):
     assert "fixture source" in s and "no (real data)" in s
     assert s.count("not run") == 3  # the three configured datasets the fixture does not write
     assert "3.5 s" in page.section_text["provenance"] and "42.0 s" in page.section_text["provenance"]
-    assert "Stage wall time of the last run: 42.0 s on" in page.section_text["robot"]  # reports/timings/bc_eval.json
-    sheet = next(a["src"] for t, a in page.attrs if t == "img" and a.get("alt") == "metaworld_demos contact sheet")
+    assert (
+        "Stage wall time of the last run: 42.0 s on" in page.section_text["robot"]
+    )  # reports/timings/bc_eval.json
+    sheet = next(
+        a["src"] for t, a in page.attrs if t == "img" and a.get("alt") == "metaworld_demos contact sheet"
+    )
     with Image.open(io.BytesIO(base64.b64decode(sheet.split(",", 1)[1]))) as im:
         assert im.size[1] == 2 * 80 + 3 * 2  # 2 episodes of 80-pixel thumbnails with 2-pixel gaps
         px = np.asarray(im.convert("L"))
@@ -275,14 +370,17 @@ def test_page_is_offline(fixture_report):
 def test_partial_and_odd_json_never_crash(cfg, tmp_path):
     rep = tmp_path / "reports"
     (rep / "sherlock").mkdir(parents=True)
-    (rep / "sherlock" / "metrics.json").write_text(json.dumps({"tw_iou": {"human_corpus": {"uniform": {"std": 1},
-                                                                                          "x": "oops"}, "c": []}}))
+    (rep / "sherlock" / "metrics.json").write_text(
+        json.dumps({"tw_iou": {"human_corpus": {"uniform": {"std": 1}, "x": "oops"}, "c": []}})
+    )
     (rep / "video2skill").mkdir()
     (rep / "video2skill" / "metrics.json").write_text("{not json")
     (rep / "bc_eval").mkdir()
     (rep / "bc_eval" / "metrics.json").write_text(json.dumps({"bc_success": {"demos_1": {"scratch": "?"}}}))
     (rep / "bc_eval" / "per_task.csv").write_text("demos,method\n1,scratch\n")
-    (rep / "soft_dtw_bench.json").write_text(json.dumps({"b1_n2_m2_d1": {"efm": {"total_s": "slow"}}, "cases": 3}))
+    (rep / "soft_dtw_bench.json").write_text(
+        json.dumps({"b1_n2_m2_d1": {"efm": {"total_s": "slow"}}, "cases": 3})
+    )
     (rep / "robogpt").mkdir()
     (rep / "robogpt" / "metrics.json").write_text(json.dumps({"robogpt": ["odd"]}))
     (rep / "eval_bench.json").write_text(json.dumps([1, 2]))
@@ -291,7 +389,9 @@ def test_partial_and_odd_json_never_crash(cfg, tmp_path):
     assert "unreadable JSON" in page.section_text["video2skill"]
     # the other odd shapes: rendered as missing, never as a value
     (rep / "sherlock" / "metrics.json").write_text(json.dumps({"tw_iou": ["a"], "mof": 3, "seconds": "x"}))
-    (rep / "video2skill" / "metrics.json").write_text(json.dumps({"dynamics_rmse": "x", "analogy_score": [1]}))
+    (rep / "video2skill" / "metrics.json").write_text(
+        json.dumps({"dynamics_rmse": "x", "analogy_score": [1]})
+    )
     (rep / "bc_eval" / "metrics.json").write_text(json.dumps({"bc_success": []}))
     text, page = _build(cfg, tmp_path)
     assert "not run" in page.section_text["robot"]
@@ -325,10 +425,16 @@ def test_compare_highlights_a_changed_value(cfg, tmp_path):
 def test_images_render_in_headless_chromium(fixture_report, tmp_path):
     script = ROOT / "scripts" / "check_report_browser.py"
     page = fixture_report[0] / "reports" / "report" / "index.html"
-    done = subprocess.run([sys.executable, str(script), str(page)], capture_output=True, text=True, timeout=180)
+    done = subprocess.run(
+        [sys.executable, str(script), str(page)], capture_output=True, text=True, timeout=180
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     assert json.loads(done.stdout.strip().splitlines()[-1])["images"] == 6
     broken = tmp_path / "broken.html"  # the check can fail: a PNG header with nothing behind it
-    broken.write_text('<!DOCTYPE html><html><body><img alt="bad" src="data:image/png;base64,iVBORw0KGgo="></body></html>')
-    done = subprocess.run([sys.executable, str(script), str(broken)], capture_output=True, text=True, timeout=180)
+    broken.write_text(
+        '<!DOCTYPE html><html><body><img alt="bad" src="data:image/png;base64,iVBORw0KGgo="></body></html>'
+    )
+    done = subprocess.run(
+        [sys.executable, str(script), str(broken)], capture_output=True, text=True, timeout=180
+    )
     assert done.returncode == 1 and "bad" in done.stdout

@@ -26,8 +26,10 @@ def _episodes(n=3, length=24, size=16, seed=0):
 
 def test_windows_hold_the_right_frames():
     # frame t of episode e is filled with the value 10 * e + t
-    eps = [np.full((12, 4, 4, 3), 10 * e, np.uint8) + np.arange(12, dtype=np.uint8)[:, None, None, None]
-           for e in range(2)]
+    eps = [
+        np.full((12, 4, 4, 3), 10 * e, np.uint8) + np.arange(12, dtype=np.uint8)[:, None, None, None]
+        for e in range(2)
+    ]
     s = WindowSampler(eps, [np.zeros(8, np.float32)] * 2, n_past=2, n_future=3)
     assert len(s.starts) == 2 * (12 - 2 - 3 + 1)
     b = s.batch(np.random.default_rng(0), 16)
@@ -62,14 +64,28 @@ def test_robogpt_learns_and_resume_equals_unbroken_run(tmp_path):
     texts = [np.ones(8, np.float32)] * 4
     cfg = RoboGPTConfig(**TINY, n_future=1)
     train, val = WindowSampler(eps[:3], texts[:3], 2, 1), WindowSampler(eps[3:], texts[3:], 2, 1)
-    args = dict(steps_per_epoch=15, batch_size=8, lr=3e-3, weight_decay=0.0, max_decoded_frames=None,
-                val_windows=8, seed=0, desc="t")
+    args = dict(
+        steps_per_epoch=15,
+        batch_size=8,
+        lr=3e-3,
+        weight_decay=0.0,
+        max_decoded_frames=None,
+        val_windows=8,
+        seed=0,
+        desc="t",
+    )
     full = train_robogpt(cfg, train, val, tmp_path / "a", RoboGPTTraining(epochs=3, **args))
-    first = train_robogpt(cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=2, **args))  # a finished run
-    resumed = train_robogpt(cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=3, **args))  # extended to 3
+    first = train_robogpt(
+        cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=2, **args)
+    )  # a finished run
+    resumed = train_robogpt(
+        cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=3, **args)
+    )  # extended to 3
     # epochs 1-2 were read back from the checkpoint, not recomputed (it keeps no run times; only the
     # epoch this call ran is timed) ...
-    assert resumed["history"][:2] == [{k: v for k, v in h.items() if k != "seconds"} for h in first["history"]]
+    assert resumed["history"][:2] == [
+        {k: v for k, v in h.items() if k != "seconds"} for h in first["history"]
+    ]
     assert "seconds" in resumed["history"][2]
     # ... and the extension equals the unbroken run (optimiser state and batches continued exactly)
     strip = [{k: v for k, v in h.items() if k != "seconds"} for h in full["history"]]
@@ -109,7 +125,7 @@ def _bc_data(n=64, size=16, seed=0):
     level = col / (size - size // 4)
     frames = np.zeros((n, size, size, 3), np.uint8)
     for i, c in enumerate(col):
-        frames[i, size // 4: size // 2, c: c + size // 4] = 255
+        frames[i, size // 4 : size // 2, c : c + size // 4] = 255
     actions = np.stack([2 * level - 1, 1 - 2 * level, level, -level], 1).astype(np.float32)
     return frames, actions
 
@@ -119,14 +135,35 @@ def test_bc_learns_from_pixels():
     stats = norm_stats(actions, 0.05)
     y = ((actions - np.asarray(stats["mean"])) / np.asarray(stats["std"])).astype(np.float32)
     policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32))
-    losses = train_bc(policy, frames, None, y, BCTraining(steps=150, batch_size=16, lr=3e-3, backbone_lr=3e-3,
-                                                          weight_decay=0.0, shift=0, aug_copies=1, seed=0))
+    losses = train_bc(
+        policy,
+        frames,
+        None,
+        y,
+        BCTraining(
+            steps=150,
+            batch_size=16,
+            lr=3e-3,
+            backbone_lr=3e-3,
+            weight_decay=0.0,
+            shift=0,
+            aug_copies=1,
+            seed=0,
+        ),
+    )
     assert np.mean(losses[-10:]) < 0.25 * np.mean(losses[:10])
 
 
 def _meta(policy, stats, camera="observation.images.corner", size=(48, 48)):
-    return {"kind": "bc", "policy": policy.config_dict(), "action_stats": stats, "proprio_stats": None,
-            "camera": camera, "source_resolution": list(size), "task": "reach-v3"}
+    return {
+        "kind": "bc",
+        "policy": policy.config_dict(),
+        "action_stats": stats,
+        "proprio_stats": None,
+        "camera": camera,
+        "source_resolution": list(size),
+        "task": "reach-v3",
+    }
 
 
 def test_bc_checkpoint_round_trip_without_pickle(tmp_path):
@@ -151,11 +188,23 @@ def test_idm_policy_uses_the_previous_frame(tmp_path):
     predictor = RoboGPT(cfg).eval()
     omega = InverseDynamics(16, 4, 0, 32)
     stats = {"mean": [0.0] * 4, "std": [1.0] * 4}
-    tensors = {**prefixed("robogpt", predictor.state_dict()), **prefixed("omega", omega.state_dict()),
-               "text": torch.ones(8)}
-    save_checkpoint(tmp_path / "idm", tensors, {"kind": "idm", "robogpt": asdict(cfg), "action_stats": stats,
-                                                "omega": dict(emb_dim=16, action_dim=4, proprio_dim=0, hidden=32),
-                                                "proprio_stats": None, "camera": "observation.images.corner"})
+    tensors = {
+        **prefixed("robogpt", predictor.state_dict()),
+        **prefixed("omega", omega.state_dict()),
+        "text": torch.ones(8),
+    }
+    save_checkpoint(
+        tmp_path / "idm",
+        tensors,
+        {
+            "kind": "idm",
+            "robogpt": asdict(cfg),
+            "action_stats": stats,
+            "omega": dict(emb_dim=16, action_dim=4, proprio_dim=0, hidden=32),
+            "proprio_stats": None,
+            "camera": "observation.images.corner",
+        },
+    )
     runner = load_policy(tmp_path / "idm")
     rng = np.random.default_rng(0)
     a, b = rng.integers(0, 255, (2, 2, 16, 16, 3), dtype=np.uint8)
@@ -174,8 +223,10 @@ def test_evaluation_is_deterministic_and_worker_count_free(tmp_path):
 
     policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32)).eval()
     save_checkpoint(tmp_path / "p", policy.state_dict(), _meta(policy, {"mean": [0.0] * 4, "std": [1.0] * 4}))
-    jobs = [EvalJob(str(tmp_path / "p"), "reach-v3", [10, 11], 12, [10], {"method": "m"}),
-            EvalJob(str(tmp_path / "p"), "reach-v3", [12], 12)]
+    jobs = [
+        EvalJob(str(tmp_path / "p"), "reach-v3", [10, 11], 12, [10], {"method": "m"}),
+        EvalJob(str(tmp_path / "p"), "reach-v3", [12], 12),
+    ]
     one = MetaworldEvaluator(0, workers=1).run(jobs)
     two = MetaworldEvaluator(0, workers=2).run(jobs)
     assert one[0]["video"].shape == (12, 48, 48, 3) and "video" not in one[1]
@@ -192,9 +243,11 @@ def test_sharded_evaluation_merges_to_the_unsharded_results(tmp_path):
 
     policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32)).eval()
     save_checkpoint(tmp_path / "p", policy.state_dict(), _meta(policy, {"mean": [0.0] * 4, "std": [1.0] * 4}))
-    jobs = [EvalJob(str(tmp_path / "p"), "reach-v3", [10, 11], 10, [10], {"method": "m"}),
-            EvalJob(str(tmp_path / "p"), "reach-v3", [12], 10),
-            EvalJob("expert:reach-v3", "reach-v3", [13, 14], 10, [], {"method": "expert"})]
+    jobs = [
+        EvalJob(str(tmp_path / "p"), "reach-v3", [10, 11], 10, [10], {"method": "m"}),
+        EvalJob(str(tmp_path / "p"), "reach-v3", [12], 10),
+        EvalJob("expert:reach-v3", "reach-v3", [13, 14], 10, [], {"method": "expert"}),
+    ]
     ev = MetaworldEvaluator(0, workers=1)
     whole = ev.run(jobs)
     shards = tmp_path / "shards"

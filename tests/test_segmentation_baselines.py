@@ -48,7 +48,11 @@ def mean_tw(b, videos):
 
 
 def valid(ends, T):
-    return ends[-1] == T and all(1 <= e <= T for e in ends) and all(a < b for a, b in zip(ends, ends[1:], strict=False))
+    return (
+        ends[-1] == T
+        and all(1 <= e <= T for e in ends)
+        and all(a < b for a, b in zip(ends, ends[1:], strict=False))
+    )
 
 
 def test_uniform_equal_parts():
@@ -70,8 +74,13 @@ def test_kmeans_recovers_separated_segments(splits):
         assert valid(e := km.predict_ends(v), v.length) and len(e) == 4
     assert mean_tw(km, test) > 0.8
     assert mean_tw(km, test) > mean_tw(UniformSegmentation(4), test)
-    tiny = EventVideo(0, np.random.default_rng(0).normal(size=(3, 16)).astype(np.float32),
-                      np.zeros((1, 384), np.float32), {0: [3]}, None)
+    tiny = EventVideo(
+        0,
+        np.random.default_rng(0).normal(size=(3, 16)).astype(np.float32),
+        np.zeros((1, 384), np.float32),
+        {0: [3]},
+        None,
+    )
     assert valid(km.predict_ends(tiny), 3)
 
 
@@ -97,7 +106,9 @@ def test_gru_baselines_learn_and_are_deterministic(cls, splits, tmp_path):
     steps, val_loss = read_curve(tmp_path / "0" / "plots/metrics/run/val_loss.tsv")
     assert steps == list(range(1, 16)) and min(val_loss) == infos[0]["best_val_loss"]
     for name in ("train_loss.tsv", "val_loss.tsv"):
-        assert (tmp_path / "0/plots/metrics/run" / name).read_bytes() == (tmp_path / "1/plots/metrics/run" / name).read_bytes()
+        assert (tmp_path / "0/plots/metrics/run" / name).read_bytes() == (
+            tmp_path / "1/plots/metrics/run" / name
+        ).read_bytes()
     preds = [[m.predict_ends(v) for v in test] for m in fits]
     assert preds[0] == preds[1]
     assert all(valid(e, v.length) for e, v in zip(preds[0], test, strict=True))

@@ -50,7 +50,9 @@ def test_dtw_alignment_path():
 
 
 def test_mof_and_labels():
-    assert mean_over_frames(np.array([0, 0, 1, 1, 1, 2]), np.array([0, 0, 0, 1, 1, 1])) == pytest.approx(4 / 6)
+    assert mean_over_frames(np.array([0, 0, 1, 1, 1, 2]), np.array([0, 0, 0, 1, 1, 1])) == pytest.approx(
+        4 / 6
+    )
     assert labels_from_ends([2, 5, 10], 10).tolist() == [0, 0, 1, 1, 1, 2, 2, 2, 2, 2]
 
 

@@ -51,8 +51,13 @@ def assert_same_dataset(a, b, read_lerobot):
         if feat == "task_index":  # a label (see above)
             continue
         for stat in sa[feat]:
-            np.testing.assert_allclose(np.asarray(sb[feat][stat], float), np.asarray(sa[feat][stat], float),
-                                       rtol=1e-5, atol=1e-6, err_msg=f"{feat}.{stat}")
+            np.testing.assert_allclose(
+                np.asarray(sb[feat][stat], float),
+                np.asarray(sa[feat][stat], float),
+                rtol=1e-5,
+                atol=1e-6,
+                err_msg=f"{feat}.{stat}",
+            )
     ea, eb = read_efm_episodes(a), read_efm_episodes(b)
     pd.testing.assert_frame_equal(ea, eb)
     if read_segments(a) is not None:
@@ -126,17 +131,29 @@ def test_cli_array_job_shards_then_merge(tmp_path, read_lerobot):
     subprocess.run([*efm, "ingest", "d4rl", str(h5), str(single)], check=True, capture_output=True)
     parts = [tmp_path / "parts" / f"shard-{k}" for k in range(3)]
     for k, p in enumerate(parts):
-        subprocess.run([*efm, "ingest", "d4rl", str(h5), str(p), "--shard", f"{k}/3"], check=True, capture_output=True)
+        subprocess.run(
+            [*efm, "ingest", "d4rl", str(h5), str(p), "--shard", f"{k}/3"], check=True, capture_output=True
+        )
     merged = tmp_path / "merged"
-    r = subprocess.run([*efm, "ingest", "merge", str(merged), *map(str, parts)], check=True, capture_output=True, text=True)
+    r = subprocess.run(
+        [*efm, "ingest", "merge", str(merged), *map(str, parts)], check=True, capture_output=True, text=True
+    )
     assert json.loads(r.stdout.strip().splitlines()[-1])["episodes"] == 5
     assert_same_dataset(single, merged, read_lerobot)
-    r = subprocess.run([*efm, "ingest", "merge", str(tmp_path / "m2"), str(parts[0]), str(tmp_path / "nope")],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [*efm, "ingest", "merge", str(tmp_path / "m2"), str(parts[0]), str(tmp_path / "nope")],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode != 0 and "nope" in r.stderr and not (tmp_path / "m2").exists()
-    r = subprocess.run([*efm, "ingest", "merge", str(tmp_path / "m3"), str(parts[2]), str(parts[0])],
-                       capture_output=True, text=True)  # shard 1 of 3 missing: refused, whatever the order
-    assert r.returncode == 2 and "[1]" in r.stderr and "missing" in r.stderr and not (tmp_path / "m3").exists()
+    r = subprocess.run(
+        [*efm, "ingest", "merge", str(tmp_path / "m3"), str(parts[2]), str(parts[0])],
+        capture_output=True,
+        text=True,
+    )  # shard 1 of 3 missing: refused, whatever the order
+    assert (
+        r.returncode == 2 and "[1]" in r.stderr and "missing" in r.stderr and not (tmp_path / "m3").exists()
+    )
 
 
 def test_more_shards_than_records(tmp_path, read_lerobot):
@@ -155,8 +172,12 @@ def test_human_corpus_stage_with_shards(youcook, tmp_path, read_lerobot):  # noq
     from pipelines.stages.human_corpus import run
 
     ann, vdir, _ = youcook
-    cfg = {**load_stage_config("human_corpus"), "n_frames": 6, "image_size": [48, 64],
-           "input": {"format": "youcook2", "annotations": str(ann), "video_dir": str(vdir)}}
+    cfg = {
+        **load_stage_config("human_corpus"),
+        "n_frames": 6,
+        "image_size": [48, 64],
+        "input": {"format": "youcook2", "annotations": str(ann), "video_dir": str(vdir)},
+    }
     run({**cfg, "shards": 1}, tmp_path / "one")
     summary = run({**cfg, "shards": 3, "workers": 1}, tmp_path / "three")
     assert summary["shards"] == 3 and summary["episodes"] == 4

@@ -23,26 +23,55 @@ def synthetic_videos(n=24, seed=0):
         k = rng.integers(3, 5)
         types = np.sort(rng.choice(6, size=k, replace=False))
         lengths = rng.integers(8, 16, size=k)
-        frames = np.concatenate([means[t] + rng.normal(size=(L, 16)) * 0.3 for t, L in zip(types, lengths, strict=True)])
+        frames = np.concatenate(
+            [means[t] + rng.normal(size=(L, 16)) * 0.3 for t, L in zip(types, lengths, strict=True)]
+        )
         words = np.concatenate([word_means[t] + rng.normal(size=(3, 8)) * 0.3 for t in types])
-        videos.append(EventVideo(i, frames.astype(np.float32), words.astype(np.float32),
-                                 {0: np.cumsum(lengths).tolist()}, None))
+        videos.append(
+            EventVideo(
+                i, frames.astype(np.float32), words.astype(np.float32), {0: np.cumsum(lengths).tolist()}, None
+            )
+        )
     return videos
 
 
-CFG = dict(frame_dim=8, word_dim=8, d_model=32, n_heads=2, n_layers=1, n_low=8, n_high=4, frames_per_event=4,
-           dropout=0.0)
+CFG = dict(
+    frame_dim=8,
+    word_dim=8,
+    d_model=32,
+    n_heads=2,
+    n_layers=1,
+    n_low=8,
+    n_high=4,
+    frames_per_event=4,
+    dropout=0.0,
+)
 
 
-@pytest.mark.parametrize("overrides", [{}, {"with_comment": False}, {"n_levels": 1}, {"n_mid": 6, "n_levels": 3},
-                                       {"single_level_decoding": True}, {"backbone": "gru"},
-                                       {"cross_decoding": False, "use_l2": False, "use_low_align": False}])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"with_comment": False},
+        {"n_levels": 1},
+        {"n_mid": 6, "n_levels": 3},
+        {"single_level_decoding": True},
+        {"backbone": "gru"},
+        {"cross_decoding": False, "use_l2": False, "use_low_align": False},
+    ],
+)
 def test_every_variant_trains_and_segments(tmp_path, overrides):
     videos = synthetic_videos()
     space = FrameSpace(videos[:16], 8)
     cfg = SherlockConfig(**{**CFG, **overrides})
-    model, hist = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path,
-                                 SherlockTraining(epochs=6, batch_size=8, lr=3e-3, seed=0))
+    model, hist = train_sherlock(
+        cfg,
+        videos[:16],
+        videos[16:20],
+        space,
+        tmp_path,
+        SherlockTraining(epochs=6, batch_size=8, lr=3e-3, seed=0),
+    )
     assert hist["train_loss"][-1] < hist["train_loss"][0]
     assert np.isfinite(hist["val_loss"]).all()
     for v in videos[20:]:
@@ -55,16 +84,24 @@ def test_finished_run_extended_to_more_epochs_equals_an_unbroken_run(tmp_path):
     videos = synthetic_videos()
     space = FrameSpace(videos[:16], 8)
     cfg = SherlockConfig(**{**CFG, "dropout": 0.1})  # dropout: the torch RNG state must be restored too
-    full, h_full = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "a", SherlockTraining(4, 8, 3e-3, 1))
-    _, h_first = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(2, 8, 3e-3, 1))
-    resumed, h_res = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(4, 8, 3e-3, 1))
+    full, h_full = train_sherlock(
+        cfg, videos[:16], videos[16:20], space, tmp_path / "a", SherlockTraining(4, 8, 3e-3, 1)
+    )
+    _, h_first = train_sherlock(
+        cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(2, 8, 3e-3, 1)
+    )
+    resumed, h_res = train_sherlock(
+        cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(4, 8, 3e-3, 1)
+    )
     meta = json.loads((tmp_path / "b" / "last" / "meta.json").read_text())
     assert meta["epoch"] == 4 and "epochs" not in meta["run_key"]  # the budget is not part of the resume key
     assert h_res == h_full and h_res["val_loss"][:2] == h_first["val_loss"]
     for (k, a), b in zip(full.state_dict().items(), resumed.state_dict().values(), strict=True):
         assert torch.equal(a, b), k
     # another run (a different learning rate) over the same folder starts clean instead of resuming
-    _, h_other = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(2, 8, 1e-3, 1))
+    _, h_other = train_sherlock(
+        cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(2, 8, 1e-3, 1)
+    )
     assert len(h_other["val_loss"]) == 2 and h_other["val_loss"] != h_full["val_loss"][:2]
 
 
@@ -72,8 +109,12 @@ def test_same_seed_same_history(tmp_path):
     videos = synthetic_videos()
     space = FrameSpace(videos[:16], 8)
     cfg = SherlockConfig(**CFG)
-    _, h1 = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "a", SherlockTraining(2, 8, 3e-3, 3))
-    _, h2 = train_sherlock(cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(2, 8, 3e-3, 3))
+    _, h1 = train_sherlock(
+        cfg, videos[:16], videos[16:20], space, tmp_path / "a", SherlockTraining(2, 8, 3e-3, 3)
+    )
+    _, h2 = train_sherlock(
+        cfg, videos[:16], videos[16:20], space, tmp_path / "b", SherlockTraining(2, 8, 3e-3, 3)
+    )
     assert h1 == h2
 
 
@@ -85,4 +126,6 @@ def test_no_nan_at_small_gamma():
     model = Sherlock(SherlockConfig(**{**CFG, "gamma": 1e-3}))
     loss, terms = model(make_batch(videos, space))
     loss.backward()
-    assert torch.isfinite(loss) and all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
+    assert torch.isfinite(loss) and all(
+        torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None
+    )

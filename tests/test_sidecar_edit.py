@@ -27,27 +27,47 @@ def demos(tmp_path_factory):
     from pipelines.data.provenance import source
 
     root = tmp_path_factory.mktemp("efm") / "demos"
-    feats = {"observation.state": vector_feature(3), "action": vector_feature(2),
-             "observation.images.cam": video_feature(32, 32)}
+    feats = {
+        "observation.state": vector_feature(3),
+        "action": vector_feature(2),
+        "observation.images.cam": video_feature(32, 32),
+    }
     rng = np.random.default_rng(0)
     with EpisodeWriter(root, 10, feats, card={"source": "test"}) as w:
         for e, task in enumerate(TASKS):
-            frames = {"observation.state": rng.normal(size=(N, 3)).astype(np.float32),
-                      "action": rng.normal(size=(N, 2)).astype(np.float32),
-                      "observation.images.cam": np.full((N, 32, 32, 3), 30 * e, np.uint8)}
-            w.add_episode(frames, task, f"ep{e}", metadata={"task": task, "origin": f"file{e}.hdf5"},
-                          provenance=source(f"file{e}.hdf5", f"episode {e}", 0, N, "row", N),
-                          segments=[{"level": 0, "start_frame": 0, "end_frame": N // 2, "sentence": f"{task} a"},
-                                    {"level": 0, "start_frame": N // 2, "end_frame": N, "sentence": f"{task} b"}])
-        w.set_subsets({"1_demo": {"seed": 0, "episodes": {"reach": [2], "push": [1]}},
-                       "held_out": {"seed": 0, "episodes": {"reach": [0], "push": [3]}}})
+            frames = {
+                "observation.state": rng.normal(size=(N, 3)).astype(np.float32),
+                "action": rng.normal(size=(N, 2)).astype(np.float32),
+                "observation.images.cam": np.full((N, 32, 32, 3), 30 * e, np.uint8),
+            }
+            w.add_episode(
+                frames,
+                task,
+                f"ep{e}",
+                metadata={"task": task, "origin": f"file{e}.hdf5"},
+                provenance=source(f"file{e}.hdf5", f"episode {e}", 0, N, "row", N),
+                segments=[
+                    {"level": 0, "start_frame": 0, "end_frame": N // 2, "sentence": f"{task} a"},
+                    {"level": 0, "start_frame": N // 2, "end_frame": N, "sentence": f"{task} b"},
+                ],
+            )
+        w.set_subsets(
+            {
+                "1_demo": {"seed": 0, "episodes": {"reach": [2], "push": [1]}},
+                "held_out": {"seed": 0, "episodes": {"reach": [0], "push": [3]}},
+            }
+        )
     return root
 
 
 def sidecar(root):
     meta = root / "meta" / "efm"
-    return (pd.read_parquet(meta / "episodes.parquet"), pd.read_parquet(meta / "segments.parquet"),
-            json.loads((meta / "subsets.json").read_text()), json.loads((meta / "card.json").read_text()))
+    return (
+        pd.read_parquet(meta / "episodes.parquet"),
+        pd.read_parquet(meta / "segments.parquet"),
+        json.loads((meta / "subsets.json").read_text()),
+        json.loads((meta / "card.json").read_text()),
+    )
 
 
 def records(root):
@@ -80,17 +100,28 @@ def test_delete_episodes_carries_the_sidecar(demos, tmp_path):
     assert eps["source_file"].tolist() == ["file0.hdf5", "file2.hdf5", "file3.hdf5"]  # provenance too
     assert seg["episode_index"].tolist() == [0, 0, 1, 1, 2, 2] and seg["sentence"].tolist()[2] == "reach a"
     # 1_demo's push episode (1) is gone: the subset keeps its reach episode (2 -> 1) and says what it lost
-    assert subsets == {"1_demo": {"seed": 0, "episodes": {"reach": [1]}},
-                       "held_out": {"seed": 0, "episodes": {"reach": [0], "push": [2]}}}
+    assert subsets == {
+        "1_demo": {"seed": 0, "episodes": {"reach": [1]}},
+        "held_out": {"seed": 0, "episodes": {"reach": [0], "push": [2]}},
+    }
     assert card["source"] == "test"
-    assert card["edits"] == [{"op": "delete_episodes", "with": "lerobot.datasets.dataset_tools.delete_episodes",
-                              "lerobot": "0.6.1", "source": "demos", "deleted": [1],
-                              "subsets": {"reduced": {"1_demo": {"push": 1}}}}]
+    assert card["edits"] == [
+        {
+            "op": "delete_episodes",
+            "with": "lerobot.datasets.dataset_tools.delete_episodes",
+            "lerobot": "0.6.1",
+            "source": "demos",
+            "deleted": [1],
+            "subsets": {"reduced": {"1_demo": {"push": 1}}},
+        }
+    ]
 
 
 def test_split_carries_the_sidecar(demos, tmp_path):
     out = tmp_path / "split"
-    assert efm(["dataset", "split", str(demos), str(out), "--splits", '{"train": [3, 0, 1], "val": [2]}']) == 0
+    assert (
+        efm(["dataset", "split", str(demos), str(out), "--splits", '{"train": [3, 0, 1], "val": [2]}']) == 0
+    )
     for name in ("train", "val"):
         assert_valid(out / name)
     assert records(out / "train") == ["ep0", "ep1", "ep3"]  # sorted, as LeRobot numbers a split
@@ -182,9 +213,26 @@ def test_lerobot_edit_dataset_cli_output_is_reported(demos, tmp_path):
 
     out = tmp_path / "deleted"
     cli = Path(sys.executable).with_name("lerobot-edit-dataset")
-    proc = subprocess.run([str(cli), "--repo_id", "efm/demos", "--root", str(demos), "--new_repo_id", "efm/deleted",
-                           "--new_root", str(out), "--operation.type", "delete_episodes",
-                           "--operation.episode_indices", "[0]"], capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [
+            str(cli),
+            "--repo_id",
+            "efm/demos",
+            "--root",
+            str(demos),
+            "--new_repo_id",
+            "efm/deleted",
+            "--new_root",
+            str(out),
+            "--operation.type",
+            "delete_episodes",
+            "--operation.episode_indices",
+            "[0]",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert codes(out, require_sidecar=True) == ["EFM-SD001"]
     assert efm(["inspect", "validate", str(out), "--require-sidecar"]) == 1

@@ -70,7 +70,7 @@ def test_unequal_lengths_in_a_batch_equal_unpadded_pairs(backend):
         vb.sum().backward()
         torch.testing.assert_close(v[b], vb[0], atol=1e-10, rtol=0)
         torch.testing.assert_close(x.grad[b, : lx[b]], xb.grad[0], atol=1e-10, rtol=0)
-        assert (x.grad[b, lx[b]:] == 0).all() and (y.grad[b, ly[b]:] == 0).all()
+        assert (x.grad[b, lx[b] :] == 0).all() and (y.grad[b, ly[b] :] == 0).all()
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -118,7 +118,9 @@ def test_divergence_zero_on_identity_and_positive_otherwise():
     rng = np.random.default_rng(5)
     x = torch.tensor(rng.normal(size=(2, 6, 3)))
     y = torch.tensor(rng.normal(size=(2, 8, 3)))
-    torch.testing.assert_close(soft_dtw_divergence(x, x), torch.zeros(2, dtype=torch.float64), atol=1e-10, rtol=0)
+    torch.testing.assert_close(
+        soft_dtw_divergence(x, x), torch.zeros(2, dtype=torch.float64), atol=1e-10, rtol=0
+    )
     assert (soft_dtw_divergence(x, y) > 0).all()
 
 
@@ -162,7 +164,11 @@ def _ref_forward(D, nx, ny, gamma, band):  # D (B, N, M) -> R (B, N+2, M+2)
                 rmin = min(r0, min(r1, r2))
                 if rmin == np.inf:
                     continue
-                s = math.exp((rmin - r0) / gamma) + math.exp((rmin - r1) / gamma) + math.exp((rmin - r2) / gamma)
+                s = (
+                    math.exp((rmin - r0) / gamma)
+                    + math.exp((rmin - r1) / gamma)
+                    + math.exp((rmin - r2) / gamma)
+                )
                 R[b, i, j] = D[b, i - 1, j - 1] + rmin - gamma * math.log(s)
     return R
 
@@ -192,7 +198,9 @@ def _ref_backward(D, R, nx, ny, gamma, band):  # -> E (B, N, M) = d sdtw / d D
                 e = 0.0
                 for di, dj in ((1, 0), (0, 1), (1, 1)):
                     if Rb[i + di, j + dj] > -np.inf:
-                        e += E[i + di, j + dj] * math.exp((Rb[i + di, j + dj] - r - Db[i + di, j + dj]) / gamma)
+                        e += E[i + di, j + dj] * math.exp(
+                            (Rb[i + di, j + dj] - r - Db[i + di, j + dj]) / gamma
+                        )
                 E[i, j] = e
         for i in range(n):
             for j in range(m):

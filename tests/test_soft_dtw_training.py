@@ -38,7 +38,9 @@ def _ref_soft_dtw(x, y, gamma=1.0, x_lengths=None, y_lengths=None, band=0.0, bac
 
 def _ref_divergence(x, y, gamma=1.0, x_lengths=None, y_lengths=None, band=0.0):
     return _ref_soft_dtw(x, y, gamma, x_lengths, y_lengths, band) - 0.5 * (
-        _ref_soft_dtw(x, x, gamma, x_lengths, x_lengths, band) + _ref_soft_dtw(y, y, gamma, y_lengths, y_lengths, band))
+        _ref_soft_dtw(x, x, gamma, x_lengths, x_lengths, band)
+        + _ref_soft_dtw(y, y, gamma, y_lengths, y_lengths, band)
+    )
 
 
 def _curve(make_model, batch, steps=4):
@@ -64,11 +66,24 @@ def _both(monkeypatch, module, make_model, batch):
 
 
 def test_sherlock_loss_curve_equals_the_reference_kernels(monkeypatch):
-    cfg = SherlockConfig(frame_dim=16, word_dim=12, d_model=16, n_heads=2, n_layers=1, n_low=8, n_high=4,
-                         frames_per_event=6, dropout=0.0)
+    cfg = SherlockConfig(
+        frame_dim=16,
+        word_dim=12,
+        d_model=16,
+        n_heads=2,
+        n_layers=1,
+        n_low=8,
+        n_high=4,
+        frames_per_event=6,
+        dropout=0.0,
+    )
     g = torch.Generator().manual_seed(0)
-    batch = {"frames": torch.randn(4, 48, 16, generator=g), "frame_len": torch.tensor([48, 40, 31, 48]),
-             "words": torch.randn(4, 10, 12, generator=g), "word_len": torch.tensor([10, 7, 10, 4])}
+    batch = {
+        "frames": torch.randn(4, 48, 16, generator=g),
+        "frame_len": torch.tensor([48, 40, 31, 48]),
+        "words": torch.randn(4, 10, 12, generator=g),
+        "word_len": torch.tensor([10, 7, 10, 4]),
+    }
     new, ref = _both(monkeypatch, sherlock_mod, lambda: Sherlock(cfg), batch)
     np.testing.assert_allclose(new, ref, rtol=1e-6)
     assert new[-1] < new[0]  # it trains
@@ -76,10 +91,14 @@ def test_sherlock_loss_curve_equals_the_reference_kernels(monkeypatch):
 
 @pytest.mark.parametrize("band", [0.0, 2.0])
 def test_video2skill_adapter_loss_curve_equals_the_reference_kernels(monkeypatch, band):
-    tiny = BackboneConfig(frame_dim=8, word_dim=12, d_model=16, n_heads=2, n_layers=1, n_events=4, frames_per_event=4)
+    tiny = BackboneConfig(
+        frame_dim=8, word_dim=12, d_model=16, n_heads=2, n_layers=1, n_events=4, frames_per_event=4
+    )
 
     def make():
-        return CyclicHomomorphism(Backbone(tiny), AdapterConfig(state_dim=6, action_dim=2, hidden=32, gamma=0.1, band=band))
+        return CyclicHomomorphism(
+            Backbone(tiny), AdapterConfig(state_dim=6, action_dim=2, hidden=32, gamma=0.1, band=band)
+        )
 
     g = torch.Generator().manual_seed(1)
     batch = {"states": torch.randn(5, 12, 6, generator=g), "actions": torch.randn(5, 11, 2, generator=g)}

@@ -33,9 +33,16 @@ def _run(tmp, epochs, patience=None, val=None, lr=0.05, calls=None, curves=None)
         with torch.no_grad():
             return {"val_loss": float(torch.nn.functional.mse_loss(model(X), Y))}
 
-    result = fit(model, opt, TrainConfig(epochs, monitor="val_loss", patience=patience, ckpt_dir=tmp, progress=False,
-                                         curves=curves),
-                 train_epoch, validate, run_key={"lr": lr})
+    result = fit(
+        model,
+        opt,
+        TrainConfig(
+            epochs, monitor="val_loss", patience=patience, ckpt_dir=tmp, progress=False, curves=curves
+        ),
+        train_epoch,
+        validate,
+        run_key={"lr": lr},
+    )
     return model, result
 
 
@@ -94,8 +101,13 @@ def test_in_memory_best_is_restored():
         return {"train_loss": loss}
 
     curve = iter([2.0, 1.0, 3.0])
-    result = fit(model, torch.optim.SGD(model.parameters(), lr=0.1), TrainConfig(3, monitor="val_loss", progress=False),
-                 train_epoch, lambda m, e: {"val_loss": next(curve)})
+    result = fit(
+        model,
+        torch.optim.SGD(model.parameters(), lr=0.1),
+        TrainConfig(3, monitor="val_loss", progress=False),
+        train_epoch,
+        lambda m, e: {"val_loss": next(curve)},
+    )
     assert result.best_epoch == 2
     for k, v in model.state_dict().items():
         assert torch.equal(v, snapshots[1][k])
@@ -120,15 +132,25 @@ def test_curves_in_dvclive_layout_byte_stable_and_resumable(tmp_path):
     _run(tmp_path / "c", 2, curves=CurveLog(tmp_path / "cc", "toy/seed_0"))
     _run(tmp_path / "c", 4, curves=CurveLog(tmp_path / "cc", "toy/seed_0"))  # resumes after epoch 2
     files = _files(tmp_path / "ca")
-    assert sorted(files) == ["plots/metrics/toy/seed_0/train_loss.tsv", "plots/metrics/toy/seed_0/val_loss.tsv"]
+    assert sorted(files) == [
+        "plots/metrics/toy/seed_0/train_loss.tsv",
+        "plots/metrics/toy/seed_0/val_loss.tsv",
+    ]
     assert files == _files(tmp_path / "cb") == _files(tmp_path / "cc")
     text = files["plots/metrics/toy/seed_0/val_loss.tsv"].decode()
     assert text.splitlines()[0] == "step\tval_loss" and len(text.splitlines()) == 5
     steps, values = read_curve(tmp_path / "ca" / "plots/metrics/toy/seed_0/val_loss.tsv")
     assert steps == [1, 2, 3, 4] and values == [h["val_loss"] for h in full.history]
     data = write_summary(tmp_path / "ca")
-    assert data == {"toy": {"seed_0": {"step": 4, "train_loss": full.history[-1]["train_loss"],
-                                       "val_loss": full.history[-1]["val_loss"]}}}
+    assert data == {
+        "toy": {
+            "seed_0": {
+                "step": 4,
+                "train_loss": full.history[-1]["train_loss"],
+                "val_loss": full.history[-1]["val_loss"],
+            }
+        }
+    }
     write_summary(tmp_path / "cb")
     assert (tmp_path / "ca" / "metrics.json").read_bytes() == (tmp_path / "cb" / "metrics.json").read_bytes()
 

@@ -20,7 +20,9 @@ from pipelines.evaluation import video2skill_eval as ev
 
 torch.set_num_threads(1)
 numba.set_num_threads(1)  # idle numba workers spin-wait and slow torch ops
-TINY = BackboneConfig(frame_dim=8, word_dim=12, d_model=16, n_heads=2, n_layers=1, n_events=4, frames_per_event=4)
+TINY = BackboneConfig(
+    frame_dim=8, word_dim=12, d_model=16, n_heads=2, n_layers=1, n_events=4, frames_per_event=4
+)
 
 
 def tiny_episodes(n=24, length=30, ds=6, da=2, seed=0):
@@ -37,7 +39,9 @@ def tiny_episodes(n=24, length=30, ds=6, da=2, seed=0):
 
 def tiny_model(seed=0):
     torch.manual_seed(seed)
-    return CyclicHomomorphism(Backbone(TINY), AdapterConfig(state_dim=6, action_dim=2, hidden=32, gamma=0.1, band=0.0))
+    return CyclicHomomorphism(
+        Backbone(TINY), AdapterConfig(state_dim=6, action_dim=2, hidden=32, gamma=0.1, band=0.0)
+    )
 
 
 def windows_split(seed=0):
@@ -67,8 +71,12 @@ def test_shapes_of_the_cycle():
 def test_backbone_pretraining_loss_is_finite_and_differentiable():
     torch.manual_seed(0)
     bb = Backbone(TINY)
-    batch = {"frames": torch.randn(2, 20, 8), "frame_len": torch.tensor([20, 14]),
-             "words": torch.randn(2, 9, 12), "word_len": torch.tensor([9, 5])}
+    batch = {
+        "frames": torch.randn(2, 20, 8),
+        "frame_len": torch.tensor([20, 14]),
+        "words": torch.randn(2, 9, 12),
+        "word_len": torch.tensor([9, 5]),
+    }
     loss, terms = bb(batch)
     loss.backward()
     assert set(terms) == {"sdtw_V", "sdtw_Z", "sdtw_W"} and torch.isfinite(loss)
@@ -100,8 +108,9 @@ def test_training_and_evaluation_are_deterministic_for_a_seed():
     def once():
         m = tiny_model(seed=1)
         train_adapters(m, ns(W.states), na(W.actions), epochs=2, seed=1, batch_size=16)
-        return ev.horizon_rmse(ev.predict_video2skill(m, ns(Wt.states), na(Wt.actions)), ns(Wt.states),
-                               {"step_2": 2, "full": 0})
+        return ev.horizon_rmse(
+            ev.predict_video2skill(m, ns(Wt.states), na(Wt.actions)), ns(Wt.states), {"step_2": 2, "full": 0}
+        )
 
     assert once() == once()
 
@@ -137,7 +146,9 @@ def test_windows_and_episode_split():
     eps = tiny_episodes(n=10, length=20)
     W = make_windows(eps, 8, 4)
     assert W.states.shape == (10 * 4, 8, 6) and W.actions.shape == (10 * 4, 7, 2)
-    assert np.array_equal(W.states[1], eps[0].states[4:12]) and np.array_equal(W.actions[1], eps[0].actions[4:11])
+    assert np.array_equal(W.states[1], eps[0].states[4:12]) and np.array_equal(
+        W.actions[1], eps[0].actions[4:11]
+    )
     tr, te = split_episodes(list(range(10)), seed=0, test_fraction=0.2)
     assert len(te) == 2 and not set(tr) & set(te) and sorted(tr + te) == list(range(10))
     assert split_episodes(list(range(10)), 0, 0.2) == (tr, te)
@@ -154,8 +165,11 @@ def test_robot_episodes_from_a_lerobot_dataset(tmp_path):
     g = np.random.default_rng(0)
     with EpisodeWriter(tmp_path / "robot", 10, feats) as w:
         for e in range(3):
-            w.add_episode({"observation.state": g.normal(size=(6 + e, 3)), "action": g.normal(size=(6 + e, 2))},
-                          f"task {e % 2}", f"ep{e}")
+            w.add_episode(
+                {"observation.state": g.normal(size=(6 + e, 3)), "action": g.normal(size=(6 + e, 2))},
+                f"task {e % 2}",
+                f"ep{e}",
+            )
     eps = load_robot_episodes(tmp_path / "robot")
     assert [len(e.states) for e in eps] == [6, 7, 8] and eps[1].task == "task 1"
     assert make_windows(eps, 6, 1).states.shape == (1 + 2 + 3, 6, 3)

@@ -14,15 +14,20 @@ from pipelines.data.lerobot_writer import (
 from pipelines.data.provenance import source
 from pipelines.data.v3_layout import V3Dataset
 
-FEATS = {"observation.state": vector_feature(3), "action": vector_feature(2),
-         "observation.images.cam": video_feature(16, 16)}
+FEATS = {
+    "observation.state": vector_feature(3),
+    "action": vector_feature(2),
+    "observation.images.cam": video_feature(16, 16),
+}
 
 
 def episode(n, seed=0):
     rng = np.random.default_rng(seed)
-    return {"observation.state": rng.normal(size=(n, 3)).astype(np.float32),
-            "action": rng.normal(size=(n, 2)).astype(np.float32),
-            "observation.images.cam": rng.integers(0, 255, (n, 16, 16, 3), dtype=np.uint8)}
+    return {
+        "observation.state": rng.normal(size=(n, 3)).astype(np.float32),
+        "action": rng.normal(size=(n, 2)).astype(np.float32),
+        "observation.images.cam": rng.integers(0, 255, (n, 16, 16, 3), dtype=np.uint8),
+    }
 
 
 def write(out, n_eps, fail_at=None):
@@ -64,11 +69,14 @@ def test_stale_partial_from_a_crash_is_removed(tmp_path):
     assert not stale.exists() and V3Dataset(tmp_path / "out").info["total_episodes"] == 1
 
 
-@pytest.mark.parametrize("bad, match", [
-    ({"action": np.full((5, 2), np.nan, np.float32)}, "action: non-finite value nan at frame 0"),
-    ({"action": np.zeros((4, 2), np.float32)}, "different numbers of frames"),
-    ({"action": np.zeros((5, 3), np.float32)}, "per-frame shape"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ({"action": np.full((5, 2), np.nan, np.float32)}, "action: non-finite value nan at frame 0"),
+        ({"action": np.zeros((4, 2), np.float32)}, "different numbers of frames"),
+        ({"action": np.zeros((5, 3), np.float32)}, "per-frame shape"),
+    ],
+)
 def test_bad_episode_is_rejected_with_record_and_key(tmp_path, bad, match):
     with pytest.raises(EpisodeError, match=match):
         with EpisodeWriter(tmp_path / "out", 10, FEATS) as w:
@@ -86,16 +94,25 @@ def test_bad_frame_mid_stream_discards_only_that_episode(tmp_path):
     def frames(n, bad_at=None):
         ep = episode(n)
         for i in range(n):
-            f = {k: v[i] for k, v in ep.items()} | {"task": "t", SOURCE_DRIFT_KEY: 0.01 * (i % 3)}  # not written
+            f = {k: v[i] for k, v in ep.items()} | {
+                "task": "t",
+                SOURCE_DRIFT_KEY: 0.01 * (i % 3),
+            }  # not written
             if i == bad_at:
                 f["action"] = np.array([np.inf, 0], np.float32)
             yield f
 
     with EpisodeWriter(tmp_path / "out", 10, FEATS) as w:
-        w.add_episode_stream(frames(6), "ep0", segments=[{"level": 0, "start_s": 0.0, "end_s": 0.6, "sentence": "a"}],
-                             provenance=source("v.mp4", "ep0", 0.0, 0.6, "s", 6))
+        w.add_episode_stream(
+            frames(6),
+            "ep0",
+            segments=[{"level": 0, "start_s": 0.0, "end_s": 0.6, "sentence": "a"}],
+            provenance=source("v.mp4", "ep0", 0.0, 0.6, "s", 6),
+        )
         with pytest.raises(EpisodeError, match="ep1: action: non-finite value at frame 3"):
-            w.add_episode_stream(frames(7, bad_at=3), "ep1", provenance=source("v.mp4", "ep1", 0.0, 0.7, "s", 7))
+            w.add_episode_stream(
+                frames(7, bad_at=3), "ep1", provenance=source("v.mp4", "ep1", 0.0, 0.7, "s", 7)
+            )
         w.add_episode_stream(frames(8), "ep2", provenance=source("v.mp4", "ep2", 0.0, 0.8, "s", 8))
     ds = V3Dataset(tmp_path / "out")
     assert ds.info["total_episodes"] == 2 and ds.info["total_frames"] == 14
@@ -117,7 +134,9 @@ def test_stream_reference_keeps_a_bounded_evenly_spaced_video_sample():
         ref.add({k: v[i] for k, v in ep.items()} | {SOURCE_DRIFT_KEY: i / 1000})
     idx = sorted(ref.samples)
     assert VIDEO_SAMPLES <= len(idx) < 2 * VIDEO_SAMPLES and idx == list(range(0, 1000, ref.stride))
-    np.testing.assert_array_equal(ref.samples[idx[-1]]["observation.images.cam"], ep["observation.images.cam"][idx[-1]])
+    np.testing.assert_array_equal(
+        ref.samples[idx[-1]]["observation.images.cam"], ep["observation.images.cam"][idx[-1]]
+    )
     assert len(ref.numeric["action"]) == 1000 and ref.source_drift == 0.999
 
 

@@ -22,10 +22,20 @@ def policy_dir(bc_checkpoints: Path, demos: int, method: str, task: str, seed: i
 def jobs_of(cfg: dict[str, Any]) -> list[dict[str, Any]]:
     """Every (demos, method, task, seed) the config asks for, the most expensive first."""
     tasks = {1: cfg["tasks_1_demo"], 3: cfg["tasks_3_demos"]}
-    jobs = [dict(demos=n, method=m, task=t, seed=s) for n in (3, 1) for m in cfg["methods"] for t in tasks[n]
-            for s in cfg["seeds"]]
+    jobs = [
+        dict(demos=n, method=m, task=t, seed=s)
+        for n in (3, 1)
+        for m in cfg["methods"]
+        for t in tasks[n]
+        for s in cfg["seeds"]
+    ]
     if cfg["idm"]["enabled"]:
-        jobs += [dict(demos=n, method=IDM_METHOD, task=t, seed=s) for n in (3, 1) if n in cfg["idm"]["demos"]
-                 for t in tasks[n] for s in cfg["seeds"]]
+        jobs += [
+            dict(demos=n, method=IDM_METHOD, task=t, seed=s)
+            for n in (3, 1)
+            if n in cfg["idm"]["demos"]
+            for t in tasks[n]
+            for s in cfg["seeds"]
+        ]
     cost = {"imagenet_finetuned": 0, "imagenet_frozen": 1}
     return sorted(jobs, key=lambda j: (cost.get(j["method"], 2), -j["demos"]))

@@ -38,7 +38,9 @@ def make_demo_subsets(episodes_by_task: Mapping[str, Iterable[int]], demos: Iter
                 "record more episodes per task"
             )
         order[task] = [eps[i] for i in rng.permutation(len(eps))]
-    subsets = {subset_name(k): {"seed": seed, "episodes": {t: o[:k] for t, o in order.items()}} for k in demos}
+    subsets = {
+        subset_name(k): {"seed": seed, "episodes": {t: o[:k] for t, o in order.items()}} for k in demos
+    }
     subsets["held_out"] = {"seed": seed, "episodes": {t: sorted(o[largest:]) for t, o in order.items()}}
     return subsets
 

@@ -1,7 +1,7 @@
 """Whole episodes of a LeRobot dataset as in-memory arrays (frames resized once), for training.
 
-    eps = load_episodes("datasets/metaworld_demos", camera="observation.images.corner", size=64,
-                        episodes=load_subset(root, "3_demos", ["drawer-open-v3"]))
+eps = load_episodes("datasets/metaworld_demos", camera="observation.images.corner", size=64,
+                    episodes=load_subset(root, "3_demos", ["drawer-open-v3"]))
 """
 
 from __future__ import annotations
@@ -19,11 +19,11 @@ from pipelines.data.v3_layout import V3Dataset
 
 @dataclass
 class EpisodeArrays:
-    index: int                    # LeRobot episode_index
-    task: str                     # the instruction sentence
-    frames: np.ndarray            # (T, S, S, 3) uint8
-    state: np.ndarray | None      # (T, D) float32, or None for video-only datasets
-    action: np.ndarray | None     # (T, A) float32
+    index: int  # LeRobot episode_index
+    task: str  # the instruction sentence
+    frames: np.ndarray  # (T, S, S, 3) uint8
+    state: np.ndarray | None  # (T, D) float32, or None for video-only datasets
+    action: np.ndarray | None  # (T, A) float32
     meta: dict = field(default_factory=dict)  # efm per-episode record (task name, placement, ...)
 
 
@@ -40,8 +40,13 @@ def default_camera(ds: V3Dataset) -> str:
     return ds.video_keys[0]
 
 
-def load_episodes(root: str | Path, camera: str | None = None, size: int = 64,
-                  episodes: list[int] | None = None, desc: str = "decoding episodes") -> list[EpisodeArrays]:
+def load_episodes(
+    root: str | Path,
+    camera: str | None = None,
+    size: int = 64,
+    episodes: list[int] | None = None,
+    desc: str = "decoding episodes",
+) -> list[EpisodeArrays]:
     """Episodes (all, or the given indices in that order) with frames decoded and resized to `size`.
 
     Raises ValueError naming the dataset and episode when the video and parquet frame counts differ."""
@@ -62,10 +67,22 @@ def load_episodes(root: str | Path, camera: str | None = None, size: int = 64,
             raise ValueError(f"{ds.root}: episode {ep} not in the dataset")
         frames = resize_frames(np.stack(list(ds.episode_frames(camera, int(ep)))), size)
         if len(frames) != len(rows):
-            raise ValueError(f"{ds.root}: episode {ep}: {len(frames)} decoded frames of {camera}, "
-                             f"{len(rows)} rows in the data parquet")
-        state = ds.column("observation.state", rows).astype(np.float32) if "observation.state" in rows else None
+            raise ValueError(
+                f"{ds.root}: episode {ep}: {len(frames)} decoded frames of {camera}, "
+                f"{len(rows)} rows in the data parquet"
+            )
+        state = (
+            ds.column("observation.state", rows).astype(np.float32) if "observation.state" in rows else None
+        )
         action = ds.column("action", rows).astype(np.float32) if "action" in rows else None
-        out.append(EpisodeArrays(int(ep), task_of[int(rows["task_index"].iloc[0])], frames, state, action,
-                                 dict(meta_of.get(int(ep), {}))))
+        out.append(
+            EpisodeArrays(
+                int(ep),
+                task_of[int(rows["task_index"].iloc[0])],
+                frames,
+                state,
+                action,
+                dict(meta_of.get(int(ep), {})),
+            )
+        )
     return out

@@ -21,8 +21,9 @@ from models.event_video import EventVideo
 from pipelines.data.lerobot_writer import read_efm_episodes, read_segments
 
 
-def load_event_videos(dataset_root: str | Path, embeddings_dir: str | Path, max_words: int = 96,
-                      frame_key: str | None = None) -> list[EventVideo]:
+def load_event_videos(
+    dataset_root: str | Path, embeddings_dir: str | Path, max_words: int = 96, frame_key: str | None = None
+) -> list[EventVideo]:
     """Every episode of the dataset as an EventVideo (frame_key: a numeric dataset feature to use
     as frame embedding instead of the image encoder's, e.g. chess `observation.board_planes`)."""
     import pandas as pd
@@ -64,11 +65,24 @@ def load_event_videos(dataset_root: str | Path, embeddings_dir: str | Path, max_
             for sentence in top["sentence"]:
                 i = sid[str(sentence)]
                 words.append(text["tokens"][i][text["mask"][i]].astype(np.float32))
-        w = np.concatenate(words)[:max_words] if words else np.zeros((1, text["tokens"].shape[-1]), np.float32)
+        w = (
+            np.concatenate(words)[:max_words]
+            if words
+            else np.zeros((1, text["tokens"].shape[-1]), np.float32)
+        )
         row = meta.loc[e].to_dict() if meta is not None and e in meta.index else {}
         label = str(row.get("recipe_type", row.get("family", row.get("task", ""))))
-        videos.append(EventVideo(e, fr, w, gt, row.get("subset"), label,
-                                 {k: v for k, v in row.items() if isinstance(v, str | int | float)}))
+        videos.append(
+            EventVideo(
+                e,
+                fr,
+                w,
+                gt,
+                row.get("subset"),
+                label,
+                {k: v for k, v in row.items() if isinstance(v, str | int | float)},
+            )
+        )
     return videos
 
 

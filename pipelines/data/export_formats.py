@@ -50,8 +50,10 @@ def _episode_arrays(ds: V3Dataset, episode: int) -> dict[str, Any]:
             out[k] = ds.column(k, rows)[:, 0]
     tasks = ds.tasks().set_index("task_index")["task"]
     out["task"] = [tasks[int(i)] for i in rows["task_index"]]
-    out["images"] = {k.removeprefix("observation.images."): np.stack(list(ds.episode_frames(k, episode)))
-                     for k in ds.video_keys}
+    out["images"] = {
+        k.removeprefix("observation.images."): np.stack(list(ds.episode_frames(k, episode)))
+        for k in ds.video_keys
+    }
     return out
 
 
@@ -65,9 +67,16 @@ def export_d4rl(dataset: str | Path, out_path: str | Path, episodes: list[int] |
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(out_path) as tmp, h5py.File(tmp, "w") as f:
-        f.create_dataset("observations", data=np.concatenate([p["observation.state"] for p in parts]).astype(np.float32))
+        f.create_dataset(
+            "observations", data=np.concatenate([p["observation.state"] for p in parts]).astype(np.float32)
+        )
         f.create_dataset("actions", data=np.concatenate([p["action"] for p in parts]).astype(np.float32))
-        f.create_dataset("rewards", data=np.concatenate([p.get("next.reward", np.zeros(len(p["action"]))) for p in parts]).astype(np.float32))
+        f.create_dataset(
+            "rewards",
+            data=np.concatenate([p.get("next.reward", np.zeros(len(p["action"]))) for p in parts]).astype(
+                np.float32
+            ),
+        )
         terminals, timeouts = [], []
         for p in parts:
             n = len(p["action"])
@@ -79,10 +88,16 @@ def export_d4rl(dataset: str | Path, out_path: str | Path, episodes: list[int] |
         f.create_dataset("terminals", data=np.concatenate(terminals))
         f.create_dataset("timeouts", data=np.concatenate(timeouts))
         if "next.success" in parts[0]:
-            f.create_dataset("infos/success", data=np.concatenate([p["next.success"] for p in parts]).astype(bool))
+            f.create_dataset(
+                "infos/success", data=np.concatenate([p["next.success"] for p in parts]).astype(bool)
+            )
         for cam in parts[0]["images"]:
-            f.create_dataset(f"images/{cam}", data=np.concatenate([p["images"][cam] for p in parts]),
-                             compression="gzip", compression_opts=1)
+            f.create_dataset(
+                f"images/{cam}",
+                data=np.concatenate([p["images"][cam] for p in parts]),
+                compression="gzip",
+                compression_opts=1,
+            )
         f.attrs["env_name"] = parts[0]["task"][0]
     return out_path
 
@@ -107,8 +122,14 @@ def _message_times(n: int, fps: float, jitter_s: float, rng: np.random.Generator
     return grid
 
 
-def export_mcap(dataset: str | Path, out_dir: str | Path, encoding: str = "json", jitter_s: float = 0.0,
-                episodes: list[int] | None = None, seed: int = 0) -> list[Path]:
+def export_mcap(
+    dataset: str | Path,
+    out_dir: str | Path,
+    encoding: str = "json",
+    jitter_s: float = 0.0,
+    episodes: list[int] | None = None,
+    seed: int = 0,
+) -> list[Path]:
     """One MCAP file per episode in `out_dir`, JSON or ROS 2 (`encoding="ros2"`)."""
     if encoding not in ("json", "ros2"):
         raise ValueError(f"encoding must be 'json' or 'ros2', not {encoding!r}")
@@ -133,14 +154,20 @@ def _write_json(f, ep: dict[str, Any], fps: float, jitter_s: float, rng) -> None
     w = Writer(f, compression=CompressionType.ZSTD)
     w.start(profile="", library="efm")
     schema = w.register_schema(name="json", encoding="jsonschema", data=b"{}")
-    ch = {t: w.register_channel(topic=t, message_encoding="json", schema_id=schema)
-          for t in ["/robot/state", "/robot/action", "/task", *(f"/camera/{c}" for c in ep["images"])]}
+    ch = {
+        t: w.register_channel(topic=t, message_encoding="json", schema_id=schema)
+        for t in ["/robot/state", "/robot/action", "/task", *(f"/camera/{c}" for c in ep["images"])]
+    }
     n = len(ep["action"])
     for topic, payload in _payloads(ep):
         times = _message_times(n, fps, jitter_s, rng)
         for i in range(n):
-            w.add_message(channel_id=ch[topic], log_time=int(times[i]), publish_time=int(times[i]),
-                          data=json.dumps(payload(i, as_json=True)).encode())
+            w.add_message(
+                channel_id=ch[topic],
+                log_time=int(times[i]),
+                publish_time=int(times[i]),
+                data=json.dumps(payload(i, as_json=True)).encode(),
+            )
     w.finish()
 
 
@@ -148,9 +175,11 @@ def _write_ros2(f, ep: dict[str, Any], fps: float, jitter_s: float, rng) -> None
     from mcap_ros2.writer import Writer
 
     w = Writer(f)
-    schemas = {"/robot/state": w.register_msgdef("efm_msgs/State", ROS2_STATE),
-               "/robot/action": w.register_msgdef("efm_msgs/Array", ROS2_ARRAY),
-               "/task": w.register_msgdef("std_msgs/String", ROS2_STRING)}
+    schemas = {
+        "/robot/state": w.register_msgdef("efm_msgs/State", ROS2_STATE),
+        "/robot/action": w.register_msgdef("efm_msgs/Array", ROS2_ARRAY),
+        "/task": w.register_msgdef("std_msgs/String", ROS2_STRING),
+    }
     for c in ep["images"]:
         schemas[f"/camera/{c}"] = w.register_msgdef("sensor_msgs/Image", ROS2_IMAGE)
     n = len(ep["action"])
@@ -159,19 +188,30 @@ def _write_ros2(f, ep: dict[str, Any], fps: float, jitter_s: float, rng) -> None
         for i in range(n):
             msg = payload(i, as_json=False)
             if "height" in msg:
-                msg["header"] = {"stamp": {"sec": int(times[i] // 10**9), "nanosec": int(times[i] % 10**9)}, "frame_id": topic}
+                msg["header"] = {
+                    "stamp": {"sec": int(times[i] // 10**9), "nanosec": int(times[i] % 10**9)},
+                    "frame_id": topic,
+                }
             w.write_message(topic, schemas[topic], msg, log_time=int(times[i]), publish_time=int(times[i]))
     w.finish()
 
 
 def _payloads(ep: dict[str, Any]):
     """(topic, i -> message dict) for every stream of an episode."""
+
     def image(img: np.ndarray):
         def make(i, as_json):
             data = np.ascontiguousarray(img[i]).tobytes()
             h, w = img.shape[1:3]
-            return {"height": h, "width": w, "encoding": "rgb8", "is_bigendian": 0, "step": w * 3,
-                    "data": base64.b64encode(data).decode() if as_json else data}
+            return {
+                "height": h,
+                "width": w,
+                "encoding": "rgb8",
+                "is_bigendian": 0,
+                "step": w * 3,
+                "data": base64.b64encode(data).decode() if as_json else data,
+            }
+
         return make
 
     yield "/robot/state", lambda i, as_json: {"position": ep["observation.state"][i].tolist()}

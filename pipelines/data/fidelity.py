@@ -32,9 +32,16 @@ import numpy as np
 
 VIDEO_SAMPLES = 8
 SOURCE_DRIFT_KEY = "efm.source_ts_drift_s"  # optional per-frame key of a stream: |source time - frame time|
-FIDELITY_COLUMNS = ("fidelity_frames_source", "fidelity_frames_written", "fidelity_ts_drift_s",
-                    "fidelity_source_ts_drift_s", "fidelity_max_abs_err", "fidelity_video_sample_max_abs_err",
-                    "fidelity_video_sample_mean_abs_err", "fidelity_video_sample_frames")
+FIDELITY_COLUMNS = (
+    "fidelity_frames_source",
+    "fidelity_frames_written",
+    "fidelity_ts_drift_s",
+    "fidelity_source_ts_drift_s",
+    "fidelity_max_abs_err",
+    "fidelity_video_sample_max_abs_err",
+    "fidelity_video_sample_mean_abs_err",
+    "fidelity_video_sample_frames",
+)
 
 
 def _r(x: float) -> float:
@@ -46,8 +53,9 @@ class EpisodeReference:
     """The source values of one episode as its frames go past (see the module docstring)."""
 
     def __init__(self, features: Mapping[str, dict]):
-        self.numeric: dict[str, list[np.ndarray]] = {k: [] for k, f in features.items()
-                                                     if f["dtype"] not in ("video", "image", "string")}
+        self.numeric: dict[str, list[np.ndarray]] = {
+            k: [] for k, f in features.items() if f["dtype"] not in ("video", "image", "string")
+        }
         self.video_keys = [k for k, f in features.items() if f["dtype"] == "video"]
         self.samples: dict[int, dict[str, np.ndarray]] = {}  # frame index -> video key -> (H, W, 3) uint8
         self.stride, self.n, self.source_drift = 1, 0, None
@@ -95,7 +103,7 @@ def _decoded(ds, key: str, episode: int, wanted: list[int]) -> dict[int, np.ndar
 
 def _load(path: Path, prefix: str) -> dict[str, np.ndarray]:
     with np.load(path) as z:
-        return {k[len(prefix):]: z[k] for k in z.files if k.startswith(prefix)}
+        return {k[len(prefix) :]: z[k] for k in z.files if k.startswith(prefix)}
 
 
 def _numeric_errors(ds, rows, ref: dict[str, np.ndarray], err: dict[str, float]) -> None:
@@ -107,8 +115,11 @@ def _numeric_errors(ds, rows, ref: dict[str, np.ndarray], err: dict[str, float])
             continue
         got = ds.column(k, rows)
         ok = fi < len(src)
-        e_k = (float("inf") if got.shape[1] != src.shape[1]
-               else float(np.max(np.abs(got[ok] - src[fi[ok]]), initial=0.0)))
+        e_k = (
+            float("inf")
+            if got.shape[1] != src.shape[1]
+            else float(np.max(np.abs(got[ok] - src[fi[ok]]), initial=0.0))
+        )
         err[k] = max(err.get(k, 0.0), e_k)
 
 
@@ -119,8 +130,12 @@ def _video_errors(ds, episode: int, ref_path: Path) -> tuple[dict[str, float], d
     vmax, vmean = {}, {}
     for k, samples in _load(ref_path, "vid/").items():
         got = _decoded(ds, k, episode, idx) if idx else {}
-        diffs = [np.abs(got[i].astype(np.int16) - s.astype(np.int16)) if i in got and got[i].shape == s.shape
-                 else np.full(s.shape, 255, np.int16) for i, s in zip(idx, samples, strict=True)]
+        diffs = [
+            np.abs(got[i].astype(np.int16) - s.astype(np.int16))
+            if i in got and got[i].shape == s.shape
+            else np.full(s.shape, 255, np.int16)
+            for i, s in zip(idx, samples, strict=True)
+        ]
         vmax[k] = _r(max((float(d.max()) for d in diffs), default=0.0))
         vmean[k] = _r(float(np.mean([d.mean() for d in diffs])) if diffs else 0.0)
     return vmax, vmean, len(idx) if vmax else 0
@@ -147,21 +162,26 @@ def measure(root: Path, ref_dir: Path, sources: list[dict[str, Any]]) -> list[di
                 raise ValueError(f"{f}: frames of episode {e}, but {n} episodes were written")
             written[e] += len(rows)
             fi = rows["frame_index"].to_numpy()
-            drift[e] = max(drift[e], float(np.max(np.abs(rows["timestamp"].to_numpy(np.float64) - fi / ds.fps))))
+            drift[e] = max(
+                drift[e], float(np.max(np.abs(rows["timestamp"].to_numpy(np.float64) - fi / ds.fps)))
+            )
             _numeric_errors(ds, rows, _load(ref_dir / f"{e}.npz", "num/"), err[e])
     out = []
     for e, src in enumerate(sources):
         vmax, vmean, n_sampled = _video_errors(ds, e, ref_dir / f"{e}.npz")
         drift_src = src.get("ts_drift_s")
-        out.append({
-            "fidelity_frames_source": int(src["frames"]),
-            "fidelity_frames_written": int(written[e]),
-            "fidelity_ts_drift_s": _r(drift[e]),
-            "fidelity_source_ts_drift_s": float("nan") if drift_src is None else _r(drift_src),
-            "fidelity_max_abs_err": json.dumps({k: _r(v) if np.isfinite(v) else None for k, v in err[e].items()},
-                                               sort_keys=True),
-            "fidelity_video_sample_max_abs_err": json.dumps(vmax, sort_keys=True),
-            "fidelity_video_sample_mean_abs_err": json.dumps(vmean, sort_keys=True),
-            "fidelity_video_sample_frames": n_sampled,
-        })
+        out.append(
+            {
+                "fidelity_frames_source": int(src["frames"]),
+                "fidelity_frames_written": int(written[e]),
+                "fidelity_ts_drift_s": _r(drift[e]),
+                "fidelity_source_ts_drift_s": float("nan") if drift_src is None else _r(drift_src),
+                "fidelity_max_abs_err": json.dumps(
+                    {k: _r(v) if np.isfinite(v) else None for k, v in err[e].items()}, sort_keys=True
+                ),
+                "fidelity_video_sample_max_abs_err": json.dumps(vmax, sort_keys=True),
+                "fidelity_video_sample_mean_abs_err": json.dumps(vmean, sort_keys=True),
+                "fidelity_video_sample_frames": n_sampled,
+            }
+        )
     return out

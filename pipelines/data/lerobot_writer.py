@@ -43,6 +43,22 @@ log = logging.getLogger(__name__)
 EFM_META = Path("meta") / "efm"
 
 
+def canonical_stats(root: str | Path) -> None:
+    """Rewrite `root`/meta/stats.json (in LeRobot's own JSON layout) with its features in info.json's
+    order. LeRobot aggregates per-episode stats over a *set* of feature names, so the file's key
+    order, and with it its bytes and DVC's hash of the dataset, otherwise changes from one Python
+    process to the next (string hashing is salted per process)."""
+    from lerobot.utils.io_utils import write_json
+
+    root = Path(root)
+    path = root / "meta" / "stats.json"
+    if not path.exists():
+        return
+    stats = json.loads(path.read_text())
+    order = {k: i for i, k in enumerate(json.loads((root / "meta" / "info.json").read_text())["features"])}
+    write_json({k: stats[k] for k in sorted(stats, key=lambda k: (order.get(k, len(order)), k))}, path)
+
+
 class EpisodeError(EfmError, ValueError):
     """An episode's data is invalid; the message names the record and what is wrong."""
 
@@ -91,7 +107,9 @@ def check_episode(frames: Mapping[str, np.ndarray], features: Mapping[str, dict]
             raise EpisodeError(f"{record}: {key}: per-frame shape {tuple(arr.shape[1:])}, expected {want}")
         if spec["dtype"] in ("float32", "float64") and not np.isfinite(arr).all():
             bad = np.argwhere(~np.isfinite(arr.reshape(n, -1)))[0]
-            raise EpisodeError(f"{record}: {key}: non-finite value {arr.reshape(n, -1)[tuple(bad)]} at frame {bad[0]}")
+            raise EpisodeError(
+                f"{record}: {key}: non-finite value {arr.reshape(n, -1)[tuple(bad)]} at frame {bad[0]}"
+            )
     return n
 
 
@@ -156,6 +174,7 @@ class EpisodeWriter:
             return
         try:
             self._ds.finalize()
+            canonical_stats(self.stage_dir)
             self._measure_fidelity()
             self._write_efm_meta()
         except BaseException:
@@ -168,11 +187,17 @@ class EpisodeWriter:
     def _measure_fidelity(self) -> None:
         """Re-read the finalized episodes and add their fidelity columns (pipelines.data.fidelity);
         a frame count that differs from the source's is logged (and reported by `efm inspect validate`)."""
-        for row, fid in zip(self.episodes, fidelity.measure(self.stage_dir, self._ref_dir, self._sources), strict=True):
+        for row, fid in zip(
+            self.episodes, fidelity.measure(self.stage_dir, self._ref_dir, self._sources), strict=True
+        ):
             row.update(fid)
             if fid["fidelity_frames_written"] != fid["fidelity_frames_source"]:
-                log.warning("%s: %d frames written, the source has %d", row["record"],
-                            fid["fidelity_frames_written"], fid["fidelity_frames_source"])
+                log.warning(
+                    "%s: %d frames written, the source has %d",
+                    row["record"],
+                    fid["fidelity_frames_written"],
+                    fid["fidelity_frames_source"],
+                )
 
     def _drop_references(self) -> None:
         if self._ref_dir is not None:
@@ -217,14 +242,19 @@ class EpisodeWriter:
         tasks = [task] * n if isinstance(task, str) else list(task)
         if len(tasks) != n or not all(isinstance(t, str) and t for t in tasks):
             raise EpisodeError(f"{record}: need one non-empty task string per frame ({n}), got {len(tasks)}")
-        casted = {k: np.asarray(v, dtype=np.uint8 if self.features[k]["dtype"] == "video" else self.features[k]["dtype"])
-                  for k, v in frames.items()}
+        casted = {
+            k: np.asarray(
+                v, dtype=np.uint8 if self.features[k]["dtype"] == "video" else self.features[k]["dtype"]
+            )
+            for k, v in frames.items()
+        }
         stream = ({**{k: v[i] for k, v in casted.items()}, "task": tasks[i]} for i in range(n))
         ref = fidelity.EpisodeReference(self.features)
         for i in range(n):
             ref.add({k: v[i] for k, v in frames.items()})
-        return self.add_episode_stream(stream, record, metadata, segments, validated=True, provenance=provenance,
-                                       reference=ref)
+        return self.add_episode_stream(
+            stream, record, metadata, segments, validated=True, provenance=provenance, reference=ref
+        )
 
     def add_episode_stream(
         self,
@@ -261,10 +291,14 @@ class EpisodeWriter:
                 raise EpisodeError(f"{record}: empty episode (0 frames)")
             if n == 1 and any(f["dtype"] == "video" for f in self.features.values()):
                 # LeRobot 0.6.1 fails at finalize (stats shapes / video concatenation) on these.
-                raise EpisodeError(f"{record}: a 1-frame episode with video is not supported by LeRobot 0.6.1")
+                raise EpisodeError(
+                    f"{record}: a 1-frame episode with video is not supported by LeRobot 0.6.1"
+                )
             dropped = dict(getattr(self._encoder, "_dropped_frames", {}) or {})
             if dropped:
-                raise EpisodeError(f"{record}: the video encoder dropped frames {dropped}; nothing was written")
+                raise EpisodeError(
+                    f"{record}: the video encoder dropped frames {dropped}; nothing was written"
+                )
         except BaseException:
             if n:
                 self._ds.writer.clear_episode_buffer()
@@ -273,8 +307,12 @@ class EpisodeWriter:
         source_frames, drift = prov.pop("source_frames", n), prov.pop("source_ts_drift_s", None)
         self._ds.save_episode()
         ref.save(self._ref_dir / f"{index}.npz")
-        self._sources.append({"frames": source_frames, "ts_drift_s": drift if drift is not None else ref.source_drift})
-        self.episodes.append({"episode_index": index, "record": record, "length": n, **(metadata or {}), **prov})
+        self._sources.append(
+            {"frames": source_frames, "ts_drift_s": drift if drift is not None else ref.source_drift}
+        )
+        self.episodes.append(
+            {"episode_index": index, "record": record, "length": n, **(metadata or {}), **prov}
+        )
         self.segments.extend({"episode_index": index, **seg} for seg in segments)
         return index
 
@@ -288,8 +326,10 @@ class EpisodeWriter:
             v = frame[key]
             if spec["dtype"] == "video":
                 if getattr(v, "shape", None) != tuple(spec["shape"]):
-                    raise EpisodeError(f"{record}: frame {i}: {key}: image shape {getattr(v, 'shape', None)}, "
-                                       f"expected {tuple(spec['shape'])}")
+                    raise EpisodeError(
+                        f"{record}: frame {i}: {key}: image shape {getattr(v, 'shape', None)}, "
+                        f"expected {tuple(spec['shape'])}"
+                    )
             elif spec["dtype"] in ("float32", "float64") and not np.isfinite(v).all():
                 raise EpisodeError(f"{record}: {key}: non-finite value at frame {i}")
 
@@ -338,15 +378,20 @@ def episode_fingerprints(data, tasks, features: Mapping[str, dict]) -> dict[int,
     the features), `tasks`: meta/tasks.parquet as columns task, task_index. Datasets whose only
     features are videos are fingerprinted by length and tasks alone (their pixels are not hashed).
     """
-    keys = sorted(k for k, f in features.items()
-                  if f["dtype"] not in ("video", "image") and k not in _BOOKKEEPING and k in data.columns)
+    keys = sorted(
+        k
+        for k, f in features.items()
+        if f["dtype"] not in ("video", "image") and k not in _BOOKKEEPING and k in data.columns
+    )
     task_of = dict(zip(tasks["task_index"].astype(int), tasks["task"].astype(str), strict=True))
     data = data.sort_values(["episode_index", "frame_index"], kind="stable")
     episode = data["episode_index"].to_numpy()
     starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])  # first row of each episode
     ends = np.r_[starts[1:], len(episode)]
     values = {k: _feature_values(data[k], features[k]["dtype"]) for k in keys}
-    task_names = np.array([task_of.get(int(t), f"<task_index {int(t)}>") for t in data["task_index"]], dtype=object)
+    task_names = np.array(
+        [task_of.get(int(t), f"<task_index {int(t)}>") for t in data["task_index"]], dtype=object
+    )
     out = {}
     for a, b in zip(starts, ends, strict=True):
         h = hashlib.sha256(f"length {b - a}\n".encode())

@@ -15,13 +15,24 @@ import cv2
 import numpy as np
 
 PRIMITIVES = ("stir", "whisk", "spread", "chop", "pour", "flip", "shake", "scoop")
-UTENSILS = {"stir": "spoon", "whisk": "whisk", "spread": "knife", "chop": "knife", "pour": "cup",
-            "flip": "spatula", "shake": "shaker", "scoop": "spoon"}
+UTENSILS = {
+    "stir": "spoon",
+    "whisk": "whisk",
+    "spread": "knife",
+    "chop": "knife",
+    "pour": "cup",
+    "flip": "spatula",
+    "shake": "shaker",
+    "scoop": "spoon",
+}
 KINDS = ("board", "bowl", "pot", "pan", "plate")
 _SLOTS = [(0.22, 0.34), (0.5, 0.3), (0.78, 0.34), (0.22, 0.72), (0.5, 0.74), (0.78, 0.72)]
 _ANCHORS = [(0.5, 1.45), (1.25, 1.3), (1.45, 0.6), (-0.25, 1.3)]  # where the arm enters
 _SKIN = [(233, 192, 160), (198, 134, 96), (141, 85, 54), (250, 214, 185), (170, 110, 75)]
-_COS, _SIN = np.cos(np.linspace(0, 2 * np.pi, 24, endpoint=False)), np.sin(np.linspace(0, 2 * np.pi, 24, endpoint=False))
+_COS, _SIN = (
+    np.cos(np.linspace(0, 2 * np.pi, 24, endpoint=False)),
+    np.sin(np.linspace(0, 2 * np.pi, 24, endpoint=False)),
+)
 _BLEND_S = 0.3  # seconds the hand takes to settle onto a new primitive's path
 
 
@@ -57,12 +68,21 @@ class Canvas:
         cv2.fillPoly(self.img, [self._px(pts)], _col(col), cv2.LINE_AA, 4)
 
     def ring(self, pts, col, width: float) -> None:
-        cv2.polylines(self.img, [self._px(pts)], True, _col(col), max(1, round(width * self.k)), cv2.LINE_AA, 4)
+        cv2.polylines(
+            self.img, [self._px(pts)], True, _col(col), max(1, round(width * self.k)), cv2.LINE_AA, 4
+        )
 
     def line(self, p, q, width: float, col) -> None:
         a, b = self._px([p, q])
-        cv2.line(self.img, tuple(map(int, a)), tuple(map(int, b)), _col(col), max(1, round(width * self.k)),
-                 cv2.LINE_AA, 4)
+        cv2.line(
+            self.img,
+            tuple(map(int, a)),
+            tuple(map(int, b)),
+            _col(col),
+            max(1, round(width * self.k)),
+            cv2.LINE_AA,
+            4,
+        )
 
 
 def _background(rng: np.random.Generator, size: int) -> np.ndarray:
@@ -76,7 +96,9 @@ def _background(rng: np.random.Generator, size: int) -> np.ndarray:
         tex = 0.5 * np.sin(yy * 2 * np.pi / period * 3 + 4 * smooth) + 0.5 * ((yy // period) % 2)
     elif style == 1:  # tiles with grout
         period = rng.uniform(0.15, 0.35)
-        tex = ((xx // period + yy // period) % 2) * 0.6 - 1.2 * ((xx % period < 0.012) | (yy % period < 0.012))
+        tex = ((xx // period + yy // period) % 2) * 0.6 - 1.2 * (
+            (xx % period < 0.012) | (yy % period < 0.012)
+        )
     elif style == 2:  # granite speckle
         tex = smooth + 1.5 * (rng.random((size, size)).astype(np.float32) > 0.93)
     else:  # cloth stripes
@@ -107,10 +129,16 @@ def make_scene(rng: np.random.Generator, height: int, width: int, kinds: list[st
     objects = {}
     for slot, kind in zip(order[: len(kinds)], kinds, strict=True):
         c = np.array(_SLOTS[slot]) + rng.uniform(-0.04, 0.04, 2)
-        objects[kind] = dict(kind=kind, c=c, r=rng.uniform(0.1, 0.14), colour=_object_colour(rng, kind),
-                             ang=rng.uniform(-0.6, 0.6), spots=rng.uniform(-1, 1, (40, 2)))
+        objects[kind] = dict(
+            kind=kind,
+            c=c,
+            r=rng.uniform(0.1, 0.14),
+            colour=_object_colour(rng, kind),
+            ang=rng.uniform(-0.6, 0.6),
+            spots=rng.uniform(-1, 1, (40, 2)),
+        )
     cv = Canvas(bg, np.eye(2) * R, np.array([0.5 * R, 0.5 * R]))  # world -> background raster
-    for slot in order[len(kinds):][: int(rng.integers(0, 3))]:  # static clutter in the free slots
+    for slot in order[len(kinds) :][: int(rng.integers(0, 3))]:  # static clutter in the free slots
         c = np.array(_SLOTS[slot]) + rng.uniform(-0.05, 0.05, 2)
         col = rng.uniform(20, 240, 3)
         if rng.random() < 0.5:
@@ -120,16 +148,42 @@ def make_scene(rng: np.random.Generator, height: int, width: int, kinds: list[st
             cv.poly(rect_pts(c, rng.uniform(0.03, 0.1), rng.uniform(0.03, 0.08), rng.uniform(0, 3)), col)
     u = rng.uniform
     return dict(
-        height=height, width=width, bg=bg, objects=objects,
-        cam=dict(s=u(0.8, 1.0), th=u(-0.25, 0.25), shift=u(-0.06, 0.06, 2), th_amp=u(0, 0.04),
-                 sh_amp=u(0, 0.025, 2), s_amp=u(0, 0.03), period=u(4, 12, 3), phase=u(0, 6.3, 3)),
+        height=height,
+        width=width,
+        bg=bg,
+        objects=objects,
+        cam=dict(
+            s=u(0.8, 1.0),
+            th=u(-0.25, 0.25),
+            shift=u(-0.06, 0.06, 2),
+            th_amp=u(0, 0.04),
+            sh_amp=u(0, 0.025, 2),
+            s_amp=u(0, 0.03),
+            period=u(4, 12, 3),
+            phase=u(0, 6.3, 3),
+        ),
         anchor=np.array(_ANCHORS[int(rng.integers(len(_ANCHORS)))]) + u(-0.1, 0.1, 2),
-        skin=np.array(_SKIN[int(rng.integers(len(_SKIN)))]) + u(-12, 12, 3), sleeve=u(20, 240, 3),
-        handle=u(20, 240, 3), metal=np.full(3, u(150, 230)), cup=u(30, 240, 3), shaker=u(30, 240, 3),
-        speed=u(0.75, 1.3), wobble=dict(amp=u(0.002, 0.01), freq=u(0.2, 0.8, 2), phase=u(0, 6.3, 2)),
-        distractors=[dict(shape=int(rng.integers(3)), col=u(20, 240, 3), size=u(0.015, 0.05), c=u(0.0, 1.0, 2),
-                          amp=u(0.05, 0.35, 2), freq=u(0.03, 0.6, 2), phase=u(0, 6.3, 2), above=rng.random() < 0.3)
-                     for _ in range(int(rng.integers(1, 4)))],
+        skin=np.array(_SKIN[int(rng.integers(len(_SKIN)))]) + u(-12, 12, 3),
+        sleeve=u(20, 240, 3),
+        handle=u(20, 240, 3),
+        metal=np.full(3, u(150, 230)),
+        cup=u(30, 240, 3),
+        shaker=u(30, 240, 3),
+        speed=u(0.75, 1.3),
+        wobble=dict(amp=u(0.002, 0.01), freq=u(0.2, 0.8, 2), phase=u(0, 6.3, 2)),
+        distractors=[
+            dict(
+                shape=int(rng.integers(3)),
+                col=u(20, 240, 3),
+                size=u(0.015, 0.05),
+                c=u(0.0, 1.0, 2),
+                amp=u(0.05, 0.35, 2),
+                freq=u(0.03, 0.6, 2),
+                phase=u(0, 6.3, 2),
+                above=rng.random() < 0.3,
+            )
+            for _ in range(int(rng.integers(1, 4)))
+        ],
         light=dict(gain=u(0.85, 1.1), amp=u(0, 0.08), period=u(3, 10), phase=u(0, 6.3), bias=u(-10, 10)),
         noise=[rng.normal(0, u(1, 4), (height, width, 3)).astype(np.int16) for _ in range(4)],
     )
@@ -190,7 +244,7 @@ def trajectory(scene: dict, plan: list[dict], n_frames: int, fps: float, rng: np
     The hand glides between primitives and objects (no jumps at boundaries)."""
     idx = np.full(n_frames, -1)
     for k, s in enumerate(plan):
-        idx[s["f0"]:s["f1"]] = k
+        idx[s["f0"] : s["f1"]] = k
     speeds = [scene["speed"] * rng.uniform(0.85, 1.15) for _ in plan]
     wb = scene["wobble"]
     rest = scene["anchor"] + 0.6 * (np.array([0.5, 0.5]) - scene["anchor"])
@@ -228,8 +282,20 @@ def trajectory(scene: dict, plan: list[dict], n_frames: int, fps: float, rng: np
 
 def object_state(obj: dict, segs: list[dict], f: int, foods: dict) -> dict:
     """What is on/in an object at frame f, from the primitives done to it so far (and their progress)."""
-    st = dict(contents=None, level=0.0, speck=None, n_speck=0, item=None, bread=False, band=None, cov=0.0,
-              pieces=None, n_pieces=0, alpha=0.0, whole=None)
+    st = dict(
+        contents=None,
+        level=0.0,
+        speck=None,
+        n_speck=0,
+        item=None,
+        bread=False,
+        band=None,
+        cov=0.0,
+        pieces=None,
+        n_pieces=0,
+        alpha=0.0,
+        whole=None,
+    )
     board = obj["kind"] == "board"
     for s in segs:
         p = float(np.clip((f - s["f0"] + 1) / (s["f1"] - s["f0"]), 0, 1))
@@ -240,7 +306,9 @@ def object_state(obj: dict, segs: list[dict], f: int, foods: dict) -> dict:
                 st["whole"] = col  # the next thing to chop waits on the board
             continue
         if prim == "pour":
-            st["contents"] = col if st["contents"] is None else st["contents"] + (col - st["contents"]) * 0.7 * p
+            st["contents"] = (
+                col if st["contents"] is None else st["contents"] + (col - st["contents"]) * 0.7 * p
+            )
             st["level"] = min(1.0, st["level"] + 0.5 * p)
         elif prim == "chop" and board:
             st.update(pieces=col, n_pieces=1 + int(p * 8), alpha=1.0, whole=None)
@@ -289,8 +357,10 @@ def draw_object(cv: Canvas, obj: dict, st: dict, flipping: bool) -> None:
     if st["bread"]:
         cv.poly(rect_pts(c, 0.6 * r, 0.5 * r, ang), (205, 160, 95))
         if st["band"] is not None and st["cov"] > 0:
-            cv.poly(rect_pts(c - np.array([0.5 * r * (1 - st["cov"]), 0]), 0.5 * r * st["cov"], 0.4 * r, ang),
-                    st["band"])
+            cv.poly(
+                rect_pts(c - np.array([0.5 * r * (1 - st["cov"]), 0]), 0.5 * r * st["cov"], 0.4 * r, ang),
+                st["band"],
+            )
     if st["whole"] is not None:
         cv.poly(ellipse_pts(c, 0.35 * r, 0.28 * r, ang), st["whole"])
     if st["pieces"] is not None and st["alpha"] > 0:
@@ -322,7 +392,10 @@ def draw_hand(cv: Canvas, sc: dict, tip: np.ndarray, prim: str, aux: float, t: f
         tilt = aux * 1.9
         cv.poly(rect_pts(tip, 0.04, 0.05, tilt), sc["cup"])
         if aux > 0.6 and food is not None:
-            lip = tip + np.array([[np.cos(tilt), -np.sin(tilt)], [np.sin(tilt), np.cos(tilt)]]) @ [0.04, -0.05]
+            lip = tip + np.array([[np.cos(tilt), -np.sin(tilt)], [np.sin(tilt), np.cos(tilt)]]) @ [
+                0.04,
+                -0.05,
+            ]
             for j in range(6):
                 u = (j / 6 + t * 2.5) % 1
                 cv.poly(ellipse_pts(lip + u * np.array([-0.04, 0.14]), 0.011, 0.015), food)
@@ -341,7 +414,10 @@ def draw_hand(cv: Canvas, sc: dict, tip: np.ndarray, prim: str, aux: float, t: f
         else:
             cv.line(mid, tip, 0.008, sc["metal"])
             if utensil == "spoon":
-                cv.poly(ellipse_pts(tip, 0.024, 0.016, ang), food if aux > 0.5 and food is not None else sc["metal"])
+                cv.poly(
+                    ellipse_pts(tip, 0.024, 0.016, ang),
+                    food if aux > 0.5 and food is not None else sc["metal"],
+                )
             elif utensil == "spatula":
                 cv.poly(rect_pts(tip, 0.025, 0.03, ang), sc["metal"] * 0.6)
                 if item is not None:
@@ -362,8 +438,9 @@ def _draw_distractor(cv: Canvas, d: dict, t: float) -> None:
         cv.poly(ellipse_pts(c, d["size"] * 1.4, d["size"] * 0.5, t * 2 + d["phase"][0]), d["col"])
 
 
-def render(scene: dict, plan: list[dict], n_frames: int, fps: float, foods: dict,
-           rng: np.random.Generator) -> Iterator[np.ndarray]:
+def render(
+    scene: dict, plan: list[dict], n_frames: int, fps: float, foods: dict, rng: np.random.Generator
+) -> Iterator[np.ndarray]:
     """Yield n_frames (H, W, 3) uint8 RGB frames; `plan` holds the primitives, each a dict with f0, f1
     (frame range), prim, obj (a kind in the scene) and food (a key of `foods`, RGB colours)."""
     h, w = scene["height"], scene["width"]

@@ -26,8 +26,9 @@ TIME_UNITS = ("ns", "s")  # the covered interval [start, end]
 UNITS = INDEX_UNITS + TIME_UNITS
 
 
-def source(file: str, record: str, start: float, end: float, unit: str, frames: int,
-           ts_drift_s: float | None = None) -> dict[str, Any]:
+def source(
+    file: str, record: str, start: float, end: float, unit: str, frames: int, ts_drift_s: float | None = None
+) -> dict[str, Any]:
     """The provenance of one episode, for `EpisodeWriter.add_episode(..., provenance=...)`.
 
     `frames`: how many frames the source gives for this episode (the writer compares it with the
@@ -43,9 +44,15 @@ def source(file: str, record: str, start: float, end: float, unit: str, frames: 
     if end < start:
         raise ValueError(f"source range {start}..{end}: end before start")
     cast = float if unit == "s" else int
-    return {"source_file": str(file), "source_record": str(record), "source_start": cast(start),
-            "source_end": cast(end), "source_unit": unit, "source_frames": int(frames),
-            "source_ts_drift_s": None if ts_drift_s is None else float(ts_drift_s)}
+    return {
+        "source_file": str(file),
+        "source_record": str(record),
+        "source_start": cast(start),
+        "source_end": cast(end),
+        "source_unit": unit,
+        "source_frames": int(frames),
+        "source_ts_drift_s": None if ts_drift_s is None else float(ts_drift_s),
+    }
 
 
 def relative_to_root(path, root) -> str:

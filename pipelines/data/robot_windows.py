@@ -23,25 +23,29 @@ import numpy as np
 class RobotEpisode:
     episode: int
     task: str
-    states: np.ndarray            # (L, ds) float32
-    actions: np.ndarray           # (L, da) float32
+    states: np.ndarray  # (L, ds) float32
+    actions: np.ndarray  # (L, da) float32
     meta: dict
 
 
 @dataclass
 class RobotWindows:
-    states: np.ndarray            # (N, T, ds)
-    actions: np.ndarray           # (N, T-1, da)
-    episode: np.ndarray           # (N,) episode index
-    start: np.ndarray             # (N,) first frame of the window in its episode
-    task: np.ndarray              # (N,) task name (str)
+    states: np.ndarray  # (N, T, ds)
+    actions: np.ndarray  # (N, T-1, da)
+    episode: np.ndarray  # (N,) episode index
+    start: np.ndarray  # (N,) first frame of the window in its episode
+    task: np.ndarray  # (N,) task name (str)
 
     def __len__(self) -> int:
         return len(self.states)
 
 
-def load_robot_episodes(root: str | Path, state_key: str = "observation.state", action_key: str = "action",
-                        episodes: list[int] | None = None) -> list[RobotEpisode]:
+def load_robot_episodes(
+    root: str | Path,
+    state_key: str = "observation.state",
+    action_key: str = "action",
+    episodes: list[int] | None = None,
+) -> list[RobotEpisode]:
     """Every episode (or the listed ones) of a LeRobot dataset, in episode order. The task is the
     efm per-episode metadata's `task` when present, else the dataset's task sentence."""
     from pipelines.data.lerobot_writer import read_efm_episodes
@@ -63,8 +67,15 @@ def load_robot_episodes(root: str | Path, state_key: str = "observation.state", 
         rows = rows[np.argsort(fr[rows])]
         m = meta.loc[e].to_dict() if meta is not None and e in meta.index else {}
         task = str(m.get("task", task_of_index.get(int(data["task_index"].iloc[rows[0]]), "")))
-        out.append(RobotEpisode(int(e), task, S[rows], A[rows],
-                                {k: v for k, v in m.items() if isinstance(v, str | int | float | bool)}))
+        out.append(
+            RobotEpisode(
+                int(e),
+                task,
+                S[rows],
+                A[rows],
+                {k: v for k, v in m.items() if isinstance(v, str | int | float | bool)},
+            )
+        )
     return out
 
 
@@ -83,7 +94,9 @@ def make_windows(episodes: list[RobotEpisode], length: int, stride: int) -> Robo
     return RobotWindows(np.stack(S), np.stack(A), np.array(E), np.array(T0), np.array(K))
 
 
-def split_episodes(episode_ids: list[int], seed: int, test_fraction: float = 0.1) -> tuple[list[int], list[int]]:
+def split_episodes(
+    episode_ids: list[int], seed: int, test_fraction: float = 0.1
+) -> tuple[list[int], list[int]]:
     """(train, test) episode indices: a seeded `test_fraction` of the episodes (at least 1) is held out."""
     ids = sorted(episode_ids)
     perm = np.random.default_rng(seed).permutation(len(ids))

@@ -36,7 +36,13 @@ import pandas as pd
 
 from models.atomic_io import partial_dir, replace_dir
 from pipelines.config import EfmError
-from pipelines.data.lerobot_writer import EFM_META, _quiet_libraries, dataset_fingerprints, read_card
+from pipelines.data.lerobot_writer import (
+    EFM_META,
+    _quiet_libraries,
+    canonical_stats,
+    dataset_fingerprints,
+    read_card,
+)
 
 log = logging.getLogger(__name__)
 
@@ -73,10 +79,15 @@ def _read_source(root: Path) -> _Source:
     src.episodes = pd.read_parquet(meta / "episodes.parquet")
     listed = sorted(src.episodes["episode_index"].astype(int)) if "episode_index" in src.episodes else []
     if listed != list(range(n)):
-        raise EditError(f"{stale}: meta/efm/episodes.parquet lists other episodes than the dataset's 0..{n - 1}")
+        raise EditError(
+            f"{stale}: meta/efm/episodes.parquet lists other episodes than the dataset's 0..{n - 1}"
+        )
     if "fingerprint" in src.episodes.columns:
-        bad = [int(e) for e, f in zip(src.episodes["episode_index"], src.episodes["fingerprint"], strict=True)
-               if src.fingerprints.get(int(e)) != f]
+        bad = [
+            int(e)
+            for e, f in zip(src.episodes["episode_index"], src.episodes["fingerprint"], strict=True)
+            if src.fingerprints.get(int(e)) != f
+        ]
         if bad:
             raise EditError(f"{stale}: the fingerprints of episodes {bad[:10]} differ from their data")
     if (meta / "segments.parquet").exists():
@@ -92,8 +103,10 @@ def _sources(roots: list[Path]) -> list[_Source]:
     with_sidecar = [s.episodes is not None for s in sources]
     if any(with_sidecar) and not all(with_sidecar):
         foreign = [str(s.root) for s, w in zip(sources, with_sidecar, strict=True) if not w]
-        raise EditError(f"{', '.join(foreign)}: no efm sidecar (meta/efm/) while the other inputs have one; "
-                        "the merged sidecar would lack their episodes")
+        raise EditError(
+            f"{', '.join(foreign)}: no efm sidecar (meta/efm/) while the other inputs have one; "
+            "the merged sidecar would lack their episodes"
+        )
     return sources
 
 
@@ -129,12 +142,20 @@ def _carry(sources: list[_Source], origin: list[tuple[int, int]], out: Path, edi
             seg = src.segments[src.segments["episode_index"].astype(int).isin(renumber)].copy()
             seg["episode_index"] = seg["episode_index"].astype(int).map(renumber)
             segments.append(seg)
-    table = pd.concat(episodes, ignore_index=True).sort_values("episode_index", kind="stable", ignore_index=True)
+    table = pd.concat(episodes, ignore_index=True).sort_values(
+        "episode_index", kind="stable", ignore_index=True
+    )
     have = dataset_fingerprints(out)
-    moved = [int(e) for e, f in zip(table["episode_index"], table["fingerprint"], strict=True) if have.get(int(e)) != f]
+    moved = [
+        int(e)
+        for e, f in zip(table["episode_index"], table["fingerprint"], strict=True)
+        if have.get(int(e)) != f
+    ]
     if moved or len(have) != len(origin):
-        raise EditError(f"lerobot {edit['op']}: the edited data of episodes {moved[:10]} differs from the source "
-                        f"episodes it should copy ({len(have)} episodes for {len(origin)} kept); nothing was written")
+        raise EditError(
+            f"lerobot {edit['op']}: the edited data of episodes {moved[:10]} differs from the source "
+            f"episodes it should copy ({len(have)} episodes for {len(origin)} kept); nothing was written"
+        )
     subsets, note = _carry_subsets(sources, new_of)
     edit = {**edit, **({"subsets": note} if note else {})}
     card = dict(sources[0].card)
@@ -143,7 +164,9 @@ def _carry(sources: list[_Source], origin: list[tuple[int, int]], out: Path, edi
     meta.mkdir(parents=True, exist_ok=True)
     table.to_parquet(meta / "episodes.parquet", index=False)
     if segments:
-        seg = pd.concat(segments, ignore_index=True).sort_values("episode_index", kind="stable", ignore_index=True)
+        seg = pd.concat(segments, ignore_index=True).sort_values(
+            "episode_index", kind="stable", ignore_index=True
+        )
         seg.to_parquet(meta / "segments.parquet", index=False)
     (meta / "subsets.json").write_text(json.dumps(subsets, indent=2, sort_keys=True))
     (meta / "card.json").write_text(json.dumps(card, indent=2, sort_keys=True, default=str))
@@ -157,11 +180,15 @@ def _carry_subsets(sources: list[_Source], new_of: dict[tuple[int, int], int]) -
     joined: dict[str, list[str]] = {}
     for s, src in enumerate(sources):
         for name, sub in src.subsets.items():
-            merged = subsets.setdefault(name, {**{k: v for k, v in sub.items() if k != "episodes"}, "episodes": {}})
+            merged = subsets.setdefault(
+                name, {**{k: v for k, v in sub.items() if k != "episodes"}, "episodes": {}}
+            )
             for task, eps in sub.get("episodes", {}).items():
                 kept = [new_of[(s, int(e))] for e in eps if (s, int(e)) in new_of]
                 if len(kept) < len(eps):
-                    reduced.setdefault(name, {})[task] = reduced.get(name, {}).get(task, 0) + len(eps) - len(kept)
+                    reduced.setdefault(name, {})[task] = (
+                        reduced.get(name, {}).get(task, 0) + len(eps) - len(kept)
+                    )
                 if kept and task in merged["episodes"]:
                     joined.setdefault(name, []).append(task)
                 if kept:
@@ -171,13 +198,22 @@ def _carry_subsets(sources: list[_Source], new_of: dict[tuple[int, int], int]) -
         del subsets[name]
     note = {k: v for k, v in (("reduced", reduced), ("dropped", dropped), ("joined", joined)) if v}
     for name, tasks in reduced.items():
-        log.warning("subset %r lost episodes in the edit (tasks: %s)%s", name, sorted(tasks),
-                    " and is dropped" if name in dropped else "")
+        log.warning(
+            "subset %r lost episodes in the edit (tasks: %s)%s",
+            name,
+            sorted(tasks),
+            " and is dropped" if name in dropped else "",
+        )
     return subsets, note
 
 
 def _edit_record(op: str, fn: str, **details: Any) -> dict[str, Any]:
-    return {"op": op, "with": f"lerobot.datasets.dataset_tools.{fn}", "lerobot": metadata.version("lerobot"), **details}
+    return {
+        "op": op,
+        "with": f"lerobot.datasets.dataset_tools.{fn}",
+        "lerobot": metadata.version("lerobot"),
+        **details,
+    }
 
 
 # -- the three edits -----------------------------------------------------------------------------------
@@ -194,8 +230,13 @@ def delete_episodes(source: str | Path, episodes: list[int], output: str | Path)
     shutil.rmtree(staging, ignore_errors=True)
     try:
         _lerobot_edit(lerobot_delete, _load(source), gone, output_dir=staging, repo_id=f"efm/{output.name}")
-        _carry([src], origin, staging, _edit_record("delete_episodes", "delete_episodes", source=source.name,
-                                                    deleted=gone))
+        canonical_stats(staging)
+        _carry(
+            [src],
+            origin,
+            staging,
+            _edit_record("delete_episodes", "delete_episodes", source=source.name, deleted=gone),
+        )
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
@@ -220,8 +261,13 @@ def split(source: str | Path, splits: dict[str, float | list[int]], output: str 
     try:
         _lerobot_edit(split_dataset, _load(source), splits, output_dir=staging)
         for name, eps in splits.items():
-            _carry([src], [(0, e) for e in sorted(eps)], staging / name,
-                   _edit_record("split", "split_dataset", source=source.name, split=name, episodes=sorted(eps)))
+            canonical_stats(staging / name)
+            _carry(
+                [src],
+                [(0, e) for e in sorted(eps)],
+                staging / name,
+                _edit_record("split", "split_dataset", source=source.name, split=name, episodes=sorted(eps)),
+            )
         output.mkdir(parents=True, exist_ok=True)
         for name in splits:
             replace_dir(staging / name, output / name)
@@ -245,8 +291,15 @@ def merge(sources: list[str | Path], output: str | Path) -> Path:
     shutil.rmtree(staging, ignore_errors=True)
     try:
         _lerobot_edit(merge_datasets, [_load(r) for r in roots], f"efm/{output.name}", output_dir=staging)
-        parts = [{"name": s.root.name, "episodes": s.n_episodes,
-                  **({"card": s.card} if s.card != srcs[0].card else {})} for s in srcs]
+        canonical_stats(staging)
+        parts = [
+            {
+                "name": s.root.name,
+                "episodes": s.n_episodes,
+                **({"card": s.card} if s.card != srcs[0].card else {}),
+            }
+            for s in srcs
+        ]
         _carry(srcs, origin, staging, _edit_record("merge", "merge_datasets", sources=parts))
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)

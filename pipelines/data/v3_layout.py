@@ -30,7 +30,9 @@ class V3Dataset:
         try:
             self.info: dict[str, Any] = json.loads(info_path.read_text())
         except json.JSONDecodeError as e:
-            raise LayoutError(f"{info_path}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from e
+            raise LayoutError(
+                f"{info_path}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}"
+            ) from e
         self.features: dict[str, dict] = self.info.get("features", {})
         self.fps = float(self.info.get("fps", 0))
         self._episodes: pd.DataFrame | None = None
@@ -96,7 +98,11 @@ class V3Dataset:
         ep = self.episodes.set_index("episode_index").loc[episode]
         chunk, file = int(ep[f"videos/{key}/chunk_index"]), int(ep[f"videos/{key}/file_index"])
         rel = self.info["video_path"].format(video_key=key, chunk_index=chunk, file_index=file)
-        return self.root / rel, float(ep[f"videos/{key}/from_timestamp"]), float(ep[f"videos/{key}/to_timestamp"])
+        return (
+            self.root / rel,
+            float(ep[f"videos/{key}/from_timestamp"]),
+            float(ep[f"videos/{key}/to_timestamp"]),
+        )
 
     def frame_times(self, path: Path) -> np.ndarray:
         """Presentation times (s) of every decodable frame of a video file."""
@@ -109,7 +115,9 @@ class V3Dataset:
                 times.append(float(frame.pts * stream.time_base) if frame.pts is not None else np.nan)
         return np.asarray(times)
 
-    def episode_frames(self, key: str, episode: int, indices: list[int] | None = None) -> Iterator[np.ndarray]:
+    def episode_frames(
+        self, key: str, episode: int, indices: list[int] | None = None
+    ) -> Iterator[np.ndarray]:
         """Decoded (H, W, 3) uint8 frames of one episode (all, or only the given frame indices)."""
         import av
 

@@ -42,13 +42,17 @@ ROBOT_KEYS = ("observation.state", "action", "next.reward", "next.success", "nex
 
 def features(cameras: list[str], image_size: tuple[int, int], action_free: bool = False) -> dict[str, dict]:
     """The dataset's features; `action_free` keeps only the camera videos (and the task text)."""
-    feats = {} if action_free else {
-        "observation.state": vector_feature(39, STATE_NAMES),
-        "action": vector_feature(4, ACTION_NAMES),
-        "next.reward": vector_feature(1, ["reward"]),
-        "next.success": vector_feature(1, ["success"], dtype="bool"),
-        "next.done": vector_feature(1, ["done"], dtype="bool"),
-    }
+    feats = (
+        {}
+        if action_free
+        else {
+            "observation.state": vector_feature(39, STATE_NAMES),
+            "action": vector_feature(4, ACTION_NAMES),
+            "next.reward": vector_feature(1, ["reward"]),
+            "next.success": vector_feature(1, ["success"], dtype="bool"),
+            "next.done": vector_feature(1, ["done"], dtype="bool"),
+        }
+    )
     for cam in cameras:
         feats[f"observation.images.{cam}"] = video_feature(*image_size)
     return feats
@@ -122,43 +126,68 @@ def record_dataset(cfg: dict[str, Any], output: str | Path, action_free: bool = 
     cameras = list(cfg["cameras"])
     image_size = tuple(cfg["image_size"])
     jobs = [
-        dict(task=t, placement=p, env_seed=cfg["env_seed"], cameras=cameras, image_size=image_size,
-             max_steps=cfg["max_steps"], steps_after_success=cfg["steps_after_success"])
+        dict(
+            task=t,
+            placement=p,
+            env_seed=cfg["env_seed"],
+            cameras=cameras,
+            image_size=image_size,
+            max_steps=cfg["max_steps"],
+            steps_after_success=cfg["steps_after_success"],
+        )
         for t in tasks
         for p in range(cfg["episodes_per_task"])
     ]
     workers = min(n_workers(cfg["workers"]), len(jobs))
     card = {
         "source": "Metaworld 3.1.1 scripted experts (metaworld.policies)"
-                  + (", videos only (states and actions not written)" if action_free else ""),
+        + (", videos only (states and actions not written)" if action_free else ""),
         "generated": "simulated robot " + ("videos" if action_free else "demonstrations") + ", not human",
         "profile": cfg.get("profile"),
         # what determines the data (the worker count does not, so it is left out: same bytes from any count)
         "config": {k: v for k, v in cfg.items() if k not in ("profile", "workers")},
     }
-    log.info("recording %d episodes (%d tasks) with %d worker(s) at %s", len(jobs), len(tasks), workers, image_size)
+    log.info(
+        "recording %d episodes (%d tasks) with %d worker(s) at %s", len(jobs), len(tasks), workers, image_size
+    )
     dropped: dict[str, int] = {t: 0 for t in tasks}
     kept_by_task: dict[str, list[int]] = {t: [] for t in tasks}
     t0 = time.time()
     n_frames = 0
-    with EpisodeWriter(output, cfg["fps"], features(cameras, image_size, action_free),
-                       robot_type="sawyer",
-                       vcodec=cfg["vcodec"], crf=cfg["crf"], card=card) as writer:
+    with EpisodeWriter(
+        output,
+        cfg["fps"],
+        features(cameras, image_size, action_free),
+        robot_type="sawyer",
+        vcodec=cfg["vcodec"],
+        crf=cfg["crf"],
+        card=card,
+    ) as writer:
         with spawn_pool(workers, initializer=_worker_init) as pool:
             bar = tqdm(pool.imap(record_episode, jobs), total=len(jobs), desc="metaworld episodes", unit="ep")
             for result in bar:
                 meta = result["meta"]
                 if not meta["success"] and not cfg["keep_failed"]:
                     dropped[meta["task"]] += 1
-                    log.warning("dropped failed expert episode: %s placement %d", meta["task"], meta["placement"])
+                    log.warning(
+                        "dropped failed expert episode: %s placement %d", meta["task"], meta["placement"]
+                    )
                     continue
                 record = f"{meta['task']}/placement_{meta['placement']}"
                 if action_free:
                     result["frames"] = {k: v for k, v in result["frames"].items() if k not in ROBOT_KEYS}
                 n = len(next(iter(result["frames"].values())))
-                prov = source(f"metaworld/{meta['task']}", f"env_seed {meta['env_seed']}, placement {meta['placement']}",
-                              0, n, "step", n)  # generated: the env and the expert's seeded placement
-                idx = writer.add_episode(result["frames"], sentences[meta["task"]], record, meta, provenance=prov)
+                prov = source(
+                    f"metaworld/{meta['task']}",
+                    f"env_seed {meta['env_seed']}, placement {meta['placement']}",
+                    0,
+                    n,
+                    "step",
+                    n,
+                )  # generated: the env and the expert's seeded placement
+                idx = writer.add_episode(
+                    result["frames"], sentences[meta["task"]], record, meta, provenance=prov
+                )
                 if meta["success"]:
                     kept_by_task[meta["task"]].append(idx)
                 n_frames += n

@@ -81,7 +81,9 @@ class MetaworldEnv:
         )
         self.env = env_cls(**render_kwargs)
         self.max_steps = int(self.env.max_path_length)
-        self._camera_ids = {c: mujoco.mj_name2id(self.env.model, mujoco.mjtObj.mjOBJ_CAMERA, c) for c in self.cameras}
+        self._camera_ids = {
+            c: mujoco.mj_name2id(self.env.model, mujoco.mjtObj.mjOBJ_CAMERA, c) for c in self.cameras
+        }
         if self.cameras:
             # Fast CPU rendering: no multisampling, no shadows or reflections (~8x faster, same scene).
             self.env.model.vis.quality.offsamples = 0

@@ -41,13 +41,13 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class EvalJob:
-    policy: str                       # checkpoint folder, or "expert:<task>"
+    policy: str  # checkpoint folder, or "expert:<task>"
     task: str
-    placements: list[int]            # MT1 placements (0..49), one episode each, run in lockstep
+    placements: list[int]  # MT1 placements (0..49), one episode each, run in lockstep
     max_steps: int
     video_placements: list[int] = field(default_factory=list)  # keep the frames of these episodes
-    key: dict = field(default_factory=dict)                      # carried into each result (demos, method, ...)
-    camera: str | None = None         # render camera; None = the checkpoint's (meta "camera")
+    key: dict = field(default_factory=dict)  # carried into each result (demos, method, ...)
+    camera: str | None = None  # render camera; None = the checkpoint's (meta "camera")
     image_size: tuple[int, int] | None = None  # None = the checkpoint's source resolution
 
 
@@ -109,9 +109,16 @@ def run_job(job: EvalJob, env_seed: int) -> list[dict[str, Any]]:
             break
     results = []
     for i, p in enumerate(job.placements):
-        r = {**job.key, "task": job.task, "placement": int(p), "success": bool(first[i] >= 0),
-             "first_success_step": int(first[i]), "return": float(returns[i]), "steps": int(steps[i]),
-             "max_steps": job.max_steps}
+        r = {
+            **job.key,
+            "task": job.task,
+            "placement": int(p),
+            "success": bool(first[i] >= 0),
+            "first_success_step": int(first[i]),
+            "return": float(returns[i]),
+            "steps": int(steps[i]),
+            "max_steps": job.max_steps,
+        }
         if i in video:
             r["video"] = np.stack(video[i])
         results.append(r)
@@ -135,14 +142,21 @@ class MetaworldEvaluator:
 
     def fingerprint(self, jobs: list[EvalJob]) -> str:
         """The job grid and the checkpoints' files (size, mtime): retrained policies invalidate shards."""
+
         def stamp(policy: str):
             files = sorted(Path(policy).glob("*")) if Path(policy).is_dir() else []
             return [(f.name, f.stat().st_size, f.stat().st_mtime_ns) for f in files if f.is_file()]
-        grid = {"env_seed": self.env_seed, "jobs": [asdict(j) for j in jobs],
-                "checkpoints": {p: stamp(p) for p in sorted({j.policy for j in jobs})}}
+
+        grid = {
+            "env_seed": self.env_seed,
+            "jobs": [asdict(j) for j in jobs],
+            "checkpoints": {p: stamp(p) for p in sorted({j.policy for j in jobs})},
+        }
         return hashlib.sha256(json.dumps(grid, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
-    def run_shard(self, jobs: list[EvalJob], shard: Shard, shards_dir: str | Path, desc: str = "evaluation") -> Path:
+    def run_shard(
+        self, jobs: list[EvalJob], shard: Shard, shards_dir: str | Path, desc: str = "evaluation"
+    ) -> Path:
         """Run shard k of N of the job grid and write its results under `shards_dir`; returns its folder."""
         a, b = shard.bounds(len(jobs))
         results = self._run_jobs(jobs[a:b], f"{desc} shard {shard.index}/{shard.count}")
@@ -155,8 +169,17 @@ class MetaworldEvaluator:
                     np.save(tmp / f"video_{i}.npy", r.pop("video"))
                     r["video_file"] = f"video_{i}.npy"
                 rows.append(r)
-            (tmp / "results.json").write_text(json.dumps({"fingerprint": self.fingerprint(jobs), "shard": shard.index,
-                                                          "count": shard.count, "jobs": [a, b], "episodes": rows}))
+            (tmp / "results.json").write_text(
+                json.dumps(
+                    {
+                        "fingerprint": self.fingerprint(jobs),
+                        "shard": shard.index,
+                        "count": shard.count,
+                        "jobs": [a, b],
+                        "episodes": rows,
+                    }
+                )
+            )
         return folder
 
     def _load_shards(self, jobs: list[EvalJob], shards_dir: Path) -> dict[int, list[dict]]:
@@ -177,8 +200,13 @@ class MetaworldEvaluator:
                 out.setdefault(k, rs)
         return out
 
-    def run(self, jobs: list[EvalJob], desc: str = "evaluation", shards_dir: str | Path | None = None,
-            pool: bool = False) -> list[dict[str, Any]]:
+    def run(
+        self,
+        jobs: list[EvalJob],
+        desc: str = "evaluation",
+        shards_dir: str | Path | None = None,
+        pool: bool = False,
+    ) -> list[dict[str, Any]]:
         """Every episode's result, in job order then placement order. With `shards_dir`, the jobs
         that complete shards there already hold are not run again. `pool`: spawn worker processes
         even for 1 worker (benchmarks compare equal start-up costs)."""

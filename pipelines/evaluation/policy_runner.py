@@ -41,7 +41,9 @@ class _Normaliser:
     def __init__(self, meta: dict):
         self.a_mean, self.a_std = (np.asarray(meta["action_stats"][k], np.float32) for k in ("mean", "std"))
         ps = meta.get("proprio_stats")
-        self.p = None if ps is None else (np.asarray(ps["mean"], np.float32), np.asarray(ps["std"], np.float32))
+        self.p = (
+            None if ps is None else (np.asarray(ps["mean"], np.float32), np.asarray(ps["std"], np.float32))
+        )
 
     def proprio(self, obs: np.ndarray) -> torch.Tensor | None:
         if self.p is None:
@@ -94,7 +96,9 @@ class IDMRunner:
     def act(self, frames: np.ndarray, obs: np.ndarray, ids: np.ndarray | None = None) -> np.ndarray:
         x = _images(frames, self.size)  # (B, 3, S, S)
         ids = np.arange(len(x)) if ids is None else ids
-        prev = torch.stack([self.prev.get(int(i), x[k]) for k, i in enumerate(ids)])  # t = 0: the frame itself
+        prev = torch.stack(
+            [self.prev.get(int(i), x[k]) for k, i in enumerate(ids)]
+        )  # t = 0: the frame itself
         self.prev.update({int(i): x[k] for k, i in enumerate(ids)})
         past = torch.stack([prev, x], 1)  # (B, 2, 3, S, S)
         z_next = self.predictor.next_embedding(past, self.text.expand(len(x), -1))  # (B, emb)

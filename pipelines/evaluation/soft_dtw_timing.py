@@ -104,8 +104,14 @@ def time_case(impls: dict[str, Impl], x: torch.Tensor, y: torch.Tensor, repeat: 
             f, b = _once(fn, x, y)
             if r:  # run 0 warms up (numba compiles or loads its cache, torch sizes its pools)
                 runs[name].append((f, b))
-    return {name: {"fwd_s": statistics.median(f for f, _ in rs), "bwd_s": statistics.median(b for _, b in rs),
-                   "total_s": statistics.median(f + b for f, b in rs)} for name, rs in runs.items()}
+    return {
+        name: {
+            "fwd_s": statistics.median(f for f, _ in rs),
+            "bwd_s": statistics.median(b for _, b in rs),
+            "total_s": statistics.median(f + b for f, b in rs),
+        }
+        for name, rs in runs.items()
+    }
 
 
 def _status_kb(field: str) -> int:
@@ -163,9 +169,15 @@ def measure(cfg: dict) -> dict:
     impls, missing = implementations()
     threads = sorted(int(t) for t in cfg.get("threads", [1, 2]))
     top = threads[-1]
-    out: dict = {"threads": threads, "peers_installed": sorted(k for k in impls if k != "efm"),
-                 "peers_missing": missing, "repeat": int(cfg["repeat"]),
-                 "cpu": cpu_model(), "torch_version": torch.__version__, "numba_version": numba.__version__}
+    out: dict = {
+        "threads": threads,
+        "peers_installed": sorted(k for k in impls if k != "efm"),
+        "peers_missing": missing,
+        "repeat": int(cfg["repeat"]),
+        "cpu": cpu_model(),
+        "torch_version": torch.__version__,
+        "numba_version": numba.__version__,
+    }
     for case in cfg["cases"]:
         B, N, M, d = (int(v) for v in case)
         name = case_name(B, N, M, d)
@@ -180,14 +192,18 @@ def measure(cfg: dict) -> dict:
             else:
                 entry[f"threads_{k}"] = {**res, "speedup_vs_fastest_peer": _speedup(res)}
             line = ", ".join(f"{i} {v['fwd_s']:.4f}+{v['bwd_s']:.4f} s" for i, v in res.items())
-            print(f"soft_dtw_bench {name} threads={k}: {line}; speed-up vs fastest peer {_speedup(res) or 0:.2f}x",
-                  flush=True)
+            print(
+                f"soft_dtw_bench {name} threads={k}: {line}; speed-up vs fastest peer {_speedup(res) or 0:.2f}x",
+                flush=True,
+            )
         if cfg.get("measure_memory", True):
             for impl, mb in peak_memory([B, N, M, d], top).items():
                 entry[impl]["peak_mb"] = mb
-            print(f"soft_dtw_bench {name} peak MB: "
-                  + ", ".join(f"{i} {entry[i].get('peak_mb', float('nan')):.1f}" for i in impls), flush=True)
+            print(
+                f"soft_dtw_bench {name} peak MB: "
+                + ", ".join(f"{i} {entry[i].get('peak_mb', float('nan')):.1f}" for i in impls),
+                flush=True,
+            )
         out[name] = entry
     set_threads(top)
     return out
-

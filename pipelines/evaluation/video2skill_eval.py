@@ -79,7 +79,10 @@ def human_events(backbone, space, videos, segments) -> dict[str, np.ndarray]:
             dec = backbone.decode_video(z)  # (1, K*F, Df)
             scale = 1.0 / dec.shape[-1]
             _, path = dtw_path(squared_l2(dec * scale**0.5, b["frames"] * scale**0.5)[0])
-            seg = segments[(segments["episode_index"] == v.episode_index) & (segments["level"] == segments["level"].max())]
+            seg = segments[
+                (segments["episode_index"] == v.episode_index)
+                & (segments["level"] == segments["level"].max())
+            ]
             for k in range(K):
                 matched = path[(path[:, 0] >= k * F) & (path[:, 0] < (k + 1) * F), 1]
                 lo, hi = int(matched.min()), int(matched.max()) + 1
@@ -89,8 +92,14 @@ def human_events(backbone, space, videos, segments) -> dict[str, np.ndarray]:
                 caption.append(str(row["sentence"].iloc[0]) if len(row) else "")
                 video.append(v.episode_index), slot.append(k), frames.append(f"{lo}-{hi}")
             Z.append(z[0].numpy())
-    return {"z": np.concatenate(Z), "motion": np.array(motion), "caption": np.array(caption),
-            "video": np.array(video), "slot": np.array(slot), "frames": np.array(frames)}
+    return {
+        "z": np.concatenate(Z),
+        "motion": np.array(motion),
+        "caption": np.array(caption),
+        "video": np.array(video),
+        "slot": np.array(slot),
+        "frames": np.array(frames),
+    }
 
 
 def center_domains(h: dict, z_robot: np.ndarray) -> tuple[dict, np.ndarray]:
@@ -101,8 +110,12 @@ def center_domains(h: dict, z_robot: np.ndarray) -> tuple[dict, np.ndarray]:
 def robot_events(model, states: np.ndarray, batch_size: int = 128) -> np.ndarray:
     """(N, T, ds) normalised windows -> (N, K, d) skill latents through f_s and the video encoder."""
     with torch.no_grad():
-        return np.concatenate([model.skills_from_states(torch.from_numpy(states[b : b + batch_size])).numpy()
-                               for b in range(0, len(states), batch_size)])
+        return np.concatenate(
+            [
+                model.skills_from_states(torch.from_numpy(states[b : b + batch_size])).numpy()
+                for b in range(0, len(states), batch_size)
+            ]
+        )
 
 
 def nearest(query: np.ndarray, bank: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -141,11 +154,20 @@ def analogy_table(h: dict, z_robot: np.ndarray, windows, per_task: int) -> list[
             k = int(dist[w].argmin())
             j = int(idx[w, k])
             lo = int(windows.start[w]) + k * T // K
-            rows.append({"robot_task": task, "robot_episode": int(windows.episode[w]),
-                         "robot_frames": f"{lo}-{lo + max(1, T // K)}", "robot_event": k,
-                         "human_video": int(h["video"][j]), "human_event": int(h["slot"][j]),
-                         "human_frames": str(h["frames"][j]), "human_motion": str(h["motion"][j]),
-                         "human_caption": str(h["caption"][j]), "distance": round(float(dist[w, k]), 4)})
+            rows.append(
+                {
+                    "robot_task": task,
+                    "robot_episode": int(windows.episode[w]),
+                    "robot_frames": f"{lo}-{lo + max(1, T // K)}",
+                    "robot_event": k,
+                    "human_video": int(h["video"][j]),
+                    "human_event": int(h["slot"][j]),
+                    "human_frames": str(h["frames"][j]),
+                    "human_motion": str(h["motion"][j]),
+                    "human_caption": str(h["caption"][j]),
+                    "distance": round(float(dist[w, k]), 4),
+                }
+            )
     return rows
 
 
@@ -159,7 +181,9 @@ def analogy_scores(h: dict, z_robot: np.ndarray, windows, seed: int) -> dict[str
     return {"real": real, "shuffled": shuffled}
 
 
-def tsne_figure(h: dict, z_by_task: dict[str, np.ndarray], path, seed: int, max_points: int, title: str) -> None:
+def tsne_figure(
+    h: dict, z_by_task: dict[str, np.ndarray], path, seed: int, max_points: int, title: str
+) -> None:
     """t-SNE of human events (coloured by motion primitive, dots) and robot skills (by task, crosses)."""
     import matplotlib
 

@@ -32,7 +32,9 @@ def nearest_dtw(traj: np.ndarray, bank: np.ndarray) -> float:
     R[:, 0, 0] = 0.0
     for i in range(1, T + 1):
         for j in range(1, T + 1):
-            R[:, i, j] = C[:, i - 1, j - 1] + np.minimum(np.minimum(R[:, i - 1, j], R[:, i, j - 1]), R[:, i - 1, j - 1])
+            R[:, i, j] = C[:, i - 1, j - 1] + np.minimum(
+                np.minimum(R[:, i - 1, j], R[:, i, j - 1]), R[:, i - 1, j - 1]
+            )
     return float(R[:, T, T].min() / T)
 
 
@@ -42,7 +44,9 @@ def sample_human_events(backbone, space, videos, n: int, seed: int) -> torch.Ten
 
     pick = np.random.default_rng(seed).choice(len(videos), size=min(n, len(videos)), replace=False)
     with torch.no_grad():
-        return torch.cat([backbone.encode_video(make_batch([videos[i]], space)["frames"]) for i in sorted(pick)])
+        return torch.cat(
+            [backbone.encode_video(make_batch([videos[i]], space)["frames"]) for i in sorted(pick)]
+        )
 
 
 def run_actions(env, placement: int, actions: np.ndarray, render: bool = False):
@@ -59,8 +63,18 @@ def run_actions(env, placement: int, actions: np.ndarray, render: bool = False):
     return np.stack(ee), frames
 
 
-def zero_shot(models: dict, events: dict[str, torch.Tensor], tasks: list[str], zcfg: dict, state_norm, action_norm,
-              bank: np.ndarray, length: int, video_dir: Path | None, seed: int) -> dict[str, dict]:
+def zero_shot(
+    models: dict,
+    events: dict[str, torch.Tensor],
+    tasks: list[str],
+    zcfg: dict,
+    state_norm,
+    action_norm,
+    bank: np.ndarray,
+    length: int,
+    video_dir: Path | None,
+    seed: int,
+) -> dict[str, dict]:
     """models: name -> CyclicHomomorphism; events: name -> (n, K, d) events in that model's latent space.
     Also scores `random_actions` (uniform in [-1, 1]^4). Writes `videos` mp4s of the first model."""
     from pipelines.evaluation.metaworld_env import MetaworldEnv
@@ -74,14 +88,19 @@ def zero_shot(models: dict, events: dict[str, torch.Tensor], tasks: list[str], z
         s0 = state_norm(envs[task].reset(placement)[None].astype(np.float32))
         for name, m in models.items():
             with torch.no_grad():
-                a = m.actions_from_skills(events[name][i : i + 1], torch.from_numpy(s0), length - 1)[0].numpy()
+                a = m.actions_from_skills(events[name][i : i + 1], torch.from_numpy(s0), length - 1)[
+                    0
+                ].numpy()
             plans[name].append((task, placement, action_norm.inverse(a)))
         plans["random_actions"].append((task, placement, g.uniform(-1.0, 1.0, (length - 1, 4))))
     out = {}
     for name, runs in plans.items():
         scores = [nearest_dtw(run_actions(envs[t], p, a)[0], bank) for t, p, a in runs]
-        out[name] = {"mean": round(float(np.mean(scores)), 4), "se": round(float(np.std(scores, ddof=1) /
-                     np.sqrt(len(scores))) if len(scores) > 1 else 0.0, 4), "n_skills": len(scores)}
+        out[name] = {
+            "mean": round(float(np.mean(scores)), 4),
+            "se": round(float(np.std(scores, ddof=1) / np.sqrt(len(scores))) if len(scores) > 1 else 0.0, 4),
+            "n_skills": len(scores),
+        }
     for e in envs.values():
         e.close()
     if video_dir is not None and zcfg.get("videos", 0) > 0:
@@ -93,5 +112,7 @@ def zero_shot(models: dict, events: dict[str, torch.Tensor], tasks: list[str], z
             env = MetaworldEnv(t, zcfg["env_seed"], cameras=["corner"], image_size=tuple(zcfg["image_size"]))
             _, frames = run_actions(env, p, a, render=True)
             env.close()
-            iio.imwrite(video_dir / f"zero_shot_{k}_{t}.mp4", np.stack(frames), fps=10, plugin="pyav", codec="libx264")
+            iio.imwrite(
+                video_dir / f"zero_shot_{k}_{t}.mp4", np.stack(frames), fps=10, plugin="pyav", codec="libx264"
+            )
     return out

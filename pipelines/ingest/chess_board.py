@@ -19,8 +19,12 @@ import cv2
 import numpy as np
 
 PIECE_ORDER = (chess.PAWN, chess.KNIGHT, chess.BISHOP, chess.ROOK, chess.QUEEN, chess.KING)
-PLANE_NAMES = [f"{colour}_{chess.piece_name(p)}_{chess.square_name(s)}"
-               for colour in ("white", "black") for p in PIECE_ORDER for s in chess.SQUARES]
+PLANE_NAMES = [
+    f"{colour}_{chess.piece_name(p)}_{chess.square_name(s)}"
+    for colour in ("white", "black")
+    for p in PIECE_ORDER
+    for s in chess.SQUARES
+]
 
 LIGHT, DARK = (240, 217, 181), (181, 136, 99)
 LIGHT_MOVED, DARK_MOVED = (247, 236, 116), (218, 195, 74)
@@ -83,7 +87,7 @@ def _paint(img: np.ndarray, cell: int, squares, moved: set[int]) -> np.ndarray:
         f, r = chess.square_file(square), chess.square_rank(square)
         light = (f + r) % 2 == 1
         colour = (LIGHT_MOVED if light else DARK_MOVED) if square in moved else (LIGHT if light else DARK)
-        img[(7 - r) * cell:(8 - r) * cell, f * cell:(f + 1) * cell] = colour
+        img[(7 - r) * cell : (8 - r) * cell, f * cell : (f + 1) * cell] = colour
     return img
 
 

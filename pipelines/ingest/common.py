@@ -42,7 +42,9 @@ class Episode:
 def check_output_dir(output: Path) -> None:
     """Refuse to replace a non-empty folder that is not a LeRobot dataset."""
     if output.exists() and any(output.iterdir()) and not (output / "meta" / "info.json").exists():
-        raise IngestError(f"{output}: exists, is not empty and is not a LeRobot dataset; refusing to replace it")
+        raise IngestError(
+            f"{output}: exists, is not empty and is not a LeRobot dataset; refusing to replace it"
+        )
 
 
 def write_episodes(
@@ -74,11 +76,13 @@ def write_episodes(
                 if isinstance(ep, Exception):
                     raise ep
                 if ep.stream is not None:
-                    writer.add_episode_stream(ep.stream, ep.record, ep.metadata, ep.segments,
-                                              provenance=ep.provenance)
+                    writer.add_episode_stream(
+                        ep.stream, ep.record, ep.metadata, ep.segments, provenance=ep.provenance
+                    )
                 else:
-                    writer.add_episode(ep.frames, ep.task, ep.record, ep.metadata, ep.segments,
-                                       provenance=ep.provenance)
+                    writer.add_episode(
+                        ep.frames, ep.task, ep.record, ep.metadata, ep.segments, provenance=ep.provenance
+                    )
                 frames += writer.episodes[-1]["length"]
             except (EpisodeError, IngestError) as e:
                 if not skip_bad:

@@ -22,15 +22,37 @@ from pipelines.ingest.common import Episode, IngestError, Shard, write_episodes
 REQUIRED = ("observations", "actions", "rewards", "terminals")
 
 # Franka Kitchen (D4RL kitchen-*-v0): obs[0:9] robot qpos, obs[9:30] object qpos, obs[30:60] goal.
-_KITCHEN_OBJECTS = (
-    ["knob_1_a", "knob_1_b", "bottom_burner_a", "bottom_burner_b", "knob_3_a", "knob_3_b",
-     "top_burner_a", "top_burner_b", "light_switch_a", "light_switch_b", "slide_cabinet",
-     "hinge_cabinet_a", "hinge_cabinet_b", "microwave",
-     "kettle_x", "kettle_y", "kettle_z", "kettle_qw", "kettle_qx", "kettle_qy", "kettle_qz"]
-)
+_KITCHEN_OBJECTS = [
+    "knob_1_a",
+    "knob_1_b",
+    "bottom_burner_a",
+    "bottom_burner_b",
+    "knob_3_a",
+    "knob_3_b",
+    "top_burner_a",
+    "top_burner_b",
+    "light_switch_a",
+    "light_switch_b",
+    "slide_cabinet",
+    "hinge_cabinet_a",
+    "hinge_cabinet_b",
+    "microwave",
+    "kettle_x",
+    "kettle_y",
+    "kettle_z",
+    "kettle_qw",
+    "kettle_qx",
+    "kettle_qy",
+    "kettle_qz",
+]
 _KITCHEN_ROBOT = [f"robot_joint_{i}" for i in range(1, 8)] + ["gripper_finger_1", "gripper_finger_2"]
-KITCHEN_STATE_NAMES = _KITCHEN_ROBOT + _KITCHEN_OBJECTS + [f"goal_{n}" for n in _KITCHEN_ROBOT + _KITCHEN_OBJECTS]
-KITCHEN_ACTION_NAMES = [f"joint_velocity_{i}" for i in range(1, 8)] + ["gripper_velocity_1", "gripper_velocity_2"]
+KITCHEN_STATE_NAMES = (
+    _KITCHEN_ROBOT + _KITCHEN_OBJECTS + [f"goal_{n}" for n in _KITCHEN_ROBOT + _KITCHEN_OBJECTS]
+)
+KITCHEN_ACTION_NAMES = [f"joint_velocity_{i}" for i in range(1, 8)] + [
+    "gripper_velocity_1",
+    "gripper_velocity_2",
+]
 
 
 def _open(path: Path):
@@ -56,7 +78,9 @@ def _image_keys(f) -> dict[str, str]:
     import h5py
 
     found = {}
-    for key, name in [(k, k) for k in f.keys()] + [(f"images/{k}", k) for k in (f["images"].keys() if "images" in f else [])]:
+    for key, name in [(k, k) for k in f.keys()] + [
+        (f"images/{k}", k) for k in (f["images"].keys() if "images" in f else [])
+    ]:
         obj = f[key]
         if isinstance(obj, h5py.Dataset) and obj.dtype == np.uint8 and obj.ndim == 4 and obj.shape[-1] == 3:
             found[name] = key
@@ -108,7 +132,9 @@ def ingest_d4rl(
                 raise IngestError(f"{path}: key {key!r} has {len(arr)} rows but 'observations' has {n}")
         for key in cameras.values():
             if len(f[key]) != n:
-                raise IngestError(f"{path}: image key {key!r} has {len(f[key])} rows but 'observations' has {n}")
+                raise IngestError(
+                    f"{path}: image key {key!r} has {len(f[key])} rows but 'observations' has {n}"
+                )
         obs = data["observations"].reshape(n, -1)
         act = data["actions"].reshape(n, -1)
         kitchen = obs.shape[1] == 60 and act.shape[1] == 9
@@ -145,13 +171,22 @@ def ingest_d4rl(
                 except OSError as e:
                     yield IngestError(f"{path}: episode {i} (rows {a}-{b - 1}): cannot read images: {e}")
                     continue
-                yield Episode(f"{path.name}: episode {i} (rows {a}-{b - 1})", frames, task,
-                              {"source_file": path.name, "source_rows": [a, b], "ended": ended},
-                              provenance=source(path.name, f"episode {i}", a, b, "row", b - a))
+                yield Episode(
+                    f"{path.name}: episode {i} (rows {a}-{b - 1})",
+                    frames,
+                    task,
+                    {"source_file": path.name, "source_rows": [a, b], "ended": ended},
+                    provenance=source(path.name, f"episode {i}", a, b, "row", b - a),
+                )
 
-        card = {"source": f"D4RL HDF5 file {path.name}", "format": "d4rl", "franka_kitchen": kitchen,
-                "generated": False}
+        card = {
+            "source": f"D4RL HDF5 file {path.name}",
+            "format": "d4rl",
+            "franka_kitchen": kitchen,
+            "generated": False,
+        }
         if shard is not None:
             card["shard"] = shard.card(n_all)
-        return write_episodes(episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec,
-                              total=len(bounds))
+        return write_episodes(
+            episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(bounds)
+        )

@@ -81,7 +81,9 @@ def _field(msg: Any, dotted: str | None, where: str) -> Any:
 
 def decode_image(msg: Any, where: str) -> np.ndarray:
     """(H, W, 3) uint8 RGB from a raw or compressed image message (ROS 2 object or JSON dict)."""
-    get = (lambda k, d=None: msg.get(k, d)) if isinstance(msg, dict) else (lambda k, d=None: getattr(msg, k, d))
+    get = (
+        (lambda k, d=None: msg.get(k, d)) if isinstance(msg, dict) else (lambda k, d=None: getattr(msg, k, d))
+    )
     data = get("data")
     if isinstance(data, str):
         data = base64.b64decode(data)
@@ -132,15 +134,21 @@ def read_streams(path: Path, wanted: dict[str, dict]) -> dict[str, Stream]:
                     elif enc == "cdr":
                         dec = ros2.decoder_for(enc, schema)
                         if dec is None:
-                            raise IngestError(f"{path}: topic {channel.topic!r}: CDR messages without a ros2msg schema")
+                            raise IngestError(
+                                f"{path}: topic {channel.topic!r}: CDR messages without a ros2msg schema"
+                            )
                     else:
-                        raise IngestError(f"{path}: topic {channel.topic!r}: unknown message encoding {enc!r} (json, cdr)")
+                        raise IngestError(
+                            f"{path}: topic {channel.topic!r}: unknown message encoding {enc!r} (json, cdr)"
+                        )
                     decoders[channel.id] = dec
                 try:
                     decoded = dec(message.data)
                 except Exception as e:  # any decoder failure is bad input in this record
-                    raise IngestError(f"{path}: topic {channel.topic!r}: cannot decode message at "
-                                      f"{message.log_time / 1e9:.6f} s: {e}") from e
+                    raise IngestError(
+                        f"{path}: topic {channel.topic!r}: cannot decode message at "
+                        f"{message.log_time / 1e9:.6f} s: {e}"
+                    ) from e
                 collected[channel.topic][0].append(message.log_time)
                 collected[channel.topic][1].append(decoded)
     except McapError as e:
@@ -155,8 +163,12 @@ def read_streams(path: Path, wanted: dict[str, dict]) -> dict[str, Stream]:
         if not times:
             raise IngestError(f"{path}: topic {spec['topic']!r} has no messages")
         order = np.argsort(np.asarray(times, dtype=np.int64), kind="stable")
-        streams[name] = Stream(spec["topic"], spec.get("field"), np.asarray(times, dtype=np.int64)[order],
-                               [msgs[i] for i in order])
+        streams[name] = Stream(
+            spec["topic"],
+            spec.get("field"),
+            np.asarray(times, dtype=np.int64)[order],
+            [msgs[i] for i in order],
+        )
     return streams
 
 
@@ -176,13 +188,17 @@ def resample_indices(stream: Stream, grid_ns: np.ndarray, tolerance_s: float, pa
     return idx
 
 
-def read_episode(path: Path, mapping: dict[str, Any], root: Path | None = None
-                 ) -> tuple[dict[str, np.ndarray], list[str], dict, dict]:
+def read_episode(
+    path: Path, mapping: dict[str, Any], root: Path | None = None
+) -> tuple[dict[str, np.ndarray], list[str], dict, dict]:
     """Resampled (frames, per-frame tasks, metadata, provenance) of one MCAP file. The provenance
     names the file relative to `root` (the input folder), the mapped topics and the log times (ns)
     of the first and last grid time; its drift is the oldest sample used (grid time - log time)."""
-    wanted = {"state": mapping["state"], "action": mapping["action"],
-              **{f"camera:{c}": spec for c, spec in mapping["cameras"].items()}}
+    wanted = {
+        "state": mapping["state"],
+        "action": mapping["action"],
+        **{f"camera:{c}": spec for c, spec in mapping["cameras"].items()},
+    }
     if isinstance(mapping["task"], dict):
         wanted["task"] = mapping["task"]
     streams = read_streams(path, wanted)
@@ -203,24 +219,41 @@ def read_episode(path: Path, mapping: dict[str, Any], root: Path | None = None
         where = f"{path}: topic {s.topic!r}"
         if name.startswith("camera:"):
             frames[f"observation.images.{name.split(':', 1)[1]}"] = np.stack(
-                [decode_image(_field(s.values[i], s.field, where), f"{where} at {s.times[i] / 1e9:.6f} s") for i in idx])
+                [
+                    decode_image(_field(s.values[i], s.field, where), f"{where} at {s.times[i] / 1e9:.6f} s")
+                    for i in idx
+                ]
+            )
         else:
             key = "observation.state" if name == "state" else "action"
             try:
-                frames[key] = np.stack([np.asarray(_field(s.values[i], s.field, where), dtype=np.float64).reshape(-1)
-                                        for i in idx])
+                frames[key] = np.stack(
+                    [
+                        np.asarray(_field(s.values[i], s.field, where), dtype=np.float64).reshape(-1)
+                        for i in idx
+                    ]
+                )
             except ValueError as e:
                 raise IngestError(f"{where}: field {s.field!r} is not a fixed-size numeric array: {e}") from e
     if "task" in streams:
         s = streams["task"]
         idx = np.searchsorted(s.times, grid, side="right") - 1
         first = str(_field(s.values[0], s.field, f"{path}: topic {s.topic!r}"))
-        tasks = [str(_field(s.values[i], s.field, f"{path}: topic {s.topic!r}")) if i >= 0 else first for i in idx]
+        tasks = [
+            str(_field(s.values[i], s.field, f"{path}: topic {s.topic!r}")) if i >= 0 else first for i in idx
+        ]
     else:
         tasks = [str(mapping["task"])] * len(grid)
     topics = " ".join(f"{name}={s.topic}" for name, s in streams.items())
-    prov = source(relative_to_root(path, root or path), topics, int(grid[0]), int(grid[-1]), "ns", len(grid),
-                  ts_drift_s=age_ns / 1e9)
+    prov = source(
+        relative_to_root(path, root or path),
+        topics,
+        int(grid[0]),
+        int(grid[-1]),
+        "ns",
+        len(grid),
+        ts_drift_s=age_ns / 1e9,
+    )
     return frames, tasks, {"source_file": path.name, "start_ns": int(start), "n_frames": len(grid)}, prov
 
 
@@ -250,17 +283,22 @@ def ingest_mcap(
         if not files:
             raise NoEpisodes(f"{src}: shard {shard.index}/{shard.count} of {n_all} file(s) is empty")
     feats = {
-        "observation.state": vector_feature(first_frames["observation.state"].shape[1],
-                                            mapping["state"].get("names")),
+        "observation.state": vector_feature(
+            first_frames["observation.state"].shape[1], mapping["state"].get("names")
+        ),
         "action": vector_feature(first_frames["action"].shape[1], mapping["action"].get("names")),
     }
     for cam in mapping["cameras"]:
-        feats[f"observation.images.{cam}"] = video_feature(*first_frames[f"observation.images.{cam}"].shape[1:3])
+        feats[f"observation.images.{cam}"] = video_feature(
+            *first_frames[f"observation.images.{cam}"].shape[1:3]
+        )
 
     def episodes():
         for path in files:
             if path == first_file:
-                yield Episode(portable_path(path), first_frames, first_tasks, first_meta, provenance=first_prov)
+                yield Episode(
+                    portable_path(path), first_frames, first_tasks, first_meta, provenance=first_prov
+                )
                 continue
             try:
                 frames, tasks, meta, prov = read_episode(path, mapping, src)
@@ -269,9 +307,21 @@ def ingest_mcap(
                 continue
             yield Episode(portable_path(path), frames, tasks, meta, provenance=prov)
 
-    card = {"source": f"MCAP logs {src.name}", "format": "mcap", "generated": False,
-            "mapping": {k: v for k, v in mapping.items()}}
+    card = {
+        "source": f"MCAP logs {src.name}",
+        "format": "mcap",
+        "generated": False,
+        "mapping": {k: v for k, v in mapping.items()},
+    }
     if shard is not None:
         card["shard"] = shard.card(n_all)
-    return write_episodes(episodes(), output, int(mapping["fps"]), feats, card, skip_bad=skip_bad,
-                          vcodec=vcodec, total=len(files))
+    return write_episodes(
+        episodes(),
+        output,
+        int(mapping["fps"]),
+        feats,
+        card,
+        skip_bad=skip_bad,
+        vcodec=vcodec,
+        total=len(files),
+    )

@@ -39,7 +39,9 @@ def _leaves(space, prefix: str = "") -> list[tuple[str, Any]]:
         return [(prefix[:-1], space)]
     if isinstance(space, gym.spaces.Discrete):
         return [(prefix[:-1], space)]
-    raise IngestError(f"unsupported observation/action space {type(space).__name__} at {prefix[:-1] or 'root'!r}")
+    raise IngestError(
+        f"unsupported observation/action space {type(space).__name__} at {prefix[:-1] or 'root'!r}"
+    )
 
 
 def _pick(value, dotted: str):
@@ -110,7 +112,9 @@ def ingest_minari(
                     arr = _pick(ep.observations if kind == "observation" else ep.actions, dotted)
                     if kind == "observation":
                         if len(arr) != n + 1:
-                            raise IngestError(f"{record}: observation {dotted or 'root'!r} has {len(arr)} entries, expected {n + 1} (N+1)")
+                            raise IngestError(
+                                f"{record}: observation {dotted or 'root'!r} has {len(arr)} entries, expected {n + 1} (N+1)"
+                            )
                         arr = arr[:n]
                     frames[name] = arr if feats[name]["dtype"] == "video" else arr.reshape(len(arr), -1)
             except (KeyError, IndexError) as e:
@@ -122,12 +126,20 @@ def ingest_minari(
             frames["next.reward"] = np.asarray(ep.rewards).reshape(-1, 1)
             done = np.logical_or(ep.terminations, ep.truncations).reshape(-1, 1)
             frames["next.done"] = done
-            yield Episode(record, frames, task, {"source_episode": int(ep.id),
-                                                 "terminated": bool(np.asarray(ep.terminations)[-1]) if n else False},
-                          provenance=source(data_file, f"episode {int(ep.id)}", 0, n, "step", n))
+            yield Episode(
+                record,
+                frames,
+                task,
+                {
+                    "source_episode": int(ep.id),
+                    "terminated": bool(np.asarray(ep.terminations)[-1]) if n else False,
+                },
+                provenance=source(data_file, f"episode {int(ep.id)}", 0, n, "step", n),
+            )
 
     card = {"source": f"Minari dataset {ds.spec.dataset_id}", "format": "minari", "generated": False}
     if shard is not None:
         card["shard"] = shard.card(ds.total_episodes)
-    return write_episodes(episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec,
-                          total=len(ids))
+    return write_episodes(
+        episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(ids)
+    )

@@ -93,12 +93,17 @@ def _input_stamp(kwargs: dict[str, Any]) -> dict[str, Any]:
             continue
         p = Path(value)
         entries = sorted(p.rglob("*")) if p.is_dir() else [p]
-        stamp[key] = [(str(e.relative_to(p)) if p.is_dir() else e.name, e.stat().st_size, e.stat().st_mtime_ns)
-                      for e in entries if e.is_file()]
+        stamp[key] = [
+            (str(e.relative_to(p)) if p.is_dir() else e.name, e.stat().st_size, e.stat().st_mtime_ns)
+            for e in entries
+            if e.is_file()
+        ]
     return stamp
 
 
-def ingest_sharded(fmt: str, kwargs: dict[str, Any], output: str | Path, shards: int, workers: int = 0) -> dict:
+def ingest_sharded(
+    fmt: str, kwargs: dict[str, Any], output: str | Path, shards: int, workers: int = 0
+) -> dict:
     """Ingest in `shards` shards over `workers` processes (0 = one per core), then merge into
     `output`. Returns the merged summary (episodes, frames, skipped, shards, reused_shards)."""
     from pipelines.job_pool import n_workers, spawn_pool
@@ -106,12 +111,18 @@ def ingest_sharded(fmt: str, kwargs: dict[str, Any], output: str | Path, shards:
     output = Path(output).absolute()
     check_output_dir(output)
     root = shards_root(output)
-    spec = {"format": fmt, "kwargs": {k: str(v) if isinstance(v, Path) else v for k, v in kwargs.items()},
-            "shards": shards}
-    fingerprint = hashlib.sha256(json.dumps({**spec, "inputs": _input_stamp(kwargs)}, sort_keys=True,
-                                            default=str).encode()).hexdigest()[:16]
+    spec = {
+        "format": fmt,
+        "kwargs": {k: str(v) if isinstance(v, Path) else v for k, v in kwargs.items()},
+        "shards": shards,
+    }
+    fingerprint = hashlib.sha256(
+        json.dumps({**spec, "inputs": _input_stamp(kwargs)}, sort_keys=True, default=str).encode()
+    ).hexdigest()[:16]
     spec_file = root / "request.json"
-    if root.exists() and (not spec_file.exists() or json.loads(spec_file.read_text()).get("fingerprint") != fingerprint):
+    if root.exists() and (
+        not spec_file.exists() or json.loads(spec_file.read_text()).get("fingerprint") != fingerprint
+    ):
         log.info("removing shards of a different request: %s", root)
         shutil.rmtree(root)
     root.mkdir(parents=True, exist_ok=True)
@@ -157,18 +168,26 @@ def _checked_shard_set(dirs: list[Path]) -> list[Path]:
         elif _is_dataset(d):
             info = json.loads((d / EFM_META / "card.json").read_text()).get("shard")
         else:
-            raise IngestError(f"{d}: not a complete efm shard (no meta/info.json + {EFM_META}/card.json, no {EMPTY})")
+            raise IngestError(
+                f"{d}: not a complete efm shard (no meta/info.json + {EFM_META}/card.json, no {EMPTY})"
+            )
         if info is None:
-            raise IngestError(f"{d}: not written as a shard (its card has no 'shard'; ingest with --shard K/N)")
+            raise IngestError(
+                f"{d}: not written as a shard (its card has no 'shard'; ingest with --shard K/N)"
+            )
         if count is not None and info["count"] != count:
-            raise IngestError(f"{d}: shard {info['index']}/{info['count']} does not belong to a set of {count}")
+            raise IngestError(
+                f"{d}: shard {info['index']}/{info['count']} does not belong to a set of {count}"
+            )
         count = info["count"]
         if info["index"] in found:
             raise IngestError(f"{d}: shard {info['index']} given twice (also {found[info['index']]})")
         found[info["index"]] = d
     missing = sorted(set(range(count or 0)) - set(found))
     if missing:
-        raise IngestError(f"shards {missing} of {count} are missing (a crashed array task?); rerun them first")
+        raise IngestError(
+            f"shards {missing} of {count} are missing (a crashed array task?); rerun them first"
+        )
     kept = [found[k] for k in range(count) if _is_dataset(found[k])]
     if not kept:
         raise NoEpisodes(f"all {count} shards are empty")
@@ -191,8 +210,10 @@ def _recompute_index_stats(root: Path) -> None:
     keys = [k for k in INDEX_KEYS if k in info["features"]]
     files = sorted((root / "data").glob("**/*.parquet"))
     data = pd.concat([pd.read_parquet(f, columns=keys) for f in files]).sort_values("index")
-    per_episode = [compute_episode_stats({k: g[k].to_numpy() for k in keys}, {k: info["features"][k] for k in keys})
-                   for _, g in data.groupby("episode_index", sort=True)]
+    per_episode = [
+        compute_episode_stats({k: g[k].to_numpy() for k in keys}, {k: info["features"][k] for k in keys})
+        for _, g in data.groupby("episode_index", sort=True)
+    ]
     stats = load_stats(root) or {}
     stats.update(aggregate_stats(per_episode))
     write_stats({k: {s: np.asarray(v) for s, v in d.items()} for k, d in stats.items()}, root)
@@ -213,15 +234,21 @@ def merge_shards(shard_dirs: list[str | Path], output: str | Path) -> dict[str, 
     staging = partial_dir(output)
     shutil.rmtree(staging, ignore_errors=True)
     try:
-        aggregate_datasets(repo_ids=[f"efm/{d.name}" for d in shard_dirs], aggr_repo_id=f"efm/{output.name}",
-                           roots=shard_dirs, aggr_root=staging)
+        aggregate_datasets(
+            repo_ids=[f"efm/{d.name}" for d in shard_dirs],
+            aggr_repo_id=f"efm/{output.name}",
+            roots=shard_dirs,
+            aggr_root=staging,
+        )
         _recompute_index_stats(staging)
         episodes, segments, skipped, offset = [], [], [], 0
         cards = [json.loads((d / EFM_META / "card.json").read_text()) for d in shard_dirs]
         same = [{k: v for k, v in c.items() if k not in ("shard", "ingest")} for c in cards]
         for d, c in zip(shard_dirs[1:], same[1:], strict=True):
             if c != same[0]:
-                raise IngestError(f"{d}: written from another source or with other settings than {shard_dirs[0]}")
+                raise IngestError(
+                    f"{d}: written from another source or with other settings than {shard_dirs[0]}"
+                )
         for d, card in zip(shard_dirs, cards, strict=True):
             eps, seg = _efm_tables(d)
             n = json.loads((d / "meta" / "info.json").read_text())["total_episodes"]
@@ -229,7 +256,11 @@ def merge_shards(shard_dirs: list[str | Path], output: str | Path) -> dict[str, 
                 episodes.append(eps.assign(episode_index=eps["episode_index"] + offset))
             if seg is not None:
                 segments.append(seg.assign(episode_index=seg["episode_index"] + offset))
-            subsets = json.loads((d / EFM_META / "subsets.json").read_text()) if (d / EFM_META / "subsets.json").exists() else {}
+            subsets = (
+                json.loads((d / EFM_META / "subsets.json").read_text())
+                if (d / EFM_META / "subsets.json").exists()
+                else {}
+            )
             if subsets:
                 raise IngestError(f"{d}: has demo subsets; merging subset definitions is not supported")
             skipped += card.get("ingest", {}).get("skipped", [])
@@ -243,9 +274,16 @@ def merge_shards(shard_dirs: list[str | Path], output: str | Path) -> dict[str, 
         (meta / "subsets.json").write_text("{}")
         info = json.loads((staging / "meta" / "info.json").read_text())
         card = {k: v for k, v in cards[0].items() if k != "shard"}
-        card["ingest"] = {"episodes": info["total_episodes"], "frames": info["total_frames"], "skipped": skipped}
-        card["merged_from"] = {"shards": len(shard_dirs), "with": "lerobot.datasets.aggregate.aggregate_datasets",
-                               "order": "shard index, then each shard's own order"}
+        card["ingest"] = {
+            "episodes": info["total_episodes"],
+            "frames": info["total_frames"],
+            "skipped": skipped,
+        }
+        card["merged_from"] = {
+            "shards": len(shard_dirs),
+            "with": "lerobot.datasets.aggregate.aggregate_datasets",
+            "order": "shard index, then each shard's own order",
+        }
         (meta / "card.json").write_text(json.dumps(card, indent=2, sort_keys=True, default=str))
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)

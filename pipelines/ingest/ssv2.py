@@ -77,19 +77,48 @@ def ingest_ssv2(
 
             def stream(path=path, times=times, label=label):
                 for t, pts, img in timed_frames(path, times, (h, w)):
-                    yield {"observation.images.frame": img, "source_time": np.array([t], np.float32), "task": label,
-                           SOURCE_DRIFT_KEY: abs(pts - t)}
+                    yield {
+                        "observation.images.frame": img,
+                        "source_time": np.array([t], np.float32),
+                        "task": label,
+                        SOURCE_DRIFT_KEY: abs(pts - t),
+                    }
 
-            seg = [{"level": 0, "level_name": "clip", "start_s": 0.0, "end_s": float(duration), "start_frame": 0,
-                    "end_frame": len(times), "sentence": label}]
-            meta = {"video_id": vid, "template": str(entry.get("template", "")),
-                    "placeholders": [str(p) for p in entry.get("placeholders", [])], "duration_s": duration}
-            prov = source(relative_to_root(path, video_dir), f"record {j} (id {vid})", 0.0, float(duration), "s",
-                          len(times))
+            seg = [
+                {
+                    "level": 0,
+                    "level_name": "clip",
+                    "start_s": 0.0,
+                    "end_s": float(duration),
+                    "start_frame": 0,
+                    "end_frame": len(times),
+                    "sentence": label,
+                }
+            ]
+            meta = {
+                "video_id": vid,
+                "template": str(entry.get("template", "")),
+                "placeholders": [str(p) for p in entry.get("placeholders", [])],
+                "duration_s": duration,
+            }
+            prov = source(
+                relative_to_root(path, video_dir),
+                f"record {j} (id {vid})",
+                0.0,
+                float(duration),
+                "s",
+                len(times),
+            )
             yield Episode(f"{where} ({path.name})", None, None, meta, seg, stream=stream(), provenance=prov)
 
-    card = {"source": f"Something-Something-v2-format labels {labels_path.name} with clips from {portable_path(video_dir)}",
-            "format": "ssv2", "generated": False, "sampling": {"fps": fps, "image_size": [h, w]}}
+    card = {
+        "source": f"Something-Something-v2-format labels {labels_path.name} with clips from {portable_path(video_dir)}",
+        "format": "ssv2",
+        "generated": False,
+        "sampling": {"fps": fps, "image_size": [h, w]},
+    }
     if shard is not None:
         card["shard"] = shard.card(n_all)
-    return write_episodes(episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(chosen))
+    return write_episodes(
+        episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(chosen)
+    )

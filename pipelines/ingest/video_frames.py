@@ -61,8 +61,9 @@ def _resize(img: np.ndarray, size: tuple[int, int] | None) -> np.ndarray:
     return cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
 
 
-def resampled_frames(path: Path, times: np.ndarray, size: tuple[int, int] | None = None,
-                     slack_s: float = 0.5) -> Iterator[tuple[float, np.ndarray]]:
+def resampled_frames(
+    path: Path, times: np.ndarray, size: tuple[int, int] | None = None, slack_s: float = 0.5
+) -> Iterator[tuple[float, np.ndarray]]:
     """Yield (target time, RGB uint8 frame resized to `size`) for every target time, in order.
 
     Raises IngestError naming the file when decoding fails or the stream ends more than
@@ -72,8 +73,9 @@ def resampled_frames(path: Path, times: np.ndarray, size: tuple[int, int] | None
         yield t, img
 
 
-def timed_frames(path: Path, times: np.ndarray, size: tuple[int, int] | None = None,
-                 slack_s: float = 0.5) -> Iterator[tuple[float, float, np.ndarray]]:
+def timed_frames(
+    path: Path, times: np.ndarray, size: tuple[int, int] | None = None, slack_s: float = 0.5
+) -> Iterator[tuple[float, float, np.ndarray]]:
     """As `resampled_frames`, with the presentation time of the decoded frame used for each target:
     (target time, source frame time, frame)."""
     import av
@@ -94,11 +96,15 @@ def timed_frames(path: Path, times: np.ndarray, size: tuple[int, int] | None = N
                     return
                 last_t, last_img = t, _resize(frame.to_ndarray(format="rgb24"), size)
     except av.error.FFmpegError as e:
-        raise IngestError(f"{path}: video decoding failed at frame {k} (corrupt or unsupported codec?): {e}") from e
+        raise IngestError(
+            f"{path}: video decoding failed at frame {k} (corrupt or unsupported codec?): {e}"
+        ) from e
     if last_img is None:
         raise IngestError(f"{path}: no decodable video frames")
     if k < len(times) and times[-1] - last_t > slack_s:
-        raise IngestError(f"{path}: truncated video: frames end at {last_t:.2f} s, expected up to {times[-1]:.2f} s")
+        raise IngestError(
+            f"{path}: truncated video: frames end at {last_t:.2f} s, expected up to {times[-1]:.2f} s"
+        )
     while k < len(times):  # the last frame covers the final fraction of a frame interval
         yield float(times[k]), last_t, last_img
         k += 1
@@ -118,5 +124,7 @@ def index_videos(video_dir: Path) -> dict[str, Path]:
 def safe_id(video_id: str, where: str) -> str:
     """The id itself, or IngestError when it could escape the video folder."""
     if not video_id or "/" in video_id or "\\" in video_id or ".." in video_id or video_id.startswith("."):
-        raise IngestError(f"{where}: video id {video_id!r} is not a plain name (path separators and '..' are rejected)")
+        raise IngestError(
+            f"{where}: video id {video_id!r} is not a plain name (path separators and '..' are rejected)"
+        )
     return video_id

@@ -71,10 +71,20 @@ def parse_segments(entry: dict, duration: float, where: str) -> list[dict[str, A
             if end <= start:
                 raise IngestError(f"{w}: segment end {end} <= start {start}")
             if start < 0 or end > duration + DURATION_SLACK_S:
-                raise IngestError(f"{w}: segment [{start}, {end}] lies outside the video's duration {duration} s")
+                raise IngestError(
+                    f"{w}: segment [{start}, {end}] lies outside the video's duration {duration} s"
+                )
             extra = {k: v for k, v in seg.items() if k not in ("segment", "sentence", "id")}
-            rows.append({"level": level, "level_name": level_name, "start_s": start, "end_s": min(end, duration),
-                         "sentence": sentence, **{k: str(v) for k, v in extra.items()}})
+            rows.append(
+                {
+                    "level": level,
+                    "level_name": level_name,
+                    "start_s": start,
+                    "end_s": min(end, duration),
+                    "sentence": sentence,
+                    **{k: str(v) for k, v in extra.items()},
+                }
+            )
     return rows
 
 
@@ -117,7 +127,9 @@ def ingest_youcook2(
     if not isinstance(db, dict):
         raise IngestError(f"{ann_path}: expected an object with a 'database' mapping of video ids")
     videos = index_videos(video_dir)
-    ids = sorted(i for i, e in db.items() if subset is None or (isinstance(e, dict) and e.get("subset") == subset))
+    ids = sorted(
+        i for i, e in db.items() if subset is None or (isinstance(e, dict) and e.get("subset") == subset)
+    )
     if not ids:
         raise IngestError(f"{ann_path}: no videos{f' in subset {subset!r}' if subset else ''}")
     n_all = len(ids)
@@ -156,17 +168,31 @@ def ingest_youcook2(
 
             def stream(path=path, times=times, language=language):
                 for i, (t, pts, img) in enumerate(timed_frames(path, times, (h, w))):
-                    yield {"observation.images.frame": img, "source_time": np.array([t], np.float32),
-                           "task": language[i], SOURCE_DRIFT_KEY: abs(pts - t)}
+                    yield {
+                        "observation.images.frame": img,
+                        "source_time": np.array([t], np.float32),
+                        "task": language[i],
+                        SOURCE_DRIFT_KEY: abs(pts - t),
+                    }
 
-            meta = {"video_id": vid, "video_file": path.name, "recipe_type": recipe, "subset": entry.get("subset"),
-                    "duration_s": duration}
+            meta = {
+                "video_id": vid,
+                "video_file": path.name,
+                "recipe_type": recipe,
+                "subset": entry.get("subset"),
+                "duration_s": duration,
+            }
             prov = source(relative_to_root(path, video_dir), vid, 0.0, duration, "s", len(times))
             yield Episode(f"{where} ({path.name})", None, None, meta, rows, stream=stream(), provenance=prov)
 
-    card = {"source": f"YouCook2-format annotations {ann_path.name} with videos from {portable_path(video_dir)}",
-            "format": "youcook2", "generated": generated,
-            "sampling": {"n_frames": None if fps else n_frames, "fps": fps, "image_size": [h, w]}}
+    card = {
+        "source": f"YouCook2-format annotations {ann_path.name} with videos from {portable_path(video_dir)}",
+        "format": "youcook2",
+        "generated": generated,
+        "sampling": {"n_frames": None if fps else n_frames, "fps": fps, "image_size": [h, w]},
+    }
     if shard is not None:
         card["shard"] = shard.card(n_all)
-    return write_episodes(episodes(), output, out_fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(ids))
+    return write_episodes(
+        episodes(), output, out_fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(ids)
+    )

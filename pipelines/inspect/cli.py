@@ -18,7 +18,11 @@ def _validate(args) -> int:
     from pipelines.inspect.validate import failed, report, to_json, validate
 
     checks = validate(args.dataset, tolerance_s=args.tolerance_s, require_sidecar=args.require_sidecar)
-    print(to_json(args.dataset, checks, args.tolerance_s, args.fail_on) if args.json else report(args.dataset, checks))
+    print(
+        to_json(args.dataset, checks, args.tolerance_s, args.fail_on)
+        if args.json
+        else report(args.dataset, checks)
+    )
     return 1 if failed(checks, args.fail_on) else 0
 
 
@@ -58,16 +62,32 @@ def add_parsers(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_info)
 
-    p = cmd.add_parser("validate", help="integrity checks with stable finding codes; exits 1 on errors (see --fail-on)")
+    p = cmd.add_parser(
+        "validate", help="integrity checks with stable finding codes; exits 1 on errors (see --fail-on)"
+    )
     p.add_argument("dataset")
-    p.add_argument("--tolerance-s", type=float, default=1e-4, help="allowed timestamp deviation from the fps grid")
-    p.add_argument("--json", action="store_true", help="machine-readable findings on stdout (format: pipelines/inspect/validate.py)")
-    p.add_argument("--fail-on", choices=("error", "warning"), default="error",
-                   help="exit 1 when any finding is at or above this severity (default: error)")
-    p.add_argument("--require-sidecar", action="store_true", help="a dataset without meta/efm/ is an error (EFM-SD001)")
+    p.add_argument(
+        "--tolerance-s", type=float, default=1e-4, help="allowed timestamp deviation from the fps grid"
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="machine-readable findings on stdout (format: pipelines/inspect/validate.py)",
+    )
+    p.add_argument(
+        "--fail-on",
+        choices=("error", "warning"),
+        default="error",
+        help="exit 1 when any finding is at or above this severity (default: error)",
+    )
+    p.add_argument(
+        "--require-sidecar", action="store_true", help="a dataset without meta/efm/ is an error (EFM-SD001)"
+    )
     p.set_defaults(func=_validate)
 
-    p = cmd.add_parser("show", help="contact sheet + state/action plots of one episode (PNG; --mp4 for video)")
+    p = cmd.add_parser(
+        "show", help="contact sheet + state/action plots of one episode (PNG; --mp4 for video)"
+    )
     p.add_argument("dataset")
     p.add_argument("--episode", type=int, default=0)
     p.add_argument("--frames", type=int, default=8, help="frames on the contact sheet")

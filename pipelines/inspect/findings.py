@@ -53,12 +53,21 @@ def _error(out: list[Finding], code: str, message: str) -> None:
     out.append(Finding(code, "error", "layout", message))
 
 
-def read_parquet(path: Path, out: list[Finding], code: str = "EFM-LY003", check: str = "layout") -> pd.DataFrame | None:
+def read_parquet(
+    path: Path, out: list[Finding], code: str = "EFM-LY003", check: str = "layout"
+) -> pd.DataFrame | None:
     try:
         return pd.read_parquet(path)
     except (pa.ArrowException, OSError) as e:
-        out.append(Finding(code, "error", check, f"{path}: cannot be read ({type(e).__name__}: {e}); "
-                           "a parquet file without its footer is what a writer leaves when it crashes before finalize()"))
+        out.append(
+            Finding(
+                code,
+                "error",
+                check,
+                f"{path}: cannot be read ({type(e).__name__}: {e}); "
+                "a parquet file without its footer is what a writer leaves when it crashes before finalize()",
+            )
+        )
         return None
 
 
@@ -92,5 +101,7 @@ def read_tables(root, out: list[Finding], tolerance_s: float = 1e-4, require_sid
         try:
             stats = json.loads(stats_path.read_text())
         except json.JSONDecodeError as e:
-            _error(out, "EFM-LY002", f"{stats_path}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}")
+            _error(
+                out, "EFM-LY002", f"{stats_path}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}"
+            )
     return Tables(ds, data, episodes, tasks, stats, not stats_path.exists(), tolerance_s, require_sidecar)

@@ -32,27 +32,42 @@ def schema(t: Tables, out: list[Finding]) -> None:
     if missing:
         err(out, "EFM-SC001", f"meta/info.json lacks {missing}")
     if info.get("codebase_version") != "v3.0":
-        err(out, "EFM-SC001", f"meta/info.json: codebase_version is {info.get('codebase_version')!r}, expected 'v3.0'")
+        err(
+            out,
+            "EFM-SC001",
+            f"meta/info.json: codebase_version is {info.get('codebase_version')!r}, expected 'v3.0'",
+        )
     for key, spec in t.ds.features.items():
         if spec.get("dtype") == "video":
             if "video_path" not in info:
                 err(out, "EFM-SC001", f"meta/info.json: video feature {key!r} but no video_path")
             continue
         if key not in cols:
-            err(out, "EFM-SC002", f"feature {key!r} declared in meta/info.json but missing from the data parquet")
+            err(
+                out,
+                "EFM-SC002",
+                f"feature {key!r} declared in meta/info.json but missing from the data parquet",
+            )
             continue
         shape = tuple(spec.get("shape", ()))
         if spec.get("dtype") in NUMERIC and len(t.data):
             width = t.ds.column(key, t.data.iloc[:1]).shape[1]
             if int(np.prod(shape, dtype=int)) != width:
-                err(out, "EFM-SC003", f"feature {key!r}: declared shape {shape}, data has {width} values per frame")
+                err(
+                    out,
+                    "EFM-SC003",
+                    f"feature {key!r}: declared shape {shape}, data has {width} values per frame",
+                )
     for key in DEFAULT_COLUMNS:
         if key not in cols:
             err(out, "EFM-SC002", f"data parquet lacks column {key!r}")
     for key in sorted(cols - set(t.ds.features)):
         warn(out, "EFM-SC005", f"data column {key!r} is not declared in meta/info.json features")
-    totals = [("total_frames", len(t.data), "data rows"), ("total_episodes", len(t.episodes), "meta/episodes rows"),
-              ("total_tasks", len(t.tasks), "meta/tasks.parquet rows")]
+    totals = [
+        ("total_frames", len(t.data), "data rows"),
+        ("total_episodes", len(t.episodes), "meta/episodes rows"),
+        ("total_tasks", len(t.tasks), "meta/tasks.parquet rows"),
+    ]
     for key, n, what in totals:
         if key in info and info[key] != n:
             err(out, "EFM-SC004", f"meta/info.json {key}={info[key]} but there are {n} {what}")
@@ -64,21 +79,37 @@ def indices(t: Tables, out: list[Finding]) -> None:
     idx = np.sort(t.data["index"].to_numpy())
     if not np.array_equal(idx, np.arange(len(idx))):
         k = int(np.argmax(idx != np.arange(len(idx))))
-        err(out, "EFM-IX001", f"global index is not 0..{len(idx) - 1}: at sorted position {k} found {idx[k]} "
-                              f"({len(idx) - len(np.unique(idx))} duplicate(s))")
+        err(
+            out,
+            "EFM-IX001",
+            f"global index is not 0..{len(idx) - 1}: at sorted position {k} found {idx[k]} "
+            f"({len(idx) - len(np.unique(idx))} duplicate(s))",
+        )
     eps = np.sort(t.episodes["episode_index"].to_numpy())
     if not np.array_equal(eps, np.arange(len(eps))):
         k = int(np.argmax(eps != np.arange(len(eps))))
-        err(out, "EFM-IX002", f"meta/episodes episode_index is not 0..{len(eps) - 1}: at position {k} found {eps[k]}")
+        err(
+            out,
+            "EFM-IX002",
+            f"meta/episodes episode_index is not 0..{len(eps) - 1}: at position {k} found {eps[k]}",
+        )
     known = set(eps.tolist())
     for ep, rows in t.data.sort_values("index").groupby("episode_index"):
         if int(ep) not in known:
-            err(out, "EFM-IX004", f"data has {len(rows)} frames of episode {ep}, which meta/episodes does not list")
+            err(
+                out,
+                "EFM-IX004",
+                f"data has {len(rows)} frames of episode {ep}, which meta/episodes does not list",
+            )
         fi = rows["frame_index"].to_numpy()
         if not np.array_equal(fi, np.arange(len(fi))):
             k = int(np.argmax(fi != np.arange(len(fi))))
-            err(out, "EFM-IX003", f"episode {ep}: frame_index is not 0..{len(fi) - 1} "
-                                  f"(row {k} of the episode has frame_index {fi[k]})")
+            err(
+                out,
+                "EFM-IX003",
+                f"episode {ep}: frame_index is not 0..{len(fi) - 1} "
+                f"(row {k} of the episode has frame_index {fi[k]})",
+            )
 
 
 def _file_rows(t: Tables) -> dict[str, set]:
@@ -99,17 +130,34 @@ def episode_lengths(t: Tables, out: list[Finding]) -> None:
         n = int(sizes.get(e, 0))
         if n_meta != n:
             err(out, "EFM-EP001", f"episode {e}: meta/episodes length is {n_meta}, the data has {n} frames")
-        if n and "dataset_from_index" in ep and (int(ep["dataset_from_index"]), int(ep["dataset_to_index"])) != (
-                int(lo[e]), int(hi[e]) + 1):
-            err(out, "EFM-IX005", f"episode {e}: meta/episodes dataset_from_index..to_index is "
-                                  f"{int(ep['dataset_from_index'])}..{int(ep['dataset_to_index'])}, "
-                                  f"its frames have index {int(lo[e])}..{int(hi[e]) + 1}")
+        if (
+            n
+            and "dataset_from_index" in ep
+            and (int(ep["dataset_from_index"]), int(ep["dataset_to_index"])) != (int(lo[e]), int(hi[e]) + 1)
+        ):
+            err(
+                out,
+                "EFM-IX005",
+                f"episode {e}: meta/episodes dataset_from_index..to_index is "
+                f"{int(ep['dataset_from_index'])}..{int(ep['dataset_to_index'])}, "
+                f"its frames have index {int(lo[e])}..{int(hi[e]) + 1}",
+            )
         if "data/chunk_index" in ep and "data_path" in t.ds.info:
-            rel = t.ds.info["data_path"].format(chunk_index=int(ep["data/chunk_index"]), file_index=int(ep["data/file_index"]))
+            rel = t.ds.info["data_path"].format(
+                chunk_index=int(ep["data/chunk_index"]), file_index=int(ep["data/file_index"])
+            )
             if rel not in held:
-                err(out, "EFM-LY005", f"episode {e}: meta/episodes names data file {rel}, which does not exist")
+                err(
+                    out,
+                    "EFM-LY005",
+                    f"episode {e}: meta/episodes names data file {rel}, which does not exist",
+                )
             elif n and e not in held[rel]:
-                err(out, "EFM-IX006", f"episode {e}: meta/episodes names data file {rel}, which holds none of its frames")
+                err(
+                    out,
+                    "EFM-IX006",
+                    f"episode {e}: meta/episodes names data file {rel}, which holds none of its frames",
+                )
 
 
 def timestamps(t: Tables, out: list[Finding]) -> None:
@@ -122,20 +170,31 @@ def timestamps(t: Tables, out: list[Finding]) -> None:
         bad = ~(step > 0)
         if bad.any() or not np.isfinite(ts).all():
             k = int(np.argmax(bad)) if bad.any() else int(np.argmax(~np.isfinite(ts))) - 1
-            err(out, "EFM-TS002", f"episode {ep}: timestamp not increasing at frame {k + 1} "
-                                  f"({ts[k]:.4f} -> {ts[k + 1]:.4f} s)")
+            err(
+                out,
+                "EFM-TS002",
+                f"episode {ep}: timestamp not increasing at frame {k + 1} ({ts[k]:.4f} -> {ts[k + 1]:.4f} s)",
+            )
             continue
         dev = np.abs(ts - np.arange(len(ts)) / t.ds.fps)  # the k-th frame by index (frame_index: IX003)
         if (dev > tol).any():
             k = int(np.argmax(dev > tol))
-            err(out, "EFM-TS001", f"episode {ep}: frame {k} timestamp {ts[k]:.4f} s is {dev[k]:.4f} s off the "
-                                  f"{t.ds.fps:g} fps grid (tolerance {tol:g} s; {int((dev > tol).sum())} frame(s) off)")
+            err(
+                out,
+                "EFM-TS001",
+                f"episode {ep}: frame {k} timestamp {ts[k]:.4f} s is {dev[k]:.4f} s off the "
+                f"{t.ds.fps:g} fps grid (tolerance {tol:g} s; {int((dev > tol).sum())} frame(s) off)",
+            )
 
 
 def tasks(t: Tables, out: list[Finding]) -> None:
     tt = t.tasks
     if "task_index" not in tt.columns or "task" not in tt.columns:
-        err(out, "EFM-TK002", f"meta/tasks.parquet has columns {list(tt.columns)}, expected task and task_index")
+        err(
+            out,
+            "EFM-TK002",
+            f"meta/tasks.parquet has columns {list(tt.columns)}, expected task and task_index",
+        )
         return
     for col in ("task_index", "task"):
         dup = tt[col][tt[col].duplicated()].tolist()
@@ -148,10 +207,18 @@ def tasks(t: Tables, out: list[Finding]) -> None:
     for ti in sorted(used - set(by_index)):
         r = t.data[t.data["task_index"] == ti].iloc[0]
         n = int((t.data["task_index"] == ti).sum())
-        err(out, "EFM-TK001", f"task_index {ti} ({n} frames; first: episode {int(r['episode_index'])} frame "
-                              f"{int(r['frame_index'])}) is not in meta/tasks.parquet")
+        err(
+            out,
+            "EFM-TK001",
+            f"task_index {ti} ({n} frames; first: episode {int(r['episode_index'])} frame "
+            f"{int(r['frame_index'])}) is not in meta/tasks.parquet",
+        )
     for ti in sorted(set(by_index) - used):
-        warn(out, "EFM-TK004", f"task {by_index[ti]!r} (task_index {ti}) in meta/tasks.parquet is used by no frame")
+        warn(
+            out,
+            "EFM-TK004",
+            f"task {by_index[ti]!r} (task_index {ti}) in meta/tasks.parquet is used by no frame",
+        )
     if "tasks" not in t.episodes.columns:
         return
     frame_tasks = t.data.groupby("episode_index")["task_index"].unique()
@@ -164,8 +231,12 @@ def tasks(t: Tables, out: list[Finding]) -> None:
         if e in frame_tasks.index:
             actual = {by_index[int(i)] for i in frame_tasks[e] if int(i) in by_index}
             if actual and actual != listed:
-                err(out, "EFM-TK003", f"episode {e}: meta/episodes lists tasks {sorted(listed)}, "
-                                      f"its frames have {sorted(actual)}")
+                err(
+                    out,
+                    "EFM-TK003",
+                    f"episode {e}: meta/episodes lists tasks {sorted(listed)}, "
+                    f"its frames have {sorted(actual)}",
+                )
 
 
 def finite(t: Tables, out: list[Finding]) -> None:
@@ -177,8 +248,12 @@ def finite(t: Tables, out: list[Finding]) -> None:
         if bad.any():
             row = int(np.argmax(bad.any(axis=1)))
             r = t.data.iloc[row]
-            err(out, "EFM-NF001", f"feature {key!r}: {int(bad.sum())} non-finite value(s); first in episode "
-                                  f"{int(r['episode_index'])} frame {int(r['frame_index'])} (dim {int(np.argmax(bad[row]))})")
+            err(
+                out,
+                "EFM-NF001",
+                f"feature {key!r}: {int(bad.sum())} non-finite value(s); first in episode "
+                f"{int(r['episode_index'])} frame {int(r['frame_index'])} (dim {int(np.argmax(bad[row]))})",
+            )
 
 
 def _close(stored, computed: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -200,9 +275,15 @@ def _compare(where: str, key: str, stats: dict, arr: np.ndarray, out: list[Findi
         if not ok.all():
             d = int(np.argmax(~ok))
             got = np.asarray(stats[name], dtype=np.float64).reshape(-1)
-            shown = f"{got[d]:.6g}" if got.shape == value.shape else f"{got.size} values for {value.size} dims"
-            err(out, code, f"{where}: {key!r} {name} is {shown}, the data gives {value[d]:.6g} (dim {d}; "
-                           f"{int((~ok).sum())} dim(s) differ)")
+            shown = (
+                f"{got[d]:.6g}" if got.shape == value.shape else f"{got.size} values for {value.size} dims"
+            )
+            err(
+                out,
+                code,
+                f"{where}: {key!r} {name} is {shown}, the data gives {value[d]:.6g} (dim {d}; "
+                f"{int((~ok).sum())} dim(s) differ)",
+            )
 
 
 def stats(t: Tables, out: list[Finding]) -> None:
@@ -220,7 +301,11 @@ def stats(t: Tables, out: list[Finding]) -> None:
             _compare("meta/stats.json", key, s, arr, out, "EFM-ST003")
             count = np.asarray(s.get("count", [len(arr)])).reshape(-1)
             if count.size and int(count[0]) != len(arr):
-                warn(out, "EFM-ST004", f"meta/stats.json: {key!r} count is {int(count[0])}, the data has {len(arr)} frames")
+                warn(
+                    out,
+                    "EFM-ST004",
+                    f"meta/stats.json: {key!r} count is {int(count[0])}, the data has {len(arr)} frames",
+                )
     by_ep = dict(tuple(t.data.groupby("episode_index")))
     for key in keys:
         cols = {n: f"stats/{key}/{n}" for n in ("min", "max", "mean")}
@@ -231,7 +316,14 @@ def stats(t: Tables, out: list[Finding]) -> None:
             if e not in by_ep:
                 continue  # EFM-EP001
             arr = t.ds.column(key, by_ep[e])
-            _compare(f"episode {e} (meta/episodes stats)", key, {n: ep[c] for n, c in cols.items()}, arr, out, "EFM-ST005")
+            _compare(
+                f"episode {e} (meta/episodes stats)",
+                key,
+                {n: ep[c] for n, c in cols.items()},
+                arr,
+                out,
+                "EFM-ST005",
+            )
 
 
 def videos(t: Tables, out: list[Finding]) -> None:
@@ -247,12 +339,18 @@ def videos(t: Tables, out: list[Finding]) -> None:
             continue
         for _, ep in t.episodes.iterrows():
             e, n_rows = int(ep["episode_index"]), int(sizes.get(int(ep["episode_index"]), 0))
-            rel = t.ds.info["video_path"].format(video_key=key, chunk_index=int(ep[need[0]]), file_index=int(ep[need[1]]))
+            rel = t.ds.info["video_path"].format(
+                video_key=key, chunk_index=int(ep[need[0]]), file_index=int(ep[need[1]])
+            )
             start, stop = float(ep[need[2]]), float(ep[need[3]])
             path = t.root / rel
             if n_rows and abs((stop - start) - n_rows / t.ds.fps) > max(t.tolerance_s, 1e-3):
-                err(out, "EFM-VD004", f"episode {e}: {key}: segment [{start:.4f}, {stop:.4f}) s of {rel} spans "
-                                      f"{stop - start:.4f} s, its {n_rows} frames need {n_rows / t.ds.fps:.4f} s")
+                err(
+                    out,
+                    "EFM-VD004",
+                    f"episode {e}: {key}: segment [{start:.4f}, {stop:.4f}) s of {rel} spans "
+                    f"{stop - start:.4f} s, its {n_rows} frames need {n_rows / t.ds.fps:.4f} s",
+                )
             spans.setdefault(rel, []).append((start, stop, e))
             if not path.exists():
                 err(out, "EFM-VD001", f"episode {e}: {key}: video file {rel} is missing")
@@ -263,17 +361,29 @@ def videos(t: Tables, out: list[Finding]) -> None:
                 except (av.error.FFmpegError, OSError, IndexError) as exc:
                     decoded[rel] = exc
             if isinstance(decoded[rel], Exception):
-                err(out, "EFM-VD002", f"episode {e}: {key}: video file {rel} cannot be decoded ({decoded[rel]})")
+                err(
+                    out,
+                    "EFM-VD002",
+                    f"episode {e}: {key}: video file {rel} cannot be decoded ({decoded[rel]})",
+                )
                 continue
             ft = decoded[rel]
             tol = 0.5 / t.ds.fps
             n_video = int(((ft >= start - tol) & (ft < stop - tol)).sum())
             if n_video != n_rows:
-                err(out, "EFM-VD003", f"episode {e}: {key}: {n_video} decoded video frames in "
-                                      f"[{start:.3f}, {stop:.3f}) s of {rel}, data parquet has {n_rows}")
+                err(
+                    out,
+                    "EFM-VD003",
+                    f"episode {e}: {key}: {n_video} decoded video frames in "
+                    f"[{start:.3f}, {stop:.3f}) s of {rel}, data parquet has {n_rows}",
+                )
     for rel, segs in spans.items():
         segs.sort()
         for (s0, e0, a), (s1, _, b) in zip(segs, segs[1:], strict=False):
             if s1 < e0 - 0.5 / t.ds.fps:
-                err(out, "EFM-VD004", f"{rel}: episode {b}'s segment starts at {s1:.4f} s, inside episode {a}'s "
-                                      f"[{s0:.4f}, {e0:.4f}) s")
+                err(
+                    out,
+                    "EFM-VD004",
+                    f"{rel}: episode {b}'s segment starts at {s1:.4f} s, inside episode {a}'s "
+                    f"[{s0:.4f}, {e0:.4f}) s",
+                )

@@ -9,8 +9,9 @@ import numpy as np
 from pipelines.data.v3_layout import V3Dataset
 
 
-def show_episode(root: str | Path, episode: int, out_png: str | Path, n_frames: int = 8,
-                 out_mp4: str | Path | None = None) -> Path:
+def show_episode(
+    root: str | Path, episode: int, out_png: str | Path, n_frames: int = 8, out_mp4: str | Path | None = None
+) -> Path:
     """Write the contact sheet + plots to `out_png` (and the episode's first camera to `out_mp4`)."""
     import matplotlib
 
@@ -26,7 +27,9 @@ def show_episode(root: str | Path, episode: int, out_png: str | Path, n_frames: 
     cams = ds.video_keys
     plots = [k for k in ("observation.state", "action") if k in ds.features]
     fig = plt.figure(figsize=(2.0 * len(picks), 2.0 * len(cams) + 2.6 * len(plots)), constrained_layout=True)
-    grid = fig.add_gridspec(len(cams) + len(plots), len(picks), height_ratios=[1] * len(cams) + [1.3] * len(plots))
+    grid = fig.add_gridspec(
+        len(cams) + len(plots), len(picks), height_ratios=[1] * len(cams) + [1.3] * len(plots)
+    )
     for r, cam in enumerate(cams):
         frames = list(ds.episode_frames(cam, episode, picks))
         for c, (i, img) in enumerate(zip(picks, frames, strict=False)):
@@ -67,7 +70,9 @@ def _write_mp4(frames: list[np.ndarray], path: Path, fps: float) -> None:
         stream = out.add_stream("h264", rate=int(round(fps)))
         stream.width, stream.height, stream.pix_fmt = w - w % 2, h - h % 2, "yuv420p"
         for img in frames:
-            frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(img[: h - h % 2, : w - w % 2]), format="rgb24")
+            frame = av.VideoFrame.from_ndarray(
+                np.ascontiguousarray(img[: h - h % 2, : w - w % 2]), format="rgb24"
+            )
             for packet in stream.encode(frame):
                 out.mux(packet)
         for packet in stream.encode():
@@ -87,14 +92,21 @@ def view_episode(root: str | Path, episode: int, rrd_dir: str | Path | None = No
     from pipelines.config import UserError
 
     if importlib.util.find_spec("rerun") is None:
-        raise UserError(f"efm inspect view needs LeRobot's viewer (rerun-sdk), which is not installed: {VIZ_EXTRA}")
+        raise UserError(
+            f"efm inspect view needs LeRobot's viewer (rerun-sdk), which is not installed: {VIZ_EXTRA}"
+        )
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.scripts.lerobot_dataset_viz import visualize_dataset
 
     root = Path(root)
     ds = LeRobotDataset(f"efm/{root.name}", root=root, episodes=[episode])
-    rrd = visualize_dataset(ds, episode_index=episode, num_workers=0, save=rrd_dir is not None,
-                            output_dir=Path(rrd_dir) if rrd_dir is not None else None)
+    rrd = visualize_dataset(
+        ds,
+        episode_index=episode,
+        num_workers=0,
+        save=rrd_dir is not None,
+        output_dir=Path(rrd_dir) if rrd_dir is not None else None,
+    )
     if rrd is not None:
         import rerun as rr
 

@@ -120,7 +120,9 @@ def validate(root, tolerance_s: float = 1e-4, require_sidecar: bool = False) -> 
     """
     layout = Check("layout")
     try:
-        t: Tables = read_tables(root, layout.findings, tolerance_s=tolerance_s, require_sidecar=require_sidecar)
+        t: Tables = read_tables(
+            root, layout.findings, tolerance_s=tolerance_s, require_sidecar=require_sidecar
+        )
     except LayoutError as e:
         code = "EFM-LY002" if "invalid JSON" in str(e) else "EFM-LY001"
         layout.findings.append(Finding(code, "error", "layout", str(e)))
@@ -150,15 +152,22 @@ def failed(checks: list[Check], fail_on: str = "error") -> bool:
 def to_json(root, checks: list[Check], tolerance_s: float, fail_on: str = "error") -> str:
     fs = findings(checks)
     n_err = sum(f.severity == "error" for f in fs)
-    return json.dumps({
-        "dataset": str(root),
-        "tolerance_s": tolerance_s,
-        "fail_on": fail_on,
-        "checks": [c.name for c in checks],
-        "findings": [f.as_dict() for f in fs],
-        "summary": {"errors": n_err, "warnings": len(fs) - n_err, "ok": n_err == 0,
-                    "failed": failed(checks, fail_on)},
-    }, indent=2)
+    return json.dumps(
+        {
+            "dataset": str(root),
+            "tolerance_s": tolerance_s,
+            "fail_on": fail_on,
+            "checks": [c.name for c in checks],
+            "findings": [f.as_dict() for f in fs],
+            "summary": {
+                "errors": n_err,
+                "warnings": len(fs) - n_err,
+                "ok": n_err == 0,
+                "failed": failed(checks, fail_on),
+            },
+        },
+        indent=2,
+    )
 
 
 def report(root, checks: list[Check], limit: int = 20) -> str:

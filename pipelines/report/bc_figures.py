@@ -43,7 +43,9 @@ def success_figure(metrics: dict, path: Path) -> None:
     ax.set_ylabel("success rate (%)")
     ax.set_ylim(0, 105)
     n_tasks = {g: next(iter(metrics["bc_success"][g].values()))["n_tasks"] for g in groups}
-    ax.set_title(f"Metaworld BC success, mean over tasks ({n_tasks}), 95% CI; dashed: scripted expert", fontsize=8)
+    ax.set_title(
+        f"Metaworld BC success, mean over tasks ({n_tasks}), 95% CI; dashed: scripted expert", fontsize=8
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -63,9 +65,18 @@ def per_task_figure(metrics: dict, path: Path) -> None:
         for i in range(len(methods)):
             for j in range(len(tasks)):
                 if not np.isnan(grid[i, j]):
-                    ax.text(j, i, f"{100 * grid[i, j]:.0f}", ha="center", va="center", fontsize=7,
-                            color="w" if grid[i, j] < 0.6 else "k")
-        ax.set_xticks(range(len(tasks)), [t.replace("-v3", "") for t in tasks], rotation=35, ha="right", fontsize=7)
+                    ax.text(
+                        j,
+                        i,
+                        f"{100 * grid[i, j]:.0f}",
+                        ha="center",
+                        va="center",
+                        fontsize=7,
+                        color="w" if grid[i, j] < 0.6 else "k",
+                    )
+        ax.set_xticks(
+            range(len(tasks)), [t.replace("-v3", "") for t in tasks], rotation=35, ha="right", fontsize=7
+        )
         ax.set_yticks(range(len(methods)), methods, fontsize=7)
         ax.set_title(f"success (%) per task, {group.replace('_', ' ')}", fontsize=8)
     fig.tight_layout()

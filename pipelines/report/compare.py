@@ -61,16 +61,22 @@ def read_folder(folder: Path, files: list[str]) -> Metrics:
 def read_revision(rev: str, files: list[str], repo: Path, reports: str = "reports") -> Metrics:
     """The metrics files as committed at git revision `rev` (`git show REV:reports/<file>`)."""
     try:
-        ok = subprocess.run(["git", "rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}"], cwd=repo,
-                            capture_output=True, text=True, timeout=30)
+        ok = subprocess.run(
+            ["git", "rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}"],
+            cwd=repo,
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
     except FileNotFoundError as e:
         raise UserError("git is not installed; compare folders instead of --rev") from e
     if ok.returncode != 0:
         raise UserError(f"{rev!r} is not a git revision of {repo}")
     out = {}
     for rel in files:
-        shown = subprocess.run(["git", "show", f"{rev}:{reports}/{rel}"], cwd=repo, capture_output=True, text=True,
-                               timeout=60)
+        shown = subprocess.run(
+            ["git", "show", f"{rev}:{reports}/{rel}"], cwd=repo, capture_output=True, text=True, timeout=60
+        )
         if shown.returncode == 0:
             out[rel] = _parse(shown.stdout, f"{rev}:{reports}/{rel}")
     return out
@@ -103,8 +109,11 @@ def compare(a: Metrics, b: Metrics, rtol: float = 0.0) -> list[Row]:
                 status = "added"
             else:
                 x, y = num(va), num(vb)
-                same = (math.isclose(x, y, rel_tol=rtol, abs_tol=0.0) if x is not None and y is not None
-                        else va == vb)
+                same = (
+                    math.isclose(x, y, rel_tol=rtol, abs_tol=0.0)
+                    if x is not None and y is not None
+                    else va == vb
+                )
                 status = "same" if same else "changed"
             rows.append(Row(file, key, va, vb, status))
     return rows
@@ -117,29 +126,56 @@ def _value(v: Any) -> str:
 
 
 def _rows_table(rows: list[Row], with_file: bool = False) -> Html:
-    return table([*(["file"] if with_file else []), "key", "A", "B", "B − A", "B / A − 1"],
-                 [[*([r.file] if with_file else []), r.key, _value(r.a) if r.status != "added" else "",
-                   _value(r.b) if r.status != "removed" else "",
-                   fmt(r.delta, 4) if r.delta is not None and r.status == "changed" else "",
-                   f"{100 * r.delta / num(r.a):+.1f}%" if r.delta and num(r.a) else ""] for r in rows],
-                 left=2 if with_file else 1, row_class=[r.status if r.status != "same" else "" for r in rows])
+    return table(
+        [*(["file"] if with_file else []), "key", "A", "B", "B − A", "B / A − 1"],
+        [
+            [
+                *([r.file] if with_file else []),
+                r.key,
+                _value(r.a) if r.status != "added" else "",
+                _value(r.b) if r.status != "removed" else "",
+                fmt(r.delta, 4) if r.delta is not None and r.status == "changed" else "",
+                f"{100 * r.delta / num(r.a):+.1f}%" if r.delta and num(r.a) else "",
+            ]
+            for r in rows
+        ],
+        left=2 if with_file else 1,
+        row_class=[r.status if r.status != "same" else "" for r in rows],
+    )
 
 
 def render(rows: list[Row], label_a: str, label_b: str, changed_only: bool = False) -> str:
     counts = {s: sum(r.status == s for r in rows) for s in ("changed", "added", "removed", "same")}
-    summary = table(["", "keys"], [[s, n] for s, n in counts.items()],
-                    row_class=[s if s != "same" else "" for s in counts])
-    sections = [("summary", "Summary", Html(f"<p>A = <code>{esc(label_a)}</code><br>B = <code>{esc(label_b)}</code></p>"
-                                           + summary))]
+    summary = table(
+        ["", "keys"],
+        [[s, n] for s, n in counts.items()],
+        row_class=[s if s != "same" else "" for s in counts],
+    )
+    sections = [
+        (
+            "summary",
+            "Summary",
+            Html(f"<p>A = <code>{esc(label_a)}</code><br>B = <code>{esc(label_b)}</code></p>" + summary),
+        )
+    ]
     diff = [r for r in rows if r.status != "same"]
-    sections.append(("differences", "Differences", _rows_table(diff, with_file=True) if diff
-                     else Html("<p>No differences.</p>")))
+    sections.append(
+        (
+            "differences",
+            "Differences",
+            _rows_table(diff, with_file=True) if diff else Html("<p>No differences.</p>"),
+        )
+    )
     for file in sorted({r.file for r in rows}):
         shown = [r for r in rows if r.file == file and (r.status != "same" or not changed_only)]
         if shown:
             sections.append((file.replace("/", "_"), file, _rows_table(shown)))
-    return page("efm report compare", f"{counts['changed']} changed, {counts['added']} added, "
-                f"{counts['removed']} removed of {len(rows)} keys (highlighted)", sections)
+    return page(
+        "efm report compare",
+        f"{counts['changed']} changed, {counts['added']} added, "
+        f"{counts['removed']} removed of {len(rows)} keys (highlighted)",
+        sections,
+    )
 
 
 def _compare_cmd(args: argparse.Namespace) -> None:
@@ -160,13 +196,17 @@ def _compare_cmd(args: argparse.Namespace) -> None:
 
 
 def add_parsers(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("report", help="the offline report's tools (the report itself: efm stage report)")
+    p = subparsers.add_parser(
+        "report", help="the offline report's tools (the report itself: efm stage report)"
+    )
     sub = p.add_subparsers(dest="report_command", required=True)
     c = sub.add_parser("compare", help="two runs' metrics side by side, differences highlighted (HTML)")
     c.add_argument("run_a", help="folder (a reports/ copy or a checkout root), or a git revision with --rev")
     c.add_argument("run_b", help="the same for the second run")
     c.add_argument("--rev", action="store_true", help="RUN_A and RUN_B are git revisions of this checkout")
     c.add_argument("--out", help="HTML file to write (default: reports/compare.html)")
-    c.add_argument("--rtol", type=float, default=0.0, help="relative tolerance under which numbers count as equal")
+    c.add_argument(
+        "--rtol", type=float, default=0.0, help="relative tolerance under which numbers count as equal"
+    )
     c.add_argument("--changed-only", action="store_true", help="list only keys that differ")
     c.set_defaults(func=_compare_cmd)

@@ -92,24 +92,41 @@ def mapping(value: Any) -> dict:
     return value if isinstance(value, dict) else {}
 
 
-def table(headers: Sequence[Any], rows: Iterable[Sequence[Any]], groups: Sequence[tuple[str, int, str]] = (),
-          left: int = 1, col_class: Sequence[str] = (), row_class: Sequence[str] = ()) -> Html:
+def table(
+    headers: Sequence[Any],
+    rows: Iterable[Sequence[Any]],
+    groups: Sequence[tuple[str, int, str]] = (),
+    left: int = 1,
+    col_class: Sequence[str] = (),
+    row_class: Sequence[str] = (),
+) -> Html:
     """An HTML table. `groups`: an optional header row of (label, colspan, css class); the first
     `left` columns are left-aligned; `col_class[i]` / `row_class[j]` add css classes."""
+
     def cls(i: int, base: str = "") -> str:
-        names = " ".join(n for n in (base, "l" if i < left else "", col_class[i] if i < len(col_class) else "") if n)
+        names = " ".join(
+            n for n in (base, "l" if i < left else "", col_class[i] if i < len(col_class) else "") if n
+        )
         return f' class="{names}"' if names else ""
 
     out = ["<table>"]
     if groups:  # group header cells are centred
-        out.append("<tr>" + "".join(f'<th colspan="{span}" class="g {c}"' + f">{cell(label)}</th>"
-                                    for label, span, c in groups) + "</tr>")
+        out.append(
+            "<tr>"
+            + "".join(
+                f'<th colspan="{span}" class="g {c}"' + f">{cell(label)}</th>" for label, span, c in groups
+            )
+            + "</tr>"
+        )
     if any(str(h) for h in headers):  # key/value tables pass empty headers: no header row
         out.append("<tr>" + "".join(f"<th{cls(i)}>{cell(h)}</th>" for i, h in enumerate(headers)) + "</tr>")
     for j, row in enumerate(rows):
         rc = row_class[j] if j < len(row_class) and row_class[j] else ""
-        out.append((f'<tr class="{rc}">' if rc else "<tr>")
-                   + "".join(f"<td{cls(i)}>{cell(v)}</td>" for i, v in enumerate(row)) + "</tr>")
+        out.append(
+            (f'<tr class="{rc}">' if rc else "<tr>")
+            + "".join(f"<td{cls(i)}>{cell(v)}</td>" for i, v in enumerate(row))
+            + "</tr>"
+        )
     out.append("</table>")
     return Html("\n".join(out))
 
@@ -125,7 +142,9 @@ def md_table(headers: Sequence[Any], rows: Iterable[Sequence[Any]]) -> str:
 
 
 def not_run(what: str, detail: str = "") -> Html:
-    return Html(f'<p class="not-run"><b>not run</b>: {esc(what)}' + (f" — {esc(detail)}" if detail else "") + "</p>")
+    return Html(
+        f'<p class="not-run"><b>not run</b>: {esc(what)}' + (f" — {esc(detail)}" if detail else "") + "</p>"
+    )
 
 
 def note(text: str) -> Html:
@@ -133,8 +152,12 @@ def note(text: str) -> Html:
 
 
 # -- media ------------------------------------------------------------------------------------
-IMAGE_MAGIC = {b"\x89PNG\r\n\x1a\n": "image/png", b"GIF87a": "image/gif", b"GIF89a": "image/gif",
-               b"\xff\xd8\xff": "image/jpeg"}
+IMAGE_MAGIC = {
+    b"\x89PNG\r\n\x1a\n": "image/png",
+    b"GIF87a": "image/gif",
+    b"GIF89a": "image/gif",
+    b"\xff\xd8\xff": "image/jpeg",
+}
 
 
 def image_mime(data: bytes) -> str | None:
@@ -202,9 +225,11 @@ def video(path: Path, width: int = 240) -> Html:
     """An mp4 embedded as a <video> data URI with controls; its first frame is the (embedded) poster."""
     poster = first_frame_png(path, width)
     p = f' poster="{data_uri(poster, "image/png")}"' if poster else ""
-    return Html(f'<figure><video controls muted loop preload="metadata" width="{width}"{p} '
-                f'src="{data_uri(path.read_bytes(), "video/mp4")}"></video>'
-                f"<figcaption>{esc(path.name)}</figcaption></figure>")
+    return Html(
+        f'<figure><video controls muted loop preload="metadata" width="{width}"{p} '
+        f'src="{data_uri(path.read_bytes(), "video/mp4")}"></video>'
+        f"<figcaption>{esc(path.name)}</figcaption></figure>"
+    )
 
 
 class MediaBudget:
@@ -228,8 +253,14 @@ def videos(paths: Sequence[Path], budget: MediaBudget, max_files: int, width: in
             shown.append(video(p, width))
         else:
             skipped.append(p.name)
-    rest = note(f"{len(skipped)} more video(s) not embedded (size / count cap in conf/report.yaml): "
-                + ", ".join(skipped)) if skipped else ""
+    rest = (
+        note(
+            f"{len(skipped)} more video(s) not embedded (size / count cap in conf/report.yaml): "
+            + ", ".join(skipped)
+        )
+        if skipped
+        else ""
+    )
     return Html("".join(shown) + rest)
 
 
@@ -238,7 +269,9 @@ def page(title: str, subtitle: str, sections: Sequence[tuple[str, str, str]]) ->
     """A whole page: `sections` are (anchor id, title, body html)."""
     nav = " ".join(f'<a href="#{esc(sid)}">{esc(t)}</a>' for sid, t, _ in sections)
     body = "\n".join(f'<section id="{esc(sid)}"><h2>{esc(t)}</h2>\n{b}\n</section>' for sid, t, b in sections)
-    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-            f'<meta name="viewport" content="width=device-width, initial-scale=1">'
-            f"<title>{esc(title)}</title><style>{CSS}</style></head>\n<body>\n<h1>{esc(title)}</h1>"
-            f'<p class="meta">{esc(subtitle)}</p>\n<nav>{nav}</nav>\n{body}\n</body></html>\n')
+    return (
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f'<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>{esc(title)}</title><style>{CSS}</style></head>\n<body>\n<h1>{esc(title)}</h1>"
+        f'<p class="meta">{esc(subtitle)}</p>\n<nav>{nav}</nav>\n{body}\n</body></html>\n'
+    )

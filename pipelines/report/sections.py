@@ -82,7 +82,9 @@ def ordered(found: Any, preferred: list[str]) -> list[str]:
     return [k for k in preferred if k in keys] + sorted(k for k in keys if k not in preferred)
 
 
-def figures(folder: Path, patterns: tuple[str, ...] = ("*.png", "*.gif", "*.jpg"), width: int | None = 620) -> Html:
+def figures(
+    folder: Path, patterns: tuple[str, ...] = ("*.png", "*.gif", "*.jpg"), width: int | None = 620
+) -> Html:
     paths = sorted({p for pat in patterns for p in folder.rglob(pat) if p.is_file()})
     return Html("".join(img_file(p, caption=str(p.relative_to(folder)), width=width) for p in paths))
 
@@ -94,20 +96,41 @@ def seconds_note(stage_dir: Path) -> Html:
     if not isinstance(record, dict) or num(record.get("wall_s")) is None:
         return Html("")
     details = record.get("details") or {}
-    parts = [f"{k} {fmt(num(v), 1)} s" for k, v in details.items() if k != "seconds" and k.endswith("seconds")
-             and num(v) is not None]
+    parts = [
+        f"{k} {fmt(num(v), 1)} s"
+        for k, v in details.items()
+        if k != "seconds" and k.endswith("seconds") and num(v) is not None
+    ]
     extra = f" ({', '.join(parts)})" if parts else ""
-    return note(f"Stage wall time of the last run: {fmt(num(record['wall_s']), 1)} s on {record.get('cpus', '?')} "
-                f"CPU core(s){extra}")
+    return note(
+        f"Stage wall time of the last run: {fmt(num(record['wall_s']), 1)} s on {record.get('cpus', '?')} "
+        f"CPU core(s){extra}"
+    )
 
 
 # -- SHERLock ---------------------------------------------------------------------------------
-SHERLOCK_ROWS = ["non_hierarchical", "non_hierarchical_with_comment", "gru_change_point", "uniform", "kmeans_k4",
-                 "kmeans_best", "sherlock_gru_without_comment", "sherlock_without_comment", "sherlock_with_comment",
-                 "gru_supervised_segments"]
-ABLATION_ROWS = ["sherlock_with_comment", "sherlock_without_l2", "sherlock_without_cross_decoding",
-                 "sherlock_single_level_decoding", "sherlock_without_low_align_loss", "sherlock_three_levels",
-                 "sherlock_with_comment_64_frames", "sherlock_with_comment_32_frames"]
+SHERLOCK_ROWS = [
+    "non_hierarchical",
+    "non_hierarchical_with_comment",
+    "gru_change_point",
+    "uniform",
+    "kmeans_k4",
+    "kmeans_best",
+    "sherlock_gru_without_comment",
+    "sherlock_without_comment",
+    "sherlock_with_comment",
+    "gru_supervised_segments",
+]
+ABLATION_ROWS = [
+    "sherlock_with_comment",
+    "sherlock_without_l2",
+    "sherlock_without_cross_decoding",
+    "sherlock_single_level_decoding",
+    "sherlock_without_low_align_loss",
+    "sherlock_three_levels",
+    "sherlock_with_comment_64_frames",
+    "sherlock_with_comment_32_frames",
+]
 CORPUS_LABELS = {"human_corpus": "generated tutorials (human_corpus)", "chess_openings": "chess openings"}
 
 
@@ -124,36 +147,74 @@ def sherlock_section(sherlock_dir: Path, bench_path: Path, paper: dict) -> Secti
     else:
         tw = mapping(dig(metrics, "tw_iou"))
         corpora = ordered(tw, list(CORPUS_LABELS))
-        methods = ordered({m: 1 for c in corpora for m in mapping(tw.get(c)) if not is_ablation(m)}, SHERLOCK_ROWS)
+        methods = ordered(
+            {m: 1 for c in corpora for m in mapping(tw.get(c)) if not is_ablation(m)}, SHERLOCK_ROWS
+        )
         ref, vqa = mapping(dig(paper, "table_5_1")), mapping(dig(paper, "table_5_3"))
         extra = [k for k in ref if k not in methods]  # paper rows without a counterpart here
         rows, mrows = [], []
         for m in methods + extra:
             ours = [pm_html(dig(tw, c, m)) for c in corpora]
-            rows.append([Html(f"<code>{esc(m)}</code>"), *ours, dig(ref, m, "row"),
-                         paper_pm(dig(ref, m, "tw_iou")), paper_pm(dig(vqa, m, "tw_iou"))])
+            rows.append(
+                [
+                    Html(f"<code>{esc(m)}</code>"),
+                    *ours,
+                    dig(ref, m, "row"),
+                    paper_pm(dig(ref, m, "tw_iou")),
+                    paper_pm(dig(vqa, m, "tw_iou")),
+                ]
+            )
             if m in methods:
                 mrows.append([m, *[pm_text(dig(tw, c, m)) or "—" for c in corpora]])
         n = len(corpora)
-        body += ["<h3>Table 5.1 shape: TW-IoU ×100, mean ± std over seeds (test split)</h3>",
-                 table(["method", *[CORPUS_LABELS.get(c, c) for c in corpora], "paper's row", "YouCook2", "TutorialVQA"],
-                       rows, groups=[("", 1, ""), ("this run", n, ""), ("paper, reported (not this run)", 3, "paper")],
-                       col_class=[""] * (n + 1) + ["paper l", "paper", "paper"]),
-                 note(dig(paper, "note") or "")]
+        body += [
+            "<h3>Table 5.1 shape: TW-IoU ×100, mean ± std over seeds (test split)</h3>",
+            table(
+                [
+                    "method",
+                    *[CORPUS_LABELS.get(c, c) for c in corpora],
+                    "paper's row",
+                    "YouCook2",
+                    "TutorialVQA",
+                ],
+                rows,
+                groups=[("", 1, ""), ("this run", n, ""), ("paper, reported (not this run)", 3, "paper")],
+                col_class=[""] * (n + 1) + ["paper l", "paper", "paper"],
+            ),
+            note(dig(paper, "note") or ""),
+        ]
         md += ["TW-IoU ×100, mean ± std (this run):", "", md_table(["method", *corpora], mrows)]
         abl = mapping(dig(paper, "table_5_2"))
         names = ordered({m: 1 for c in corpora for m in mapping(tw.get(c)) if is_ablation(m)}, ABLATION_ROWS)
         names = ["sherlock_with_comment", *names] if names else []
         acorp = [c for c in corpora if any(is_ablation(m) for m in mapping(tw.get(c)))]
         if names:
-            arows = [[Html(f"<code>{esc(m)}</code>"), *[pm_html(dig(tw, c, m)) for c in acorp],
-                      dig(abl, m, "row"), paper_pm(dig(abl, m, "tw_iou"))] for m in names]
-            body += ["<h3>Table 5.2 shape: ablations, TW-IoU ×100</h3>",
-                     table(["variant", *[CORPUS_LABELS.get(c, c) for c in acorp], "paper's row", "YouCook2"], arows,
-                           groups=[("", 1, ""), ("this run", len(acorp), ""), ("paper, reported (not this run)", 2, "paper")],
-                           col_class=[""] * (len(acorp) + 1) + ["paper l", "paper"]),
-                     note("This run ablates the with-comment model (first row); the paper's rows name the variant it "
-                          "ablated (w/o comment for most).")]
+            arows = [
+                [
+                    Html(f"<code>{esc(m)}</code>"),
+                    *[pm_html(dig(tw, c, m)) for c in acorp],
+                    dig(abl, m, "row"),
+                    paper_pm(dig(abl, m, "tw_iou")),
+                ]
+                for m in names
+            ]
+            body += [
+                "<h3>Table 5.2 shape: ablations, TW-IoU ×100</h3>",
+                table(
+                    ["variant", *[CORPUS_LABELS.get(c, c) for c in acorp], "paper's row", "YouCook2"],
+                    arows,
+                    groups=[
+                        ("", 1, ""),
+                        ("this run", len(acorp), ""),
+                        ("paper, reported (not this run)", 2, "paper"),
+                    ],
+                    col_class=[""] * (len(acorp) + 1) + ["paper l", "paper"],
+                ),
+                note(
+                    "This run ablates the with-comment model (first row); the paper's rows name the variant it "
+                    "ablated (w/o comment for most)."
+                ),
+            ]
         else:
             body.append(not_run("Table 5.2 ablations", "no ablation entries in metrics.json"))
         other, block = [], {k: mapping(dig(metrics, k)) for k in ("mof", "boundary_f1")}
@@ -162,27 +223,50 @@ def sherlock_section(sherlock_dir: Path, bench_path: Path, paper: dict) -> Secti
             if any(vals):
                 other.append([Html(f"<code>{esc(m)}</code>"), *vals])
         if other:
-            body += ["<h3>Mean over frames and boundary F1 (×100), this run</h3>",
-                     table(["method", *[CORPUS_LABELS.get(c, c) for _ in block for c in corpora]], other,
-                           groups=[("", 1, ""), ("mean over frames", n, ""), ("boundary F1", n, "")])]
+            body += [
+                "<h3>Mean over frames and boundary F1 (×100), this run</h3>",
+                table(
+                    ["method", *[CORPUS_LABELS.get(c, c) for _ in block for c in corpora]],
+                    other,
+                    groups=[("", 1, ""), ("mean over frames", n, ""), ("boundary F1", n, "")],
+                ),
+            ]
         k = dig(metrics, "kmeans_best_k")
         if isinstance(k, dict):
-            body.append(note("k-means K chosen on validation, per seed: "
-                             + "; ".join(f"{c}: {v}" for c, v in k.items())))
+            body.append(
+                note(
+                    "k-means K chosen on validation, per seed: "
+                    + "; ".join(f"{c}: {v}" for c, v in k.items())
+                )
+            )
         body.append(seconds_note(sherlock_dir))
         figs = figures(sherlock_dir, ("timelines_*.png", "tsne_*.png"))
-        body += ["<h3>Timelines and t-SNE of low-level events</h3>", figs or not_run("figures", "no PNG files")]
+        body += [
+            "<h3>Timelines and t-SNE of low-level events</h3>",
+            figs or not_run("figures", "no PNG files"),
+        ]
     body += ["<h3>Soft-DTW benchmark (forward + backward, CPU)</h3>", soft_dtw_table(bench_path, md)]
     return Section("sherlock", "SHERLock", "\n".join(body), "\n\n".join(x for x in md if x))
 
 
 def soft_dtw_table(path: Path, md: list[str]) -> Html:
     bench, why = load_json(path)
-    cases = [k for k, v in mapping(bench).items() if re.fullmatch(r"b\d+_n\d+_m\d+_d\d+", k) and isinstance(v, dict)]
+    cases = [
+        k
+        for k, v in mapping(bench).items()
+        if re.fullmatch(r"b\d+_n\d+_m\d+_d\d+", k) and isinstance(v, dict)
+    ]
     if not cases:
         return not_run("stage soft_dtw_bench", why or "no cases")
-    impls = ordered({k: 1 for c in cases for k, v in mapping(bench[c]).items() if isinstance(v, dict)
-                     and not k.startswith("threads_")}, ["efm", "pysdtw", "tslearn"])
+    impls = ordered(
+        {
+            k: 1
+            for c in cases
+            for k, v in mapping(bench[c]).items()
+            if isinstance(v, dict) and not k.startswith("threads_")
+        },
+        ["efm", "pysdtw", "tslearn"],
+    )
     low = [k for c in cases for k in mapping(bench[c]) if k.startswith("threads_")]
     rows = []
     for c in cases:
@@ -190,23 +274,51 @@ def soft_dtw_table(path: Path, md: list[str]) -> Html:
         for i in impls:
             cell = mapping(dig(entry, i))
             small = mapping(dig(entry, low[0], i)) if low else {}
-            rows.append([c if i == impls[0] else "", i, *[fmt(num(cell.get(k)), 4) if num(cell.get(k)) is not None
-                                                         else None for k in ("fwd_s", "bwd_s", "total_s")],
-                         fmt(num(small.get("total_s")), 4) if num(small.get("total_s")) is not None else None,
-                         fmt(num(cell.get("peak_mb")), 1) if num(cell.get("peak_mb")) is not None else None])
+            rows.append(
+                [
+                    c if i == impls[0] else "",
+                    i,
+                    *[
+                        fmt(num(cell.get(k)), 4) if num(cell.get(k)) is not None else None
+                        for k in ("fwd_s", "bwd_s", "total_s")
+                    ],
+                    fmt(num(small.get("total_s")), 4) if num(small.get("total_s")) is not None else None,
+                    fmt(num(cell.get("peak_mb")), 1) if num(cell.get("peak_mb")) is not None else None,
+                ]
+            )
         up = num(dig(entry, "speedup_vs_fastest_peer"))
         up_low = num(dig(entry, low[0], "speedup_vs_fastest_peer")) if low else None
-        rows.append(["", "speed-up vs fastest peer", None, None, (fmt(up, 2) + "×") if up else None,
-                     (fmt(up_low, 2) + "×") if up_low else None, None])
+        rows.append(
+            [
+                "",
+                "speed-up vs fastest peer",
+                None,
+                None,
+                (fmt(up, 2) + "×") if up else None,
+                (fmt(up_low, 2) + "×") if up_low else None,
+                None,
+            ]
+        )
     threads = dig(bench, "threads")
     top = max(threads) if isinstance(threads, list) and threads else "?"
-    head = ["case", "implementation", "fwd s", "bwd s", f"total s ({top} threads)",
-            f"total s ({low[0].split('_')[1]} thread)" if low else "total s (1 thread)", "peak MB"]
+    head = [
+        "case",
+        "implementation",
+        "fwd s",
+        "bwd s",
+        f"total s ({top} threads)",
+        f"total s ({low[0].split('_')[1]} thread)" if low else "total s (1 thread)",
+        "peak MB",
+    ]
     md += ["", "Soft-DTW benchmark (median seconds, float32, gamma 1):", "", md_table(head, rows)]
     missing = "; ".join(f"{k}: {v}" for k, v in mapping(dig(bench, "peers_missing")).items())
-    return Html(table(head, rows, left=2) + note(
-        f"One process, runs interleaved; CPU {dig(bench, 'cpu')}; speed-up = fastest peer's total / efm's."
-        + (f" Not compared: {missing}." if missing else "")))
+    return Html(
+        table(head, rows, left=2)
+        + note(
+            f"One process, runs interleaved; CPU {dig(bench, 'cpu')}; speed-up = fastest peer's total / efm's."
+            + (f" Not compared: {missing}." if missing else "")
+        )
+    )
 
 
 # -- Video2Skill ------------------------------------------------------------------------------
@@ -224,7 +336,12 @@ def video2skill_section(folder: Path, paper: dict, budget: MediaBudget, max_vide
     md = ["## Video2Skill"]
     if metrics is None:
         md.append(f"not run ({why})")
-        return Section("video2skill", "Video2Skill", not_run("stage video2skill", why or ""), "\n\n".join(x for x in md if x))
+        return Section(
+            "video2skill",
+            "Video2Skill",
+            not_run("stage video2skill", why or ""),
+            "\n\n".join(x for x in md if x),
+        )
     body = []
     rmse = mapping(dig(metrics, "dynamics_rmse"))
     horizons = ordered(rmse, HORIZONS)
@@ -241,30 +358,52 @@ def video2skill_section(folder: Path, paper: dict, budget: MediaBudget, max_vide
             theirs = [paper_pm(dig(ref, m, e, h), 4) for h in HORIZONS]
             rows.append([Html(f"<code>{esc(m)}</code>"), e.replace("epochs_", ""), *ours, *theirs])
             if e in ours_epochs:
-                mrows.append([m, e, *[pm_text(dig(rmse, h, m, e), err="se", digits=4) or "—" for h in horizons]])
+                mrows.append(
+                    [m, e, *[pm_text(dig(rmse, h, m, e), err="se", digits=4) or "—" for h in horizons]]
+                )
     if rows:
-        body += ["<h3>Table 6.1 shape: long-horizon dynamics RMSE, mean ± standard error over seeds (lower is better)</h3>",
-                 table(["method", "epochs", *horizons, "2-step", "5-step", "full (180)"], rows,
-                       groups=[("", 2, ""), ("this run", len(horizons), ""),
-                               ("paper, reported (not this run; Franka Kitchen)", 3, "paper")],
-                       left=2, col_class=[""] * (2 + len(horizons)) + ["paper"] * 3),
-                 note(f"RMSE space here: {dig(metrics, 'rmse_space') or 'not recorded'}. "
-                      + (dig(paper, "note") or ""))]
+        body += [
+            "<h3>Table 6.1 shape: long-horizon dynamics RMSE, mean ± standard error over seeds (lower is better)</h3>",
+            table(
+                ["method", "epochs", *horizons, "2-step", "5-step", "full (180)"],
+                rows,
+                groups=[
+                    ("", 2, ""),
+                    ("this run", len(horizons), ""),
+                    ("paper, reported (not this run; Franka Kitchen)", 3, "paper"),
+                ],
+                left=2,
+                col_class=[""] * (2 + len(horizons)) + ["paper"] * 3,
+            ),
+            note(
+                f"RMSE space here: {dig(metrics, 'rmse_space') or 'not recorded'}. "
+                + (dig(paper, "note") or "")
+            ),
+        ]
         md += ["Dynamics RMSE (this run):", "", md_table(["method", "epochs", *horizons], mrows)]
     else:
         body.append(not_run("dynamics RMSE", "no dynamics_rmse entries"))
-    for key, title in (("analogy_score", "Unsupervised analogies"), ("zero_shot_dtw", "Zero-shot skills (DTW to experts)")):
+    for key, title in (
+        ("analogy_score", "Unsupervised analogies"),
+        ("zero_shot_dtw", "Zero-shot skills (DTW to experts)"),
+    ):
         block = dig(metrics, key)
         if not isinstance(block, dict):
             body += [f"<h3>{esc(title)}</h3>", not_run(key, "not in metrics.json")]
             continue
         flat = flatten_numbers(block)
-        body += [f"<h3>{esc(title)}</h3>", table(["entry", "value"], [[k, fmt(v, 4)] for k, v in flat]),
-                 note(str(block.get("measures", "")))]
+        body += [
+            f"<h3>{esc(title)}</h3>",
+            table(["entry", "value"], [[k, fmt(v, 4)] for k, v in flat]),
+            note(str(block.get("measures", ""))),
+        ]
     body.append(note(dig(paper, "zero_shot") or ""))
     body.append(seconds_note(folder))
-    body += ["<h3>Figures and videos</h3>", figures(folder),
-             videos(sorted(folder.rglob("*.mp4")), budget, max_videos)]
+    body += [
+        "<h3>Figures and videos</h3>",
+        figures(folder),
+        videos(sorted(folder.rglob("*.mp4")), budget, max_videos),
+    ]
     return Section("video2skill", "Video2Skill", "\n".join(body), "\n\n".join(x for x in md if x))
 
 
@@ -282,8 +421,15 @@ def flatten_numbers(data: Any, prefix: str = "", limit: int = 60) -> list[tuple[
 
 
 # -- RoboGPT / behaviour cloning --------------------------------------------------------------
-BC_METHODS = ["scratch", "imagenet_frozen", "imagenet_finetuned", "robogpt_2to1", "robogpt_2to18", "robogpt_idm",
-              "expert"]
+BC_METHODS = [
+    "scratch",
+    "imagenet_frozen",
+    "imagenet_finetuned",
+    "robogpt_2to1",
+    "robogpt_2to18",
+    "robogpt_idm",
+    "expert",
+]
 
 
 def _demos(name: str) -> int:
@@ -291,8 +437,15 @@ def _demos(name: str) -> int:
     return int(m.group(1)) if m else 10**9
 
 
-def bc_section(bc_eval: Path, robogpt: Path, eval_bench: Path, paper: dict, budget: MediaBudget,
-               max_videos: int, probe: Path | None = None) -> Section:
+def bc_section(
+    bc_eval: Path,
+    robogpt: Path,
+    eval_bench: Path,
+    paper: dict,
+    budget: MediaBudget,
+    max_videos: int,
+    probe: Path | None = None,
+) -> Section:
     body, md = [], ["## RoboGPT / behaviour cloning"]
     metrics, why = load_json(bc_eval / "metrics.json")
     success = dig(metrics, "bc_success")
@@ -308,31 +461,70 @@ def bc_section(bc_eval: Path, robogpt: Path, eval_bench: Path, paper: dict, budg
             m, lo, hi = (num(dig(e, k)) for k in ("mean", "ci95_low", "ci95_high"))
             if m is None:
                 return None
-            return f"{100 * m:.1f}" + (f" [{100 * lo:.1f}, {100 * hi:.1f}]" if lo is not None and hi is not None else "")
+            return f"{100 * m:.1f}" + (
+                f" [{100 * lo:.1f}, {100 * hi:.1f}]" if lo is not None and hi is not None else ""
+            )
 
-        rows = [[m, *[x for g in groups for x in (ci(dig(success, g, m)), dig(success, g, m, "n_tasks"),
-                                                    dig(success, g, m, "n_episodes"))]] for m in methods]
+        rows = [
+            [
+                m,
+                *[
+                    x
+                    for g in groups
+                    for x in (
+                        ci(dig(success, g, m)),
+                        dig(success, g, m, "n_tasks"),
+                        dig(success, g, m, "n_episodes"),
+                    )
+                ],
+            ]
+            for m in methods
+        ]
         head = ["method", *[x for _ in groups for x in ("success % [95% CI]", "tasks", "episodes")]]
-        body += ["<h3>Success rate, aggregated over tasks (95% interval)</h3>",
-                 table(head, rows, groups=[("", 1, ""), *[(g.replace("_", " "), 3, "") for g in groups]],
-                       row_class=["ceiling" if m == "expert" else "" for m in methods]),
-                 note("Last row: the scripted expert on the same placements and step limits (the ceiling). "
-                      + str(dig(metrics, "protocol", "ci") or ""))]
-        md += ["Behaviour-cloning success % [95% CI] (this run):", "",
-               md_table(["method", *groups], [[m, *[ci(dig(success, g, m)) or "—" for g in groups]] for m in methods])]
+        body += [
+            "<h3>Success rate, aggregated over tasks (95% interval)</h3>",
+            table(
+                head,
+                rows,
+                groups=[("", 1, ""), *[(g.replace("_", " "), 3, "") for g in groups]],
+                row_class=["ceiling" if m == "expert" else "" for m in methods],
+            ),
+            note(
+                "Last row: the scripted expert on the same placements and step limits (the ceiling). "
+                + str(dig(metrics, "protocol", "ci") or "")
+            ),
+        ]
+        md += [
+            "Behaviour-cloning success % [95% CI] (this run):",
+            "",
+            md_table(
+                ["method", *groups], [[m, *[ci(dig(success, g, m)) or "—" for g in groups]] for m in methods]
+            ),
+        ]
         body.append(per_task_tables(bc_eval / "per_task.csv"))
         body.append(seconds_note(bc_eval))
-    rollouts = sorted((bc_eval / "videos").glob("*.mp4"), key=lambda p: (not p.name.startswith("expert"), p.name))
-    body += [figures(bc_eval, ("*.png", "*.gif")), videos(rollouts, budget, max_videos)]  # expert's video first
+    rollouts = sorted(
+        (bc_eval / "videos").glob("*.mp4"), key=lambda p: (not p.name.startswith("expert"), p.name)
+    )
+    body += [
+        figures(bc_eval, ("*.png", "*.gif")),
+        videos(rollouts, budget, max_videos),
+    ]  # expert's video first
     body += ["<h3>RoboGPT pretraining</h3>", robogpt_block(robogpt, md)]
     if probe is not None:
         body += ["<h3>Representation probe (linear, held-out demonstrations)</h3>", probe_block(probe, md)]
     body += ["<h3>Evaluation-harness throughput</h3>", eval_bench_block(eval_bench)]
     refs = dig(paper, "points") or []
     if refs:
-        body += ["<h3>Reference points from the paper and peers (not this run)</h3>",
-                 table(["what", "reported", "source"], [[dig(r, "what"), dig(r, "value"), dig(r, "source")] for r in refs],
-                       left=3, col_class=["paper"] * 3)]
+        body += [
+            "<h3>Reference points from the paper and peers (not this run)</h3>",
+            table(
+                ["what", "reported", "source"],
+                [[dig(r, "what"), dig(r, "value"), dig(r, "source")] for r in refs],
+                left=3,
+                col_class=["paper"] * 3,
+            ),
+        ]
     return Section("robot", "RoboGPT / behaviour cloning", "\n".join(body), "\n\n".join(x for x in md if x))
 
 
@@ -349,14 +541,26 @@ def per_task_tables(path: Path) -> Html:
                 continue  # a malformed row shows as a missing cell, the rest still renders
     expert = {t: v for (d, m, t), v in cells.items() if m == "expert"}
     out = []
-    for d in sorted({d for d, m, _ in cells if m != "expert"}, key=lambda x: int(x) if x.isdigit() else 10**9):
+    for d in sorted(
+        {d for d, m, _ in cells if m != "expert"}, key=lambda x: int(x) if x.isdigit() else 10**9
+    ):
         methods = ordered({m: 1 for dd, m, _ in cells if dd == d and m != "expert"}, BC_METHODS)
         tasks = sorted({t for dd, m, t in cells if dd == d and m != "expert"})
         rows = [[t, *[cells.get((d, m, t)) for m in methods], expert.get(t)] for t in tasks]
-        rows = [[r[0], *[(f"{100 * sum(v) / len(v):.0f}" + (f" (n={len(v)})" if len(v) > 1 else "")) if v else None
-                         for v in r[1:]]] for r in rows]
-        out += [f"<h3>Success % per task, {esc(d)} demo(s) (mean over training seeds)</h3>",
-                table(["task", *methods, "expert"], rows, col_class=[""] * (len(methods) + 1) + ["expert"])]
+        rows = [
+            [
+                r[0],
+                *[
+                    (f"{100 * sum(v) / len(v):.0f}" + (f" (n={len(v)})" if len(v) > 1 else "")) if v else None
+                    for v in r[1:]
+                ],
+            ]
+            for r in rows
+        ]
+        out += [
+            f"<h3>Success % per task, {esc(d)} demo(s) (mean over training seeds)</h3>",
+            table(["task", *methods, "expert"], rows, col_class=[""] * (len(methods) + 1) + ["expert"]),
+        ]
     return Html("\n".join(out) if out else not_run("per-task success", "per_task.csv has no rows"))
 
 
@@ -376,11 +580,19 @@ def probe_block(folder: Path, md: list[str]) -> Html:
     rows = [[b, *[ci(dig(r2, b, t)) for t in targets]] for b in r2]
     rows += [[f"Δ {k.replace('_vs_', ' − ')}", *[ci(dig(diff, k, t)) for t in targets]] for k in (diff or {})]
     p = dig(metrics, "protocol") or {}
-    md += ["", "Linear-probe R² [95% CI] on held-out demonstrations:", "",
-           md_table(["backbone", *targets], rows)]
-    return Html(table(["backbone", "hand position R²", "next action R²"], rows)
-                + note(f"{p.get('episodes', '?')} demonstrations ({p.get('frames', '?')} frames) of the BC tasks, "
-                       f"{p.get('folds', '?')} folds by episode; {p.get('ci', '')}"))
+    md += [
+        "",
+        "Linear-probe R² [95% CI] on held-out demonstrations:",
+        "",
+        md_table(["backbone", *targets], rows),
+    ]
+    return Html(
+        table(["backbone", "hand position R²", "next action R²"], rows)
+        + note(
+            f"{p.get('episodes', '?')} demonstrations ({p.get('frames', '?')} frames) of the BC tasks, "
+            f"{p.get('folds', '?')} folds by episode; {p.get('ci', '')}"
+        )
+    )
 
 
 def robogpt_block(folder: Path, md: list[str]) -> Html:
@@ -394,17 +606,34 @@ def robogpt_block(folder: Path, md: list[str]) -> Html:
     if isinstance(block, dict):
         variants = [k for k, v in block.items() if isinstance(v, dict)]
         cols = ["best_val_mse", "best_epoch", "final_train_mse", "epochs", "n_future"]
-        rows = [[v, *[fmt(dig(block, v, c), 5) if isinstance(dig(block, v, c), float) else dig(block, v, c)
-                      for c in cols]] for v in variants]
+        rows = [
+            [
+                v,
+                *[
+                    fmt(dig(block, v, c), 5) if isinstance(dig(block, v, c), float) else dig(block, v, c)
+                    for c in cols
+                ],
+            ]
+            for v in variants
+        ]
         out.append(table(["variant", *cols], rows))
         if "dataset" in block:
-            out.append(note(f"pretrained on dataset {block.get('dataset')}: {block.get('n_train_episodes', '?')} "
-                            f"training / {block.get('n_val_episodes', '?')} validation episodes"))
+            out.append(
+                note(
+                    f"pretrained on dataset {block.get('dataset')}: {block.get('n_train_episodes', '?')} "
+                    f"training / {block.get('n_val_episodes', '?')} validation episodes"
+                )
+            )
         out.append(seconds_note(folder))
-        md += ["", "RoboGPT best validation MSE: "
-               + ", ".join(f"{v} {fmt(dig(block, v, 'best_val_mse'), 5)}" for v in variants)]
+        md += [
+            "",
+            "RoboGPT best validation MSE: "
+            + ", ".join(f"{v} {fmt(dig(block, v, 'best_val_mse'), 5)}" for v in variants),
+        ]
     if curves:
-        out.append(img(curve_figure(curves), "pretraining curves", "train / validation MSE per epoch (curve_*.csv)"))
+        out.append(
+            img(curve_figure(curves), "pretraining curves", "train / validation MSE per epoch (curve_*.csv)")
+        )
     out.append(figures(folder, ("*.png",)))
     return Html("\n".join(out))
 
@@ -437,6 +666,8 @@ def eval_bench_block(path: Path) -> Html:
     block = dig(data, "eval_bench")
     if not isinstance(block, dict):
         return not_run("stage eval_bench", why or "no eval_bench key")
-    rows = [[k, fmt(v, 3) if isinstance(v, float) else json.dumps(v) if isinstance(v, list | dict) else v]
-            for k, v in block.items()]
+    rows = [
+        [k, fmt(v, 3) if isinstance(v, float) else json.dumps(v) if isinstance(v, list | dict) else v]
+        for k, v in block.items()
+    ]
     return Html(table(["measure", "value"], rows))

@@ -53,10 +53,13 @@ def _demos(cfg: dict, task: str, demos: int):
         root = stage_output(cfg["dataset"])
         episodes = load_subset(root, subset_name(demos), [task])
         if len(episodes) < demos:
-            raise ValueError(f"{root}: subset {subset_name(demos)} has {len(episodes)} episode(s) of {task}, "
-                             f"need {demos}")
+            raise ValueError(
+                f"{root}: subset {subset_name(demos)} has {len(episodes)} episode(s) of {task}, need {demos}"
+            )
         sizes = {cfg["image_size"], cfg["efficientnet_input"]}
-        _CACHE[key] = {s: load_episodes(root, cfg["camera"], s, episodes, desc=f"{task} demos") for s in sizes}
+        _CACHE[key] = {
+            s: load_episodes(root, cfg["camera"], s, episodes, desc=f"{task} demos") for s in sizes
+        }
     return _CACHE[key]
 
 
@@ -80,18 +83,32 @@ def train_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
     curves = _curves(cfg, job, curves_root)
     t0 = time.time()
     task, demos, method, seed = job["task"], job["demos"], job["method"], job["seed"]
-    size = cfg["efficientnet_input"] if cfg["methods"].get(method, {}).get("backbone") == "efficientnet" \
+    size = (
+        cfg["efficientnet_input"]
+        if cfg["methods"].get(method, {}).get("backbone") == "efficientnet"
         else cfg["image_size"]
+    )
     eps = _demos(cfg, task, demos)[size]
     actions = np.concatenate([e.action for e in eps])
     a_stats = norm_stats(actions, 0.05)
     proprio = [e.state[:, :PROPRIO_DIMS] for e in eps] if cfg["proprioception"] else None
     p_stats = norm_stats(np.concatenate(proprio), 0.01) if proprio else None
     ckpts = stage_output("checkpoints")  # the input: checkpoints/robogpt
-    meta = {"method": method, "task": task, "instruction": eps[0].task, "demos": demos, "seed": seed,
-            "dataset": cfg["dataset"], "camera": cfg["camera"], "episodes": [e.index for e in eps],
-            "source_resolution": _video_shape(cfg), "action_stats": a_stats,
-            "proprio_stats": p_stats, "steps": cfg["steps"], "profile": cfg.get("profile")}
+    meta = {
+        "method": method,
+        "task": task,
+        "instruction": eps[0].task,
+        "demos": demos,
+        "seed": seed,
+        "dataset": cfg["dataset"],
+        "camera": cfg["camera"],
+        "episodes": [e.index for e in eps],
+        "source_resolution": _video_shape(cfg),
+        "action_stats": a_stats,
+        "proprio_stats": p_stats,
+        "steps": cfg["steps"],
+        "profile": cfg.get("profile"),
+    }
     train_seed = cfg["seed_offset"] + seed
     # seed before building: the head's (and scratch backbone's) initial weights must not depend on
     # which job this worker process ran before (the pool hands jobs out in completion order)
@@ -105,14 +122,26 @@ def train_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
         frames = np.concatenate([e.frames for e in eps])
         y = normalise(actions, a_stats).numpy()
         p = normalise(np.concatenate(proprio), p_stats).numpy() if proprio else None
-        run = BCTraining(cfg["steps"], cfg["batch_size"], cfg["lr"], cfg["weight_decay"], cfg["random_shift"],
-                         cfg["aug_copies"], train_seed, backbone_lr=cfg["backbone_lr"],
-                         desc=f"{method} {task} {demos} demo(s)", curves=curves)
+        run = BCTraining(
+            cfg["steps"],
+            cfg["batch_size"],
+            cfg["lr"],
+            cfg["weight_decay"],
+            cfg["random_shift"],
+            cfg["aug_copies"],
+            train_seed,
+            backbone_lr=cfg["backbone_lr"],
+            desc=f"{method} {task} {demos} demo(s)",
+            curves=curves,
+        )
         losses = train_bc(policy, frames, p, y, run)
         tensors = policy.state_dict()
         meta.update(kind="bc", policy=policy.config_dict(), init=init_meta)
-    summary = {"first_loss": float(np.mean(losses[:20])), "final_loss": float(np.mean(losses[-20:])),
-               "frames": int(sum(len(e.frames) for e in eps))}
+    summary = {
+        "first_loss": float(np.mean(losses[:20])),
+        "final_loss": float(np.mean(losses[-20:])),
+        "frames": int(sum(len(e.frames) for e in eps)),
+    }
     meta.pop("losses", None)
     meta["train"] = summary  # the checkpoint holds what the config and seed determine, no run time
     save_checkpoint(policy_dir(bc_checkpoints, demos, method, task, seed), tensors, meta)
@@ -123,20 +152,37 @@ def _build_policy(cfg: dict, spec: dict, ckpts: Path) -> tuple[BCPolicy, dict | 
     proprio_dim = PROPRIO_DIMS if cfg["proprioception"] else 0
     common = dict(proprio_dim=proprio_dim, head_hidden=cfg["head_hidden"], head_layers=cfg["head_layers"])
     if spec["backbone"] == "efficientnet":
-        return BCPolicy(PolicyConfig(backbone="efficientnet", image_size=cfg["efficientnet_input"],
-                                     finetune_from_block=spec["finetune_from_block"], **common)), None
+        return BCPolicy(
+            PolicyConfig(
+                backbone="efficientnet",
+                image_size=cfg["efficientnet_input"],
+                finetune_from_block=spec["finetune_from_block"],
+                **common,
+            )
+        ), None
     if spec.get("init"):
         from models.robogpt_training import load_robogpt
 
         folder = ckpts / "robogpt" / spec["init"] / "best"
         predictor, rmeta = load_robogpt(folder)
-        policy = BCPolicy(PolicyConfig(backbone="robogpt_cnn", image_size=rmeta["config"]["image_size"],
-                                       robogpt=rmeta["config"], **common))
+        policy = BCPolicy(
+            PolicyConfig(
+                backbone="robogpt_cnn",
+                image_size=rmeta["config"]["image_size"],
+                robogpt=rmeta["config"],
+                **common,
+            )
+        )
         policy.cnn.load_state_dict(predictor.encoder.state_dict())
-        return policy, {"checkpoint": portable_path(folder), "variant": spec["init"], "best_val_mse": rmeta["best_val_mse"]}
+        return policy, {
+            "checkpoint": portable_path(folder),
+            "variant": spec["init"],
+            "best_val_mse": rmeta["best_val_mse"],
+        }
     model = load_stage_config("robogpt", cfg.get("profile"))["model"]
-    return BCPolicy(PolicyConfig(backbone="robogpt_cnn", image_size=model["image_size"], robogpt=model,
-                                 **common)), None
+    return BCPolicy(
+        PolicyConfig(backbone="robogpt_cnn", image_size=model["image_size"], robogpt=model, **common)
+    ), None
 
 
 def _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, seed, meta, curves=None):
@@ -148,19 +194,40 @@ def _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, seed, meta, curves=No
     if "text" not in _CACHE:
         _CACHE["text"] = TextEncoder(TextEncoderConfig(name=rmeta.get("text_encoder", "minilm")))
     text = _CACHE["text"].encode([eps[0].task])["pooled"][0]
-    omega_cfg = dict(emb_dim=rmeta["config"]["emb_dim"], action_dim=4,
-                     proprio_dim=PROPRIO_DIMS if proprio else 0, hidden=cfg["head_hidden"])
+    omega_cfg = dict(
+        emb_dim=rmeta["config"]["emb_dim"],
+        action_dim=4,
+        proprio_dim=PROPRIO_DIMS if proprio else 0,
+        hidden=cfg["head_hidden"],
+    )
     omega = InverseDynamics(**omega_cfg)
     ys = [normalise(e.action, a_stats).numpy() for e in eps]
     ps = [normalise(q, p_stats).numpy() for q in proprio] if proprio else None
-    run = BCTraining(cfg["steps"], cfg["batch_size"], cfg["lr"], cfg["weight_decay"], cfg["random_shift"],
-                     cfg["aug_copies"], seed, desc=f"idm {eps[0].meta.get('task', '')}", curves=curves)
+    run = BCTraining(
+        cfg["steps"],
+        cfg["batch_size"],
+        cfg["lr"],
+        cfg["weight_decay"],
+        cfg["random_shift"],
+        cfg["aug_copies"],
+        seed,
+        desc=f"idm {eps[0].meta.get('task', '')}",
+        curves=curves,
+    )
     losses = train_inverse_dynamics(omega, predictor, [e.frames for e in eps], ps, ys, run)
-    tensors = {**prefixed("robogpt", predictor.state_dict()), **prefixed("omega", omega.state_dict()),
-               "text": text}
+    tensors = {
+        **prefixed("robogpt", predictor.state_dict()),
+        **prefixed("omega", omega.state_dict()),
+        "text": text,
+    }
     assert unprefixed("omega", tensors).keys() == omega.state_dict().keys()
-    meta.update(kind="idm", robogpt=rmeta["config"], omega=omega_cfg, losses=losses,
-                init={"checkpoint": portable_path(folder), "variant": cfg["idm"]["predictor"]})
+    meta.update(
+        kind="idm",
+        robogpt=rmeta["config"],
+        omega=omega_cfg,
+        losses=losses,
+        init={"checkpoint": portable_path(folder), "variant": cfg["idm"]["predictor"]},
+    )
     return tensors, meta
 
 
@@ -185,9 +252,15 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     results.sort(key=lambda r: (r["demos"], r["method"], r["task"], r["seed"]))
     output.mkdir(parents=True, exist_ok=True)
     write_summary(curves_root)
-    timings = {"seconds": round(time.time() - t0, 1), "workers": workers,
-               "policy_seconds": {f"{r['demos']}/{r['method']}/{r['task']}/{r['seed']}": r.pop("seconds")
-                                  for r in results if "seconds" in r}}
+    timings = {
+        "seconds": round(time.time() - t0, 1),
+        "workers": workers,
+        "policy_seconds": {
+            f"{r['demos']}/{r['method']}/{r['task']}/{r['seed']}": r.pop("seconds")
+            for r in results
+            if "seconds" in r
+        },
+    }
     summary = {"policies": results}
     write_atomic(output / "train.json", json.dumps(summary, indent=2))
     log.info("bc: %d policies in %.0f s", len(results), timings["seconds"])

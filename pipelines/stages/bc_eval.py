@@ -44,8 +44,10 @@ def eval_placements(cfg: dict, demo_placements: dict[str, set[int]]) -> list[int
         raise ConfigError(f"conf/bc_eval.yaml: placements up to {placements[-1]}; MT1 has 50 (0..49)")
     for task, used in demo_placements.items():
         if used & set(placements):
-            raise ConfigError(f"conf/bc_eval.yaml: evaluation placements {sorted(used & set(placements))} of "
-                              f"{task} were demonstration placements")
+            raise ConfigError(
+                f"conf/bc_eval.yaml: evaluation placements {sorted(used & set(placements))} of "
+                f"{task} were demonstration placements"
+            )
     return placements
 
 
@@ -95,36 +97,72 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
     camera = bc["camera"].rsplit(".", 1)[-1]
     size = tuple(json.loads((root / "meta" / "info.json").read_text())["features"][bc["camera"]]["shape"][:2])
     video_task = cfg["video_task"] or tasks[0]
-    chunks = [placements[i: i + cfg["lockstep"]] for i in range(0, len(placements), cfg["lockstep"])]
+    chunks = [placements[i : i + cfg["lockstep"]] for i in range(0, len(placements), cfg["lockstep"])]
     jobs = []
     for t in tasks:  # the scripted expert: the ceiling, on the same placements and limits
         for c in chunks:
-            jobs.append(EvalJob(f"expert:{t}", t, c, limits[t], [c[0]] if t == video_task and c is chunks[0] else [],
-                                {"demos": 0, "method": "expert", "seed": 0}, camera, size))
+            jobs.append(
+                EvalJob(
+                    f"expert:{t}",
+                    t,
+                    c,
+                    limits[t],
+                    [c[0]] if t == video_task and c is chunks[0] else [],
+                    {"demos": 0, "method": "expert", "seed": 0},
+                    camera,
+                    size,
+                )
+            )
     for j in jobs_of(bc):
         folder = policy_dir(ckpts, j["demos"], j["method"], j["task"], j["seed"])
         if not (folder / "meta.json").exists():
             raise FileNotFoundError(f"{folder}: no checkpoint (run stage bc first)")
-        want_video = j["task"] == video_task and j["demos"] in cfg["video_demos"] and j["seed"] == bc["seeds"][0]
+        want_video = (
+            j["task"] == video_task and j["demos"] in cfg["video_demos"] and j["seed"] == bc["seeds"][0]
+        )
         for c in chunks:
-            jobs.append(EvalJob(str(folder), j["task"], c, limits[j["task"]],
-                                [c[0]] if want_video and c is chunks[0] else [],
-                                {"demos": j["demos"], "method": j["method"], "seed": j["seed"]}, camera, size))
-    log.info("bc_eval: %d jobs, %d episodes, placements %s, step limits %s", len(jobs),
-             sum(len(j.placements) for j in jobs), placements, limits)
+            jobs.append(
+                EvalJob(
+                    str(folder),
+                    j["task"],
+                    c,
+                    limits[j["task"]],
+                    [c[0]] if want_video and c is chunks[0] else [],
+                    {"demos": j["demos"], "method": j["method"], "seed": j["seed"]},
+                    camera,
+                    size,
+                )
+            )
+    log.info(
+        "bc_eval: %d jobs, %d episodes, placements %s, step limits %s",
+        len(jobs),
+        sum(len(j.placements) for j in jobs),
+        placements,
+        limits,
+    )
     evaluator = MetaworldEvaluator(cfg["env_seed"], cfg["workers"])
     if shard is not None:
         folder = evaluator.run_shard(jobs, shard, shards_dir(output), desc="metaworld rollouts")
-        log.info("bc_eval: wrote shard %d/%d to %s; run the stage without --shard to merge", shard.index,
-                 shard.count, folder)
+        log.info(
+            "bc_eval: wrote shard %d/%d to %s; run the stage without --shard to merge",
+            shard.index,
+            shard.count,
+            folder,
+        )
         return {"shard": str(folder)}
     results = evaluator.run(jobs, desc="metaworld rollouts", shards_dir=shards_dir(output))
     output.mkdir(parents=True, exist_ok=True)
     _write_videos(results, output / "videos", fps=cfg["video_fps"])
     metrics = aggregate(results, bc, cfg)
-    metrics["protocol"] = {"placements": placements, "step_limits": limits, "env_seed": cfg["env_seed"],
-                           "camera": camera, "resolution": list(size), "episodes_per_policy": len(placements),
-                           "ci": f"stratified bootstrap over episodes within tasks, {cfg['bootstrap']} resamples"}
+    metrics["protocol"] = {
+        "placements": placements,
+        "step_limits": limits,
+        "env_seed": cfg["env_seed"],
+        "camera": camera,
+        "resolution": list(size),
+        "episodes_per_policy": len(placements),
+        "ci": f"stratified bootstrap over episodes within tasks, {cfg['bootstrap']} resamples",
+    }
     timings = {"seconds": round(time.time() - t0, 1), "workers": evaluator.workers}
     _write_runs(results, output / "runs")
     _write_csv(results, output)
@@ -144,15 +182,26 @@ def aggregate(results: list[dict], bc: dict, cfg: dict) -> dict[str, Any]:
         group = f"demos_{n}"
         methods = sorted({r["method"] for r in results if r["demos"] == n}) + ["expert"]
         for m in methods:
-            rs = [r for r in results if r["method"] == m and (m == "expert" or r["demos"] == n) and r["task"] in tasks]
+            rs = [
+                r
+                for r in results
+                if r["method"] == m and (m == "expert" or r["demos"] == n) and r["task"] in tasks
+            ]
             per_task = [np.array([r["success"] for r in rs if r["task"] == t], float) for t in tasks]
             mean, lo, hi = bootstrap_ci(per_task, cfg["bootstrap"], cfg["ci_level"], cfg["bootstrap_seed"])
             out["bc_success"].setdefault(group, {})[m] = {
-                "mean": round(mean, 4), "ci95_low": round(lo, 4), "ci95_high": round(hi, 4),
-                "n_tasks": len(tasks), "n_episodes": len(rs)}
-            out["per_task"].setdefault(group, {})[m] = {t: round(float(x.mean()), 4) for t, x in zip(tasks, per_task,
-                                                                                                  strict=True)}
-            out.setdefault("mean_return", {}).setdefault(group, {})[m] = round(float(np.mean([r["return"] for r in rs])), 2)
+                "mean": round(mean, 4),
+                "ci95_low": round(lo, 4),
+                "ci95_high": round(hi, 4),
+                "n_tasks": len(tasks),
+                "n_episodes": len(rs),
+            }
+            out["per_task"].setdefault(group, {})[m] = {
+                t: round(float(x.mean()), 4) for t, x in zip(tasks, per_task, strict=True)
+            }
+            out.setdefault("mean_return", {}).setdefault(group, {})[m] = round(
+                float(np.mean([r["return"] for r in rs])), 2
+            )
     return out
 
 
@@ -163,15 +212,35 @@ def _write_runs(results: list[dict], folder: Path) -> None:
     for (n, m, t, s), rs in groups.items():
         path = folder / (f"expert/{t}.json" if m == "expert" else f"demos_{n}/{m}/{t}/seed_{s}.json")
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({
-            "task": t, "demos": n, "method": m, "seed": s, "success": float(np.mean([r["success"] for r in rs])),
-            "mean_return": float(np.mean([r["return"] for r in rs])),
-            "episodes": [{k: v for k, v in r.items() if k != "video"} for r in rs]}, indent=1))
+        path.write_text(
+            json.dumps(
+                {
+                    "task": t,
+                    "demos": n,
+                    "method": m,
+                    "seed": s,
+                    "success": float(np.mean([r["success"] for r in rs])),
+                    "mean_return": float(np.mean([r["return"] for r in rs])),
+                    "episodes": [{k: v for k, v in r.items() if k != "video"} for r in rs],
+                },
+                indent=1,
+            )
+        )
 
 
 def _write_csv(results: list[dict], output: Path) -> None:
-    cols = ["demos", "method", "task", "seed", "placement", "success", "first_success_step", "return", "steps",
-            "max_steps"]
+    cols = [
+        "demos",
+        "method",
+        "task",
+        "seed",
+        "placement",
+        "success",
+        "first_success_step",
+        "return",
+        "steps",
+        "max_steps",
+    ]
     with open(output / "per_episode.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
@@ -183,8 +252,17 @@ def _write_csv(results: list[dict], output: Path) -> None:
         w = csv.writer(f)
         w.writerow(["demos", "method", "task", "seed", "success", "n_episodes", "mean_return"])
         for (n, m, t, s), rs in sorted(groups.items()):
-            w.writerow([n, m, t, s, round(float(np.mean([r["success"] for r in rs])), 4), len(rs),
-                        round(float(np.mean([r["return"] for r in rs])), 2)])
+            w.writerow(
+                [
+                    n,
+                    m,
+                    t,
+                    s,
+                    round(float(np.mean([r["success"] for r in rs])), 4),
+                    len(rs),
+                    round(float(np.mean([r["return"] for r in rs])), 2),
+                ]
+            )
 
 
 def _write_videos(results: list[dict], folder: Path, fps: int) -> None:

@@ -25,6 +25,10 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     if unknown:
         raise ConfigError(f"chess_openings: unknown config keys {unknown} (known: {list(CONFIG_KEYS)})")
     summary = ingest_chess_openings(as_outputs(outputs).main, **{k: cfg[k] for k in CONFIG_KEYS if k in cfg})
-    log.info("chess_openings: %d episodes, %d frames, %d skipped", summary["episodes"], summary["frames"],
-             len(summary["skipped"]))
+    log.info(
+        "chess_openings: %d episodes, %d frames, %d skipped",
+        summary["episodes"],
+        summary["frames"],
+        len(summary["skipped"]),
+    )
     return summary

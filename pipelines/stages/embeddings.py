@@ -60,17 +60,22 @@ def _sentences(ds: V3Dataset) -> tuple[list[str], np.ndarray]:
     return sentences, np.asarray([ids[str(t)] for t in tasks["task"]], dtype=np.int64)
 
 
-def run(cfg: dict[str, Any], outputs: Outputs | str | Path, item: str | None = None,
-        dataset_root: str | Path | None = None) -> dict[str, Any]:
+def run(
+    cfg: dict[str, Any],
+    outputs: Outputs | str | Path,
+    item: str | None = None,
+    dataset_root: str | Path | None = None,
+) -> dict[str, Any]:
     """Embed dataset `item` (a name in conf/paths.yaml, or the dataset at `dataset_root`) into
     the folder `output`; returns a summary."""
     outputs = as_outputs(outputs)
     output = outputs.main
     from safetensors.numpy import load_file, save_file
 
-
     if item is None and dataset_root is None:
-        raise ValueError("embeddings: name the dataset to embed (--item), one of " + ", ".join(cfg["datasets"]))
+        raise ValueError(
+            "embeddings: name the dataset to embed (--item), one of " + ", ".join(cfg["datasets"])
+        )
     root = Path(dataset_root) if dataset_root is not None else stage_output(item)
     item = item or root.name
     out = Path(output)
@@ -83,9 +88,14 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, item: str | None = N
     img_enc = ImageEncoder(ImageEncoderConfig(**cfg["image_encoder"]))
     txt_enc = TextEncoder(TextEncoderConfig(**cfg["text_encoder"]))
     fingerprint = dataset_fingerprint(root)
-    job = {"dataset": str(root), "fingerprint": fingerprint, "camera": camera,
-           "image_encoder": cfg["image_encoder"], "text_encoder": cfg["text_encoder"],
-           "chunk_episodes": cfg["chunk_episodes"]}
+    job = {
+        "dataset": str(root),
+        "fingerprint": fingerprint,
+        "camera": camera,
+        "image_encoder": cfg["image_encoder"],
+        "text_encoder": cfg["text_encoder"],
+        "chunk_episodes": cfg["chunk_episodes"],
+    }
     partial = partial_dir(out)
     job_file = partial / "job.json"
     if partial.exists() and (not job_file.exists() or json.loads(job_file.read_text()) != job):
@@ -96,7 +106,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, item: str | None = N
 
     t0 = time.time()
     episodes = ds.episodes.sort_values("episode_index")
-    chunks = [episodes.iloc[i : i + cfg["chunk_episodes"]] for i in range(0, len(episodes), cfg["chunk_episodes"])]
+    chunks = [
+        episodes.iloc[i : i + cfg["chunk_episodes"]] for i in range(0, len(episodes), cfg["chunk_episodes"])
+    ]
     bar = tqdm(total=int(episodes["length"].sum()), desc=f"embed {item} frames", unit="frame")
     for c, chunk in enumerate(chunks):
         path = partial / "chunks" / f"frames_{c:05d}.safetensors"
@@ -114,8 +126,14 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, item: str | None = N
             fr_idx.append(np.arange(length, dtype=np.int64))
             bar.update(int(length))
         with atomic_file(path) as tmp:
-            save_file({"pooled": np.concatenate(pooled), "episode_index": np.concatenate(ep_idx),
-                       "frame_index": np.concatenate(fr_idx)}, str(tmp))
+            save_file(
+                {
+                    "pooled": np.concatenate(pooled),
+                    "episode_index": np.concatenate(ep_idx),
+                    "frame_index": np.concatenate(fr_idx),
+                },
+                str(tmp),
+            )
     bar.close()
     parts = [load_file(str(partial / "chunks" / f"frames_{c:05d}.safetensors")) for c in range(len(chunks))]
     frames = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -129,18 +147,34 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, item: str | None = N
     shutil.rmtree(final, ignore_errors=True)
     final.mkdir()
     save_file(frames, str(final / "frames.safetensors"))
-    save_file({"pooled": text["pooled"].numpy(), "tokens": text["tokens"].numpy().astype(np.float16),
-               "mask": text["mask"].numpy(), "task_sentence": task_sentence}, str(final / "text.safetensors"))
+    save_file(
+        {
+            "pooled": text["pooled"].numpy(),
+            "tokens": text["tokens"].numpy().astype(np.float16),
+            "mask": text["mask"].numpy(),
+            "task_sentence": task_sentence,
+        },
+        str(final / "text.safetensors"),
+    )
     import pandas as pd
 
     pd.DataFrame({"sentence_id": np.arange(len(sentences)), "sentence": sentences}).to_parquet(
-        final / "sentences.parquet", index=False)
+        final / "sentences.parquet", index=False
+    )
     summary = {"frames": int(len(frames["pooled"])), "sentences": len(sentences)}
-    timings = {"seconds": round(time.time() - t0, 1),
-               "frames_per_s": round(len(frames["pooled"]) / max(time.time() - t0, 1e-9), 1)}
-    manifest = {"dataset": portable_path(root), "dataset_fingerprint": fingerprint, "camera": camera,
-                "image_encoder": vars(img_enc.card), "text_encoder": vars(txt_enc.card),
-                "frame_dtype": "float16", "summary": summary}
+    timings = {
+        "seconds": round(time.time() - t0, 1),
+        "frames_per_s": round(len(frames["pooled"]) / max(time.time() - t0, 1e-9), 1),
+    }
+    manifest = {
+        "dataset": portable_path(root),
+        "dataset_fingerprint": fingerprint,
+        "camera": camera,
+        "image_encoder": vars(img_enc.card),
+        "text_encoder": vars(txt_enc.card),
+        "frame_dtype": "float16",
+        "summary": summary,
+    }
     (final / "manifest.json").write_text(json.dumps(manifest, indent=2))
     replace_dir(final, out)
     shutil.rmtree(partial, ignore_errors=True)

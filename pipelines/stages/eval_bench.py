@@ -30,7 +30,9 @@ from pipelines.job_pool import spawn_pool
 log = logging.getLogger(__name__)
 
 
-def bare_loop(task: str, env_seed: int, camera: str, size: tuple[int, int], steps: int, placement: int) -> float:
+def bare_loop(
+    task: str, env_seed: int, camera: str, size: tuple[int, int], steps: int, placement: int
+) -> float:
     """env-steps/s of render + step with random actions (resetting at truncation)."""
     env = MetaworldEnv(task, env_seed, [camera], size)
     rng = np.random.default_rng(0)
@@ -65,26 +67,49 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     res = run_job(job, cfg["env_seed"])
     harness = sum(r["steps"] for r in res) / (time.perf_counter() - t0)
     log.info("eval_bench: bare %.1f steps/s, harness %.1f steps/s", bare, harness)
-    grid = [EvalJob(str(folder), task, [(cfg["first_placement"] + i * cfg["lockstep"] + k) % 50
-                                        for k in range(cfg["lockstep"])], cfg["max_steps"])
-            for i in range(cfg["grid_jobs"])]
+    grid = [
+        EvalJob(
+            str(folder),
+            task,
+            [(cfg["first_placement"] + i * cfg["lockstep"] + k) % 50 for k in range(cfg["lockstep"])],
+            cfg["max_steps"],
+        )
+        for i in range(cfg["grid_jobs"])
+    ]
     times = {}
     for w in (1, cfg["workers"]):  # both through a fresh spawned pool: the same start-up costs
         t0 = time.perf_counter()
         with spawn_pool(w, initializer=_init) as pool:
-            done = list(tqdm(pool.imap_unordered(_worker, [(j, cfg["env_seed"]) for j in grid]), total=len(grid),
-                             desc=f"eval grid, {w} worker(s)", unit="job"))
+            done = list(
+                tqdm(
+                    pool.imap_unordered(_worker, [(j, cfg["env_seed"]) for j in grid]),
+                    total=len(grid),
+                    desc=f"eval grid, {w} worker(s)",
+                    unit="job",
+                )
+            )
         times[w] = time.perf_counter() - t0
         assert sum(len(d) for d in done) == cfg["grid_jobs"] * cfg["lockstep"]
-    result = {"eval_bench": {
-        "task": task, "policy": f"demos_{cfg['demos']}/{cfg['method']}", "camera": camera, "resolution": list(size),
-        "bare_steps_per_s": round(bare, 2), "harness_steps_per_s": round(harness, 2),
-        "ratio": round(harness / bare, 3), "ratio_target": 0.8,
-        "grid_episodes": cfg["grid_jobs"] * cfg["lockstep"], "workers": cfg["workers"],
-        "seconds_1_worker": round(times[1], 2), f"seconds_{cfg['workers']}_workers": round(times[cfg["workers"]], 2),
-        "speedup": round(times[1] / times[cfg["workers"]], 3), "speedup_target": 1.6,
-        "note": "policy inference with 1 torch thread; the grid runs through a spawned pool of 1 and of N "
-                "processes (start-up included)"}}
+    result = {
+        "eval_bench": {
+            "task": task,
+            "policy": f"demos_{cfg['demos']}/{cfg['method']}",
+            "camera": camera,
+            "resolution": list(size),
+            "bare_steps_per_s": round(bare, 2),
+            "harness_steps_per_s": round(harness, 2),
+            "ratio": round(harness / bare, 3),
+            "ratio_target": 0.8,
+            "grid_episodes": cfg["grid_jobs"] * cfg["lockstep"],
+            "workers": cfg["workers"],
+            "seconds_1_worker": round(times[1], 2),
+            f"seconds_{cfg['workers']}_workers": round(times[cfg["workers"]], 2),
+            "speedup": round(times[1] / times[cfg["workers"]], 3),
+            "speedup_target": 1.6,
+            "note": "policy inference with 1 torch thread; the grid runs through a spawned pool of 1 and of N "
+            "processes (start-up included)",
+        }
+    }
     output.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(output, json.dumps(result, indent=2))
     log.info("eval_bench: %s", result["eval_bench"])

@@ -32,12 +32,23 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     size = tuple(cfg["image_size"])
     common = dict(image_size=size, skip_bad=cfg["skip_bad"], vcodec=cfg["vcodec"])
     if fmt == "youcook2":
-        kwargs = dict(annotations=str(_path(src["annotations"])), video_dir=str(_path(src["video_dir"])),
-                      n_frames=None if cfg["fps"] else cfg["n_frames"], fps=cfg["fps"], subset=cfg["subset"],
-                      dataset_fps=cfg["dataset_fps"], generated=src.get("generated", False), **common)
+        kwargs = dict(
+            annotations=str(_path(src["annotations"])),
+            video_dir=str(_path(src["video_dir"])),
+            n_frames=None if cfg["fps"] else cfg["n_frames"],
+            fps=cfg["fps"],
+            subset=cfg["subset"],
+            dataset_fps=cfg["dataset_fps"],
+            generated=src.get("generated", False),
+            **common,
+        )
     elif fmt == "ssv2":
-        kwargs = dict(labels=str(_path(src["labels"])), video_dir=str(_path(src["video_dir"])),
-                      fps=int(cfg["fps"] or 12), **common)
+        kwargs = dict(
+            labels=str(_path(src["labels"])),
+            video_dir=str(_path(src["video_dir"])),
+            fps=int(cfg["fps"] or 12),
+            **common,
+        )
     else:
         raise ConfigError(f"conf/human_corpus.yaml: input.format must be youcook2 or ssv2, not {fmt!r}")
     shards = int(cfg.get("shards") or 1)

@@ -22,8 +22,10 @@ def check_disjoint_from_bc(tasks: list[str], profile: str | None) -> None:
     bc = load_stage_config("bc", profile)
     overlap = sorted(set(tasks) & set(bc["tasks_1_demo"]) | set(tasks) & set(bc["tasks_3_demos"]))
     if overlap:
-        raise ConfigError(f"conf/metaworld_videos.yaml: tasks {overlap} are also behaviour-cloning tasks "
-                          "(conf/bc.yaml); pretraining on them would leak the evaluation tasks")
+        raise ConfigError(
+            f"conf/metaworld_videos.yaml: tasks {overlap} are also behaviour-cloning tasks "
+            "(conf/bc.yaml); pretraining on them would leak the evaluation tasks"
+        )
 
 
 def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:

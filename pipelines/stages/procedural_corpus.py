@@ -37,21 +37,66 @@ log = logging.getLogger(__name__)
 
 # action -> (primitives, step sentence templates)
 ACTIONS = {
-    "add": (("pour",), ["pour the {food} into the {obj}", "add the {food} to the {obj}", "put the {food} in the {obj}"]),
-    "stir": (("stir",), ["stir the {food} in the {obj}", "mix the {food} in the {obj}", "give the {food} a stir"]),
-    "chop": (("chop", "scoop"), ["chop the {food} on the {obj}", "cut the {food} into small pieces",
-                                 "dice the {food} and gather it up"]),
-    "whisk": (("whisk",), ["whisk the {food} in the {obj}", "beat the {food} until smooth", "whisk the {food} together"]),
-    "spread": (("scoop", "spread"), ["spread the {food} on the bread", "scoop some {food} and spread it on the bread",
-                                     "cover the bread with {food}"]),
-    "flip": (("flip",), ["flip the {food} in the {obj}", "turn the {food} over", "flip the {food} with a spatula"]),
-    "season": (("shake", "stir"), ["season the {food} and mix it", "sprinkle salt over the {food} and stir",
-                                   "add seasoning to the {food} in the {obj}"]),
-    "fry": (("stir", "flip"), ["fry the {food} in the {obj}", "cook the {food} in the {obj}, turning it", "saute the {food}"]),
-    "mash": (("chop", "stir"), ["mash the {food} in the {obj}", "crush the {food} until smooth", "mash the {food} with a fork"]),
-    "garnish": (("shake",), ["sprinkle the {food} on top", "garnish with {food}", "top the dish with some {food}"]),
-    "serve": (("scoop", "pour"), ["serve the {food} into the {obj}", "ladle the {food} into the {obj}",
-                                  "transfer the {food} to the {obj}"]),
+    "add": (
+        ("pour",),
+        ["pour the {food} into the {obj}", "add the {food} to the {obj}", "put the {food} in the {obj}"],
+    ),
+    "stir": (
+        ("stir",),
+        ["stir the {food} in the {obj}", "mix the {food} in the {obj}", "give the {food} a stir"],
+    ),
+    "chop": (
+        ("chop", "scoop"),
+        [
+            "chop the {food} on the {obj}",
+            "cut the {food} into small pieces",
+            "dice the {food} and gather it up",
+        ],
+    ),
+    "whisk": (
+        ("whisk",),
+        ["whisk the {food} in the {obj}", "beat the {food} until smooth", "whisk the {food} together"],
+    ),
+    "spread": (
+        ("scoop", "spread"),
+        [
+            "spread the {food} on the bread",
+            "scoop some {food} and spread it on the bread",
+            "cover the bread with {food}",
+        ],
+    ),
+    "flip": (
+        ("flip",),
+        ["flip the {food} in the {obj}", "turn the {food} over", "flip the {food} with a spatula"],
+    ),
+    "season": (
+        ("shake", "stir"),
+        [
+            "season the {food} and mix it",
+            "sprinkle salt over the {food} and stir",
+            "add seasoning to the {food} in the {obj}",
+        ],
+    ),
+    "fry": (
+        ("stir", "flip"),
+        ["fry the {food} in the {obj}", "cook the {food} in the {obj}, turning it", "saute the {food}"],
+    ),
+    "mash": (
+        ("chop", "stir"),
+        ["mash the {food} in the {obj}", "crush the {food} until smooth", "mash the {food} with a fork"],
+    ),
+    "garnish": (
+        ("shake",),
+        ["sprinkle the {food} on top", "garnish with {food}", "top the dish with some {food}"],
+    ),
+    "serve": (
+        ("scoop", "pour"),
+        [
+            "serve the {food} into the {obj}",
+            "ladle the {food} into the {obj}",
+            "transfer the {food} to the {obj}",
+        ],
+    ),
 }
 PRIM_SENTENCES = {
     "stir": ["stir in circles", "move the spoon around in circles", "circle the spoon through the {obj}"],
@@ -83,29 +128,80 @@ RECIPES = {
     "popcorn": "add oil pot|add corn pot|fry popcorn pot|season popcorn pot?|serve popcorn bowl",
 }
 # recipes beyond the 16 above: a modifier and its extra step, put before the base recipe's last step
-MODIFIERS = {"spicy": "garnish chili", "creamy": "add cream", "herby": "garnish herbs", "cheesy": "garnish cheese",
-             "sweet": "garnish sugar", "smoky": "garnish paprika", "zesty": "add lemon juice"}
+MODIFIERS = {
+    "spicy": "garnish chili",
+    "creamy": "add cream",
+    "herby": "garnish herbs",
+    "cheesy": "garnish cheese",
+    "sweet": "garnish sugar",
+    "smoky": "garnish paprika",
+    "zesty": "add lemon juice",
+}
 MAX_RECIPES = len(RECIPES) * (1 + len(MODIFIERS))
 FOODS = {
-    "tomatoes": (205, 45, 35), "water": (80, 140, 225), "soup": (190, 70, 40), "flour": (245, 240, 230),
-    "batter": (235, 205, 130), "pancake": (205, 150, 70), "sugar": (250, 250, 250), "eggs": (245, 215, 80),
-    "oil": (225, 200, 70), "lettuce": (95, 175, 60), "cucumber": (60, 140, 75), "dressing": (235, 225, 175),
-    "salad": (110, 170, 70), "banana": (245, 230, 120), "butter": (250, 232, 140), "peanut butter": (170, 110, 50),
-    "cinnamon": (150, 80, 40), "rice": (240, 240, 225), "potatoes": (220, 190, 120), "avocado": (120, 165, 50),
-    "onion": (225, 210, 230), "guacamole": (140, 180, 70), "peppers": (220, 60, 40), "vegetables": (120, 170, 60),
-    "milk": (245, 245, 240), "oats": (210, 180, 130), "oatmeal": (215, 190, 145), "berries": (120, 40, 110),
-    "bread": (210, 160, 90), "toast": (180, 120, 60), "chickpeas": (220, 190, 120), "tahini": (200, 170, 120),
-    "hummus": (210, 180, 130), "herbs": (50, 130, 50), "omelette": (240, 200, 90), "cocoa": (90, 55, 35),
-    "lemons": (245, 220, 50), "lemonade": (245, 235, 150), "corn": (245, 200, 60), "popcorn": (250, 240, 210),
-    "chili": (200, 30, 20), "cream": (250, 248, 235), "cheese": (250, 210, 90), "paprika": (190, 60, 30),
+    "tomatoes": (205, 45, 35),
+    "water": (80, 140, 225),
+    "soup": (190, 70, 40),
+    "flour": (245, 240, 230),
+    "batter": (235, 205, 130),
+    "pancake": (205, 150, 70),
+    "sugar": (250, 250, 250),
+    "eggs": (245, 215, 80),
+    "oil": (225, 200, 70),
+    "lettuce": (95, 175, 60),
+    "cucumber": (60, 140, 75),
+    "dressing": (235, 225, 175),
+    "salad": (110, 170, 70),
+    "banana": (245, 230, 120),
+    "butter": (250, 232, 140),
+    "peanut butter": (170, 110, 50),
+    "cinnamon": (150, 80, 40),
+    "rice": (240, 240, 225),
+    "potatoes": (220, 190, 120),
+    "avocado": (120, 165, 50),
+    "onion": (225, 210, 230),
+    "guacamole": (140, 180, 70),
+    "peppers": (220, 60, 40),
+    "vegetables": (120, 170, 60),
+    "milk": (245, 245, 240),
+    "oats": (210, 180, 130),
+    "oatmeal": (215, 190, 145),
+    "berries": (120, 40, 110),
+    "bread": (210, 160, 90),
+    "toast": (180, 120, 60),
+    "chickpeas": (220, 190, 120),
+    "tahini": (200, 170, 120),
+    "hummus": (210, 180, 130),
+    "herbs": (50, 130, 50),
+    "omelette": (240, 200, 90),
+    "cocoa": (90, 55, 35),
+    "lemons": (245, 220, 50),
+    "lemonade": (245, 235, 150),
+    "corn": (245, 200, 60),
+    "popcorn": (250, 240, 210),
+    "chili": (200, 30, 20),
+    "cream": (250, 248, 235),
+    "cheese": (250, 210, 90),
+    "paprika": (190, 60, 30),
     "lemon juice": (250, 240, 140),
 }
-CONFIG_KEYS = ("seed", "n_videos", "n_recipes", "fps", "frames_per_video", "image_size", "validation_fraction", "crf")
+CONFIG_KEYS = (
+    "seed",
+    "n_videos",
+    "n_recipes",
+    "fps",
+    "frames_per_video",
+    "image_size",
+    "validation_fraction",
+    "crf",
+)
 
 
 def _parse(step: str) -> dict:
     words = step.split()
-    return dict(action=words[0], food=" ".join(words[1:-1]), obj=words[-1].rstrip("?"), optional=step.endswith("?"))
+    return dict(
+        action=words[0], food=" ".join(words[1:-1]), obj=words[-1].rstrip("?"), optional=step.endswith("?")
+    )
 
 
 def recipe_book(n: int) -> list[tuple[str, list[dict]]]:
@@ -125,14 +221,18 @@ def recipe_book(n: int) -> list[tuple[str, list[dict]]]:
 def _int(cfg: dict, key: str, lo: int, hi: int | None = None) -> int:
     v = cfg.get(key)
     if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
-        raise ConfigError(f"conf/procedural_corpus.yaml: {key}: expected an integer in [{lo}, {hi if hi is not None else 'inf'}], got {v!r}")
+        raise ConfigError(
+            f"conf/procedural_corpus.yaml: {key}: expected an integer in [{lo}, {hi if hi is not None else 'inf'}], got {v!r}"
+        )
     return v
 
 
 def _pair(cfg: dict, key: str, lo: int) -> tuple[int, int]:
     v = cfg.get(key)
     if not isinstance(v, list | tuple) or len(v) != 2 or not all(isinstance(x, int) and x >= lo for x in v):
-        raise ConfigError(f"conf/procedural_corpus.yaml: {key}: expected a list of two integers >= {lo}, got {v!r}")
+        raise ConfigError(
+            f"conf/procedural_corpus.yaml: {key}: expected a list of two integers >= {lo}, got {v!r}"
+        )
     return int(v[0]), int(v[1])
 
 
@@ -140,19 +240,35 @@ def check_config(cfg: dict) -> dict:
     """The validated settings; raises ValueError naming the first missing or bad key."""
     for key in CONFIG_KEYS:
         if key not in cfg:
-            raise ConfigError(f"conf/procedural_corpus.yaml: {key}: missing from the procedural_corpus config")
-    min_frames = 2 * max(sum(len(ACTIONS[s["action"]][0]) for s in steps) for _, steps in recipe_book(MAX_RECIPES))
-    c = dict(seed=_int(cfg, "seed", 0), n_videos=_int(cfg, "n_videos", 1, 1_000_000),
-             n_recipes=_int(cfg, "n_recipes", 1, MAX_RECIPES), fps=_int(cfg, "fps", 1, 240),
-             frames=_pair(cfg, "frames_per_video", min_frames), size=_pair(cfg, "image_size", 16),
-             crf=_int(cfg, "crf", 0, 51), workers=_int({"workers": cfg.get("workers", 0)}, "workers", 0))
+            raise ConfigError(
+                f"conf/procedural_corpus.yaml: {key}: missing from the procedural_corpus config"
+            )
+    min_frames = 2 * max(
+        sum(len(ACTIONS[s["action"]][0]) for s in steps) for _, steps in recipe_book(MAX_RECIPES)
+    )
+    c = dict(
+        seed=_int(cfg, "seed", 0),
+        n_videos=_int(cfg, "n_videos", 1, 1_000_000),
+        n_recipes=_int(cfg, "n_recipes", 1, MAX_RECIPES),
+        fps=_int(cfg, "fps", 1, 240),
+        frames=_pair(cfg, "frames_per_video", min_frames),
+        size=_pair(cfg, "image_size", 16),
+        crf=_int(cfg, "crf", 0, 51),
+        workers=_int({"workers": cfg.get("workers", 0)}, "workers", 0),
+    )
     if c["frames"][0] > c["frames"][1]:
-        raise ConfigError(f"conf/procedural_corpus.yaml: frames_per_video: [min, max] with min <= max, got {list(c['frames'])}")
+        raise ConfigError(
+            f"conf/procedural_corpus.yaml: frames_per_video: [min, max] with min <= max, got {list(c['frames'])}"
+        )
     if c["size"][0] % 2 or c["size"][1] % 2:
-        raise ConfigError(f"conf/procedural_corpus.yaml: image_size: h264 yuv420p needs an even height and width, got {list(c['size'])}")
+        raise ConfigError(
+            f"conf/procedural_corpus.yaml: image_size: h264 yuv420p needs an even height and width, got {list(c['size'])}"
+        )
     f = cfg["validation_fraction"]
     if isinstance(f, bool) or not isinstance(f, int | float) or not 0 <= f < 1:
-        raise ConfigError(f"conf/procedural_corpus.yaml: validation_fraction: expected a number in [0, 1), got {f!r}")
+        raise ConfigError(
+            f"conf/procedural_corpus.yaml: validation_fraction: expected a number in [0, 1), got {f!r}"
+        )
     return c | {"validation_fraction": float(f)}
 
 
@@ -178,8 +294,9 @@ def plan_video(steps: list[dict], n_frames: int, fps: int, rng: np.random.Genera
     idle = min(int(n_frames * rng.uniform(0.06, 0.25)), n_frames - n_prims)
     min_prim = max(1, min(round(0.4 * fps), (n_frames - idle) // n_prims))
     gaps = split_int(idle, rng.dirichlet([2.0] + [0.7] * (len(kept) - 1) + [2.0]), 0)
-    lengths = split_int(n_frames - idle, [len(p) * rng.lognormal(0, 0.7) for p in prims],
-                        [len(p) * min_prim for p in prims])
+    lengths = split_int(
+        n_frames - idle, [len(p) * rng.lognormal(0, 0.7) for p in prims], [len(p) * min_prim for p in prims]
+    )
     f, plan = gaps[0], []
     for s, p, n, gap in zip(kept, prims, lengths, gaps[1:], strict=True):
         plan.append(dict(s, f0=f, f1=f + n, prims=[]))
@@ -198,7 +315,9 @@ def food_colour(food: str) -> np.ndarray:
     """The RGB colour of a food; foods not in FOODS get a fixed colour from their name."""
     if food in FOODS:
         return np.array(FOODS[food], dtype=np.float64)
-    return np.frombuffer(zlib.crc32(food.encode()).to_bytes(4, "little"), dtype=np.uint8)[:3].astype(np.float64)
+    return np.frombuffer(zlib.crc32(food.encode()).to_bytes(4, "little"), dtype=np.uint8)[:3].astype(
+        np.float64
+    )
 
 
 def encode_video(frames, path: str | Path, fps: int, crf: int, width: int, height: int) -> int:
@@ -207,7 +326,9 @@ def encode_video(frames, path: str | Path, fps: int, crf: int, width: int, heigh
 
     n = 0
     with av.open(str(path), mode="w", format="mp4") as box:
-        stream = box.add_stream("libx264", rate=fps, options={"crf": str(crf), "preset": "veryfast", "threads": "1"})
+        stream = box.add_stream(
+            "libx264", rate=fps, options={"crf": str(crf), "preset": "veryfast", "threads": "1"}
+        )
         stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
         for img in frames:
             box.mux(stream.encode(av.VideoFrame.from_ndarray(img, format="rgb24")))
@@ -229,15 +350,29 @@ def render_video(job: dict) -> dict:
         high.append({"id": len(high), "segment": [s["f0"] / fps, s["f1"] / fps], "sentence": sentence})
         for p in s["prims"]:
             sentence = PRIM_SENTENCES[p["prim"]][int(rng.integers(3))].format(obj=s["obj"])
-            low.append({"id": len(low), "segment": [p["f0"] / fps, p["f1"] / fps], "sentence": sentence,
-                        "motion": p["prim"]})
+            low.append(
+                {
+                    "id": len(low),
+                    "segment": [p["f0"] / fps, p["f1"] / fps],
+                    "sentence": sentence,
+                    "motion": p["prim"],
+                }
+            )
     foods = {s["food"]: food_colour(s["food"]) + rng.uniform(-15, 15, 3) for s in steps}
     scene = scenes.make_scene(rng, h, w, list(dict.fromkeys(s["obj"] for s in steps)))
     prims = [p for s in plan for p in s["prims"]]
-    written = encode_video(scenes.render(scene, prims, n_frames, fps, foods, rng), job["path"], fps, c["crf"], w, h)
+    written = encode_video(
+        scenes.render(scene, prims, n_frames, fps, foods, rng), job["path"], fps, c["crf"], w, h
+    )
     vid = video_id(i)
-    entry = {"duration": n_frames / fps, "subset": "training", "recipe_type": name, "video_url": f"generated://{vid}",
-             "annotations": high, "low_level_annotations": low}
+    entry = {
+        "duration": n_frames / fps,
+        "subset": "training",
+        "recipe_type": name,
+        "video_url": f"generated://{vid}",
+        "annotations": high,
+        "low_level_annotations": low,
+    }
     return dict(id=vid, entry=entry, n_frames=written, bytes=os.path.getsize(job["path"]))
 
 
@@ -295,17 +430,26 @@ def dataset_card(settings: dict, book: list, db: dict, n_frames: int, n_bytes: i
         f"hours: {n_frames / settings['fps'] / 3600:.3f}, size: {n_bytes / 1e6:.2f} MB ({n_bytes} bytes of mp4)",
         "- files: `videos/<video_id>.mp4` (h264, yuv420p), `annotations.json` (YouCook2 format: `annotations` are",
         "  recipe steps, `low_level_annotations` the motion primitives tiling each step, times in seconds)",
-        "- primitives: " + ", ".join(f"{m} {n}" for m, n in sorted(Counter(
-            a["motion"] for e in db.values() for a in e["low_level_annotations"]).items())),
+        "- primitives: "
+        + ", ".join(
+            f"{m} {n}"
+            for m, n in sorted(
+                Counter(a["motion"] for e in db.values() for a in e["low_level_annotations"]).items()
+            )
+        ),
         "",
         "| recipe | steps (? = sometimes left out) | training | validation |",
         "|---|---|---|---|",
     ]
     for name, steps in book:
         vids = [e for e in db.values() if e["recipe_type"] == name]
-        text = "; ".join(f"{s['action']} {s['food']} ({s['obj']}){'?' if s['optional'] else ''}" for s in steps)
-        lines.append(f"| {name} | {text} | {sum(e['subset'] == 'training' for e in vids)} | "
-                     f"{sum(e['subset'] == 'validation' for e in vids)} |")
+        text = "; ".join(
+            f"{s['action']} {s['food']} ({s['obj']}){'?' if s['optional'] else ''}" for s in steps
+        )
+        lines.append(
+            f"| {name} | {text} | {sum(e['subset'] == 'training' for e in vids)} | "
+            f"{sum(e['subset'] == 'validation' for e in vids)} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -315,34 +459,60 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     output = outputs.main
     c = check_config(cfg)
     output = Path(output)
-    if output.exists() and (not output.is_dir() or (any(output.iterdir()) and not (output / "annotations.json").exists())):
+    if output.exists() and (
+        not output.is_dir() or (any(output.iterdir()) and not (output / "annotations.json").exists())
+    ):
         raise ValueError(f"{output}: exists and is not a procedural corpus; refusing to replace it")
     partial = partial_dir(output)
     shutil.rmtree(partial, ignore_errors=True)
     (partial / "videos").mkdir(parents=True)
     book = recipe_book(c["n_recipes"])
-    jobs = [dict(index=i, cfg=c, recipe=book[i % c["n_recipes"]], path=str(partial / "videos" / f"{video_id(i)}.mp4"))
-            for i in range(c["n_videos"])]
+    jobs = [
+        dict(
+            index=i,
+            cfg=c,
+            recipe=book[i % c["n_recipes"]],
+            path=str(partial / "videos" / f"{video_id(i)}.mp4"),
+        )
+        for i in range(c["n_videos"])
+    ]
     available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     workers = min(c["workers"] or available, len(jobs))
-    log.info("generating %d videos (%d recipes, %s frames, %s px, %d fps) with %d worker(s) into %s",
-             len(jobs), min(c["n_recipes"], len(jobs)), list(c["frames"]), list(c["size"]), c["fps"], workers, output)
+    log.info(
+        "generating %d videos (%d recipes, %s frames, %s px, %d fps) with %d worker(s) into %s",
+        len(jobs),
+        min(c["n_recipes"], len(jobs)),
+        list(c["frames"]),
+        list(c["size"]),
+        c["fps"],
+        workers,
+        output,
+    )
     t0 = time.time()
     try:
         db, n_frames, n_bytes = {}, 0, 0
         for res in tqdm(_generate(jobs, workers), total=len(jobs), desc="procedural videos", unit="video"):
             db[res["id"]] = res["entry"]
             n_frames, n_bytes = n_frames + res["n_frames"], n_bytes + res["bytes"]
-        subsets = assign_subsets([i % c["n_recipes"] for i in range(len(jobs))], c["validation_fraction"], c["seed"])
+        subsets = assign_subsets(
+            [i % c["n_recipes"] for i in range(len(jobs))], c["validation_fraction"], c["seed"]
+        )
         for entry, subset in zip(db.values(), subsets, strict=True):
             entry["subset"] = subset
         (partial / "annotations.json").write_text(json.dumps({"database": db}, indent=1) + "\n")
-        (partial / "dataset_card.md").write_text(dataset_card({k: cfg[k] for k in CONFIG_KEYS}, book, db, n_frames, n_bytes))
+        (partial / "dataset_card.md").write_text(
+            dataset_card({k: cfg[k] for k in CONFIG_KEYS}, book, db, n_frames, n_bytes)
+        )
         replace_dir(partial, output)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
-    summary = dict(n_videos=len(db), n_frames=n_frames, n_recipes=len({e["recipe_type"] for e in db.values()}),
-                   seconds=round(time.time() - t0, 1), bytes=n_bytes)
+    summary = dict(
+        n_videos=len(db),
+        n_frames=n_frames,
+        n_recipes=len({e["recipe_type"] for e in db.values()}),
+        seconds=round(time.time() - t0, 1),
+        bytes=n_bytes,
+    )
     log.info("procedural_corpus: %s", summary)
     return summary

@@ -51,7 +51,7 @@ def fold_ids(task_of: list[str], n_folds: int, seed: int) -> tuple[np.ndarray, n
 def _encode_cnn(encoder: torch.nn.Module, frames: np.ndarray, batch: int = 256) -> np.ndarray:
     out = []
     for i in range(0, len(frames), batch):
-        x = torch.from_numpy(frames[i:i + batch]).permute(0, 3, 1, 2).float().div_(255.0)  # (B, 3, S, S)
+        x = torch.from_numpy(frames[i : i + batch]).permute(0, 3, 1, 2).float().div_(255.0)  # (B, 3, S, S)
         out.append(encoder(x).numpy())
     return np.concatenate(out)
 
@@ -74,8 +74,10 @@ def features(name: str, cfg: dict, episodes, ckpts: Path) -> np.ndarray:
         model, meta = load_robogpt(ckpts / name / "best")
         encoder, size = model.encoder, meta["config"]["image_size"]
     else:
-        raise ConfigError(f"conf/representation_probe.yaml: backbones: unknown {name!r} "
-                          "(random_init, robogpt_<variant>, imagenet)")
+        raise ConfigError(
+            f"conf/representation_probe.yaml: backbones: unknown {name!r} "
+            "(random_init, robogpt_<variant>, imagenet)"
+        )
     return np.concatenate([_encode_cnn(encoder, resize_frames(e.frames, size)) for e in episodes])
 
 
@@ -105,8 +107,14 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     ckpts = stage_output("checkpoints") / "robogpt"
     inputs = {b: features(b, cfg, episodes, ckpts) for b in cfg["backbones"]}
     inputs["proprio_only"] = np.concatenate([e.state[:, :PROPRIO_DIMS] for e in episodes])
-    log.info("probe: %d episodes (%d frames) of %d tasks, %d folds; features %s", len(episodes), len(episode),
-             len(tasks), n_folds, {k: v.shape[1] for k, v in inputs.items()})
+    log.info(
+        "probe: %d episodes (%d frames) of %d tasks, %d folds; features %s",
+        len(episodes),
+        len(episode),
+        len(tasks),
+        n_folds,
+        {k: v.shape[1] for k, v in inputs.items()},
+    )
     r2, diff, alphas = {}, {}, {}
     oof: dict[str, dict[str, np.ndarray]] = {t: {} for t in targets}
     for b, X in inputs.items():
@@ -114,21 +122,36 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         for t, Y in targets.items():
             if b == "proprio_only" and t == "hand_pos":
                 continue  # the hand position is part of proprioception
-            oof[t][b], alphas.setdefault(b, {})[t] = grouped_ridge_oof(X, Y, outer, inner, cfg["alphas"], ridge)
+            oof[t][b], alphas.setdefault(b, {})[t] = grouped_ridge_oof(
+                X, Y, outer, inner, cfg["alphas"], ridge
+            )
     for t, Y in targets.items():
         boot = episode_bootstrap(oof[t], Y, episode, stratum, cfg["bootstrap"], cfg["seed"])
         point = {b: r2_score(Y, p) for b, p in oof[t].items()}
         for b in oof[t]:
             r2.setdefault(b, {})[t] = interval(boot[b], point[b])
             if b != "random_init" and "random_init" in oof[t]:
-                diff.setdefault(f"{b}_vs_random_init", {})[t] = interval(boot[b] - boot["random_init"],
-                                                                         point[b] - point["random_init"])
-    metrics = {"probe_r2": r2, "probe_r2_diff": diff, "protocol": {
-        "dataset": portable_path(root), "camera": bc["camera"], "tasks": tasks, "episodes": len(episodes),
-        "frames": int(len(episode)), "folds": n_folds, "alphas": cfg["alphas"], "alpha_chosen": alphas,
-        "bootstrap": cfg["bootstrap"], "r2": "1 - SSE/SST per target dimension, mean over dimensions, pooled "
-        "over the held-out frames", "targets": {"hand_pos": "observation.state[:, :3]", "action": "action (a_t)"},
-        "ci": "percentile bootstrap over episodes within task, the same resamples for every backbone"}}
+                diff.setdefault(f"{b}_vs_random_init", {})[t] = interval(
+                    boot[b] - boot["random_init"], point[b] - point["random_init"]
+                )
+    metrics = {
+        "probe_r2": r2,
+        "probe_r2_diff": diff,
+        "protocol": {
+            "dataset": portable_path(root),
+            "camera": bc["camera"],
+            "tasks": tasks,
+            "episodes": len(episodes),
+            "frames": int(len(episode)),
+            "folds": n_folds,
+            "alphas": cfg["alphas"],
+            "alpha_chosen": alphas,
+            "bootstrap": cfg["bootstrap"],
+            "r2": "1 - SSE/SST per target dimension, mean over dimensions, pooled over the held-out frames",
+            "targets": {"hand_pos": "observation.state[:, :3]", "action": "action (a_t)"},
+            "ci": "percentile bootstrap over episodes within task, the same resamples for every backbone",
+        },
+    }
     out = outputs.main
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2, sort_keys=True))

@@ -49,7 +49,9 @@ def check_no_bc_tasks(tasks: set[str], profile: str | None) -> None:
     bc_sentences = {sentences[t] for t in [*bc["tasks_1_demo"], *bc["tasks_3_demos"]]}
     leaked = sorted(tasks & bc_sentences)
     if leaked:
-        raise ConfigError(f"conf/robogpt.yaml: the pretraining dataset holds behaviour-cloning tasks {leaked}")
+        raise ConfigError(
+            f"conf/robogpt.yaml: the pretraining dataset holds behaviour-cloning tasks {leaked}"
+        )
 
 
 def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
@@ -62,24 +64,45 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     size = cfg["model"]["image_size"]
     episodes = load_episodes(root, cfg["camera"], size, desc=f"decoding {cfg['dataset']}")
     check_no_bc_tasks({e.task for e in episodes}, cfg.get("profile"))
-    texts = TextEncoder(TextEncoderConfig(name=cfg["text_encoder"])).encode(sorted({e.task for e in episodes}))
+    texts = TextEncoder(TextEncoderConfig(name=cfg["text_encoder"])).encode(
+        sorted({e.task for e in episodes})
+    )
     text_of = dict(zip(sorted({e.task for e in episodes}), texts["pooled"].numpy(), strict=True))
     tr, va = split_episodes(len(episodes), cfg["val_fraction"], cfg["seed"])
-    log.info("robogpt: %d train / %d validation episodes of %s (%d frames at %dx%d)", len(tr), len(va), root,
-             sum(len(e.frames) for e in episodes), size, size)
+    log.info(
+        "robogpt: %d train / %d validation episodes of %s (%d frames at %dx%d)",
+        len(tr),
+        len(va),
+        root,
+        sum(len(e.frames) for e in episodes),
+        size,
+        size,
+    )
     ckpt_root = outputs.checkpoints
     main = is_main_process()  # under `accelerate launch` every process trains, the main one writes
     if main:
         output.mkdir(parents=True, exist_ok=True)
         shutil.rmtree(output / "curves", ignore_errors=True)  # no curve of a variant no longer configured
-    metrics: dict[str, Any] = {"dataset": cfg["dataset"], "n_train_episodes": len(tr), "n_val_episodes": len(va)}
+    metrics: dict[str, Any] = {
+        "dataset": cfg["dataset"],
+        "n_train_episodes": len(tr),
+        "n_val_episodes": len(va),
+    }
     samplers, jobs = {}, []
     for name, overrides in cfg["variants"].items():
         mcfg = RoboGPTConfig(**{**cfg["model"], **overrides, "text_dim": texts["pooled"].shape[1]})
-        train = WindowSampler([episodes[i].frames for i in tr], [text_of[episodes[i].task] for i in tr],
-                              mcfg.n_past, mcfg.n_future)
-        val = WindowSampler([episodes[i].frames for i in va], [text_of[episodes[i].task] for i in va],
-                            mcfg.n_past, mcfg.n_future)
+        train = WindowSampler(
+            [episodes[i].frames for i in tr],
+            [text_of[episodes[i].task] for i in tr],
+            mcfg.n_past,
+            mcfg.n_future,
+        )
+        val = WindowSampler(
+            [episodes[i].frames for i in va],
+            [text_of[episodes[i].task] for i in va],
+            mcfg.n_past,
+            mcfg.n_future,
+        )
         samplers[name] = val
         jobs.append((name, mcfg, train, val, str(ckpt_root / name), cfg, str(output / "curves")))
     # the variants are independent: one process each (one torch thread), unless launched data-parallel
@@ -99,12 +122,18 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
                 w.writeheader()
                 w.writerows(hist)
         best_epoch = int(np.argmin([h["val_mse"] for h in hist])) + 1
-        metrics[name] = {"best_val_mse": round(result["best_val_mse"], 6), "best_epoch": best_epoch,
-                         "final_train_mse": round(hist[-1]["train_mse"], 6), "epochs": len(hist),
-                         "n_future": mcfg.n_future}
+        metrics[name] = {
+            "best_val_mse": round(result["best_val_mse"], 6),
+            "best_epoch": best_epoch,
+            "final_train_mse": round(hist[-1]["train_mse"], 6),
+            "epochs": len(hist),
+            "n_future": mcfg.n_future,
+        }
         train_seconds[name] = round(sum(h.get("seconds", 0.0) for h in hist), 1)
         if main:
-            sample_figure(ckpt_root / name / "best", samplers[name], output / f"samples_{name}.png", cfg["seed"])
+            sample_figure(
+                ckpt_root / name / "best", samplers[name], output / f"samples_{name}.png", cfg["seed"]
+            )
     log.info("robogpt: %d variant(s) trained in %d process(es)", len(jobs), workers)
     timings = {"seconds": round(time.time() - t_start, 1), "train_seconds": train_seconds, "workers": workers}
     if main:
@@ -117,12 +146,31 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
 def _train_variant(job: tuple) -> tuple[str, dict]:
     name, mcfg, train, val, ckpt, cfg, curves_root = job
     torch.set_num_threads(cfg["threads"] or torch.get_num_threads())
-    run = RoboGPTTraining(cfg["epochs"], cfg["steps_per_epoch"], cfg["batch_size"], cfg["lr"], cfg["weight_decay"],
-                          cfg["max_decoded_frames"], cfg["val_windows"], cfg["seed"], desc=name,
-                          curves=CurveLog(curves_root, name))
-    return name, train_robogpt(mcfg, train, val, ckpt, run,
-                               extra_meta={"variant": name, "dataset": str(cfg["dataset"]), "camera": cfg["camera"],
-                                           "text_encoder": cfg["text_encoder"]})
+    run = RoboGPTTraining(
+        cfg["epochs"],
+        cfg["steps_per_epoch"],
+        cfg["batch_size"],
+        cfg["lr"],
+        cfg["weight_decay"],
+        cfg["max_decoded_frames"],
+        cfg["val_windows"],
+        cfg["seed"],
+        desc=name,
+        curves=CurveLog(curves_root, name),
+    )
+    return name, train_robogpt(
+        mcfg,
+        train,
+        val,
+        ckpt,
+        run,
+        extra_meta={
+            "variant": name,
+            "dataset": str(cfg["dataset"]),
+            "camera": cfg["camera"],
+            "text_encoder": cfg["text_encoder"],
+        },
+    )
 
 
 def sample_figure(ckpt: Path, val: WindowSampler, path: Path, seed: int, n: int = 4) -> None:

@@ -56,27 +56,61 @@ ABLATIONS: dict[str, dict[str, Any]] = {
 
 def _score(pred: list[int], gt: list[int], length: int) -> dict[str, float]:
     tol = max(1.0, 0.05 * length)
-    return {"tw_iou": tw_iou(pred, gt), "boundary_f1": boundary_f1(pred, gt, tol)["f1"],
-            "mof": mean_over_frames(labels_from_ends(pred, length), labels_from_ends(gt, length))}
+    return {
+        "tw_iou": tw_iou(pred, gt),
+        "boundary_f1": boundary_f1(pred, gt, tol)["f1"],
+        "mof": mean_over_frames(labels_from_ends(pred, length), labels_from_ends(gt, length)),
+    }
 
 
 def _aggregate(per_seed: list[dict[str, float]]) -> dict[str, dict[str, float]]:
     out = {}
     for metric in per_seed[0]:
         vals = np.array([s[metric] for s in per_seed]) * 100.0
-        out[metric] = {"mean": round(float(vals.mean()), 2), "std": round(float(vals.std()), 2), "n_seeds": len(vals)}
+        out[metric] = {
+            "mean": round(float(vals.mean()), 2),
+            "std": round(float(vals.std()), 2),
+            "n_seeds": len(vals),
+        }
     return out
 
 
-def evaluate_sherlock(cfg: dict, corpus: str, videos, seed: int, name: str, overrides: dict, ckpt_root: Path,
-                      n_frames: int | None, level: int, curves: CurveLog | None = None):
+def evaluate_sherlock(
+    cfg: dict,
+    corpus: str,
+    videos,
+    seed: int,
+    name: str,
+    overrides: dict,
+    ckpt_root: Path,
+    n_frames: int | None,
+    level: int,
+    curves: CurveLog | None = None,
+):
     train, val, test = split_videos(videos, seed)
     space = FrameSpace(train, cfg["pca_dim"], seed)
-    mcfg = replace(SherlockConfig(**cfg["model"]), frame_dim=space.components.shape[0],
-                   word_dim=videos[0].words.shape[1], **overrides)
-    model, hist = train_sherlock(mcfg, train, val, space, ckpt_root / corpus / name / f"seed_{seed}",
-                                 SherlockTraining(cfg["epochs"], cfg["batch_size"], cfg["lr"], seed, n_frames,
-                                                  desc=f"{corpus}/{name}/{seed}", curves=curves))
+    mcfg = replace(
+        SherlockConfig(**cfg["model"]),
+        frame_dim=space.components.shape[0],
+        word_dim=videos[0].words.shape[1],
+        **overrides,
+    )
+    model, hist = train_sherlock(
+        mcfg,
+        train,
+        val,
+        space,
+        ckpt_root / corpus / name / f"seed_{seed}",
+        SherlockTraining(
+            cfg["epochs"],
+            cfg["batch_size"],
+            cfg["lr"],
+            seed,
+            n_frames,
+            desc=f"{corpus}/{name}/{seed}",
+            curves=curves,
+        ),
+    )
     scores, preds = [], {}
     for v in test:
         ends = predict_ends(model, v, space, n_frames)
@@ -115,8 +149,9 @@ def _videos(cfg: dict, corpus: str) -> tuple[list, list]:
 
     if corpus not in _VIDEOS:
         ccfg = cfg["corpora"][corpus]
-        _VIDEOS[corpus] = load_event_videos(stage_output(corpus), stage_output("embeddings") / corpus,
-                                            frame_key=ccfg.get("frame_key"))
+        _VIDEOS[corpus] = load_event_videos(
+            stage_output(corpus), stage_output("embeddings") / corpus, frame_key=ccfg.get("frame_key")
+        )
     level = cfg["corpora"][corpus]["level"]
     return _VIDEOS[corpus], [v for v in _VIDEOS[corpus] if level in v.gt_ends and v.length >= 8]
 
@@ -134,8 +169,15 @@ def jobs_of(cfg: dict) -> list[dict[str, Any]]:
         if ccfg.get("ablations"):
             for n_frames in cfg["frame_ablation"]:
                 for seed in range(cfg["ablation_seeds"]):
-                    jobs.append(dict(corpus=corpus, name=f"sherlock_with_comment_{n_frames}_frames", seed=seed,
-                                     overrides={}, n_frames=n_frames))
+                    jobs.append(
+                        dict(
+                            corpus=corpus,
+                            name=f"sherlock_with_comment_{n_frames}_frames",
+                            seed=seed,
+                            overrides={},
+                            n_frames=n_frames,
+                        )
+                    )
         for name in baselines_for(cfg):
             for seed in range(cfg["seeds"]):
                 jobs.append(dict(corpus=corpus, name=name, seed=seed, baseline=True))
@@ -168,8 +210,9 @@ def run_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
             baseline.curves = curves
         out["mean"] = evaluate_baseline(baseline, videos, seed, level)[0]
     else:
-        mean, preds, *_ = evaluate_sherlock(cfg, corpus, videos, seed, name, job["overrides"], ckpt_root,
-                                            job["n_frames"], level, curves)
+        mean, preds, *_ = evaluate_sherlock(
+            cfg, corpus, videos, seed, name, job["overrides"], ckpt_root, job["n_frames"], level, curves
+        )
         out["mean"] = mean
         if seed == 0 and name == "sherlock_with_comment":
             out["preds"] = preds
@@ -201,14 +244,18 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     jobs = jobs_of(cfg)
     workers = min(n_workers(cfg["workers"]), len(jobs))
     # the longest jobs first, so that the pool ends together
-    order = sorted(range(len(jobs)), key=lambda i: (jobs[i].get("baseline", False), jobs[i]["corpus"] != "human_corpus"))
+    order = sorted(
+        range(len(jobs)), key=lambda i: (jobs[i].get("baseline", False), jobs[i]["corpus"] != "human_corpus")
+    )
     log.info("sherlock: %d jobs over %d worker(s)", len(jobs), workers)
     args = [(cfg, jobs[i], outputs.checkpoints, curves_root) for i in order]
     if workers == 1:
         results = [run_job(a) for a in tqdm(args, desc="sherlock jobs", unit="job")]
     else:
         with spawn_pool(workers, initializer=_init_worker, initargs=(1,)) as pool:
-            results = list(tqdm(pool.imap_unordered(run_job, args), total=len(args), desc="sherlock jobs", unit="job"))
+            results = list(
+                tqdm(pool.imap_unordered(run_job, args), total=len(args), desc="sherlock jobs", unit="job")
+            )
     results.sort(key=lambda r: (list(cfg["corpora"]).index(r["corpus"]), r["name"], r["seed"]))
     metrics: dict[str, Any] = {"tw_iou": {}, "mof": {}, "boundary_f1": {}}
     timings: dict[str, float] = {}
@@ -232,7 +279,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         train, _, _ = split_videos(videos, 0)
         space = FrameSpace(train, cfg["pca_dim"], 0)
         model = load_sherlock(outputs.checkpoints / corpus / r["name"] / "seed_0" / "best")
-        timelines(loaded, r["preds"], cfg["corpora"][corpus]["level"], out / f"timelines_{corpus}.png", corpus)
+        timelines(
+            loaded, r["preds"], cfg["corpora"][corpus]["level"], out / f"timelines_{corpus}.png", corpus
+        )
         tsne_low_events(model, space, loaded, out / f"tsne_low_events_{corpus}.png", corpus)
     write_summary(curves_root)
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2))

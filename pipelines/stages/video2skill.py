@@ -60,12 +60,22 @@ def transitions(windows, norm_s: Normaliser, norm_a: Normaliser):
             key = (int(windows.episode[w]), int(windows.start[w]) + t)
             if key not in seen:
                 seen.add(key)
-                s.append(windows.states[w, t]), a.append(windows.actions[w, t]), s1.append(windows.states[w, t + 1])
+                (
+                    s.append(windows.states[w, t]),
+                    a.append(windows.actions[w, t]),
+                    s1.append(windows.states[w, t + 1]),
+                )
     return norm_s(np.stack(s)), norm_a(np.stack(a)), norm_s(np.stack(s1))
 
 
-def run_seed(cfg: dict, seed: int, episodes, backbones: dict[str, Backbone], ckpt_root: Path,
-             curves_root: Path | None = None) -> dict:
+def run_seed(
+    cfg: dict,
+    seed: int,
+    episodes,
+    backbones: dict[str, Backbone],
+    ckpt_root: Path,
+    curves_root: Path | None = None,
+) -> dict:
     """Every method for one training seed -> {method: {epochs_k: {horizon: rmse}}}, and the models;
     each method's training loss per epoch goes to `curves_root` (models.train_curves)."""
 
@@ -79,14 +89,23 @@ def run_seed(cfg: dict, seed: int, episodes, backbones: dict[str, Backbone], ckp
     ns, na = Normaliser.fit(train_w.states), Normaliser.fit(train_w.actions)
     S_te, A_te = ns(test_w.states), na(test_w.actions)
     eval_at, horizons = set(cfg["eval_epochs"]), cfg["horizons"]
-    log.info("seed %d: %d train windows (%d episodes), %d test windows (%d episodes)", seed, len(train_w),
-             len(train_ids), len(test_w), len(test_ids))
+    log.info(
+        "seed %d: %d train windows (%d episodes), %d test windows (%d episodes)",
+        seed,
+        len(train_w),
+        len(train_ids),
+        len(test_w),
+        len(test_ids),
+    )
     results: dict[str, dict] = {}
 
     def recorder(name, predict):
         def on_epoch(epoch, model):
             if epoch in eval_at:
-                results.setdefault(name, {})[f"epochs_{epoch}"] = ev.horizon_rmse(predict(model, S_te, A_te), S_te, horizons)
+                results.setdefault(name, {})[f"epochs_{epoch}"] = ev.horizon_rmse(
+                    predict(model, S_te, A_te), S_te, horizons
+                )
+
         return on_epoch
 
     bc = cfg["baselines"]
@@ -94,23 +113,61 @@ def run_seed(cfg: dict, seed: int, episodes, backbones: dict[str, Backbone], ckp
     for name in bc["methods"]:
         members, prob = BASELINES[name]
         torch.manual_seed(seed)
-        model = DynamicsEnsemble(DynamicsConfig(s.shape[1], a.shape[1], bc["hidden"], bc["n_layers"], members, prob))
-        train_epochs(model, s, a, s1, cfg["epochs"], seed, bc["batch_size"], bc["lr"],
-                     on_epoch=recorder(name, ev.predict_baseline), curves=curves(name))
+        model = DynamicsEnsemble(
+            DynamicsConfig(s.shape[1], a.shape[1], bc["hidden"], bc["n_layers"], members, prob)
+        )
+        train_epochs(
+            model,
+            s,
+            a,
+            s1,
+            cfg["epochs"],
+            seed,
+            bc["batch_size"],
+            bc["lr"],
+            on_epoch=recorder(name, ev.predict_baseline),
+            curves=curves(name),
+        )
     ac = cfg["adapters"]
     models = {}
     for name, backbone in zip(METHODS, (backbones["pretrained"], backbones["random"]), strict=True):
         torch.manual_seed(seed)
-        acfg = AdapterConfig(state_dim=s.shape[1], action_dim=a.shape[1], hidden=ac["hidden"], gamma=ac["gamma"],
-                             band=ac["band"])
+        acfg = AdapterConfig(
+            state_dim=s.shape[1],
+            action_dim=a.shape[1],
+            hidden=ac["hidden"],
+            gamma=ac["gamma"],
+            band=ac["band"],
+        )
         model = CyclicHomomorphism(backbone, acfg)
-        hist = train_adapters(model, ns(train_w.states), na(train_w.actions), cfg["epochs"], seed, ac["batch_size"],
-                              ac["lr"], on_epoch=recorder(name, ev.predict_video2skill), desc=f"{name}/{seed}",
-                              curves=curves(name))
-        save_cyclic(model, ckpt_root / name / f"seed_{seed}" / "model.safetensors",
-                    {"state_norm": ns.to_dict(), "action_norm": na.to_dict(), "window": rc["window"],
-                     "dataset": rc["dataset"], "state_key": rc["state_key"], "action_key": rc["action_key"],
-                     "seed": seed, "train_episodes": train_ids, "test_episodes": test_ids, "loss_history": hist})
+        hist = train_adapters(
+            model,
+            ns(train_w.states),
+            na(train_w.actions),
+            cfg["epochs"],
+            seed,
+            ac["batch_size"],
+            ac["lr"],
+            on_epoch=recorder(name, ev.predict_video2skill),
+            desc=f"{name}/{seed}",
+            curves=curves(name),
+        )
+        save_cyclic(
+            model,
+            ckpt_root / name / f"seed_{seed}" / "model.safetensors",
+            {
+                "state_norm": ns.to_dict(),
+                "action_norm": na.to_dict(),
+                "window": rc["window"],
+                "dataset": rc["dataset"],
+                "state_key": rc["state_key"],
+                "action_key": rc["action_key"],
+                "seed": seed,
+                "train_episodes": train_ids,
+                "test_episodes": test_ids,
+                "loss_history": hist,
+            },
+        )
         models[name] = model
     return {"rmse": results, "models": models, "norm": (ns, na)}
 
@@ -139,28 +196,49 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     h_train, h_val, h_test = split_videos(videos, hc["split_seed"])
     space = FrameSpace(h_train, hc["pca_dim"], hc["split_seed"])
     pc = cfg["pretrain"]
-    bcfg = BackboneConfig(frame_dim=space.components.shape[0], word_dim=videos[0].words.shape[1], **cfg["backbone"])
-    backbone, phist = pretrain_backbone(bcfg, h_train, h_val, space, pc["epochs"], pc["batch_size"], pc["lr"], pc["seed"],
-                                        curves=CurveLog(curves_root, "backbone"))
+    bcfg = BackboneConfig(
+        frame_dim=space.components.shape[0], word_dim=videos[0].words.shape[1], **cfg["backbone"]
+    )
+    backbone, phist = pretrain_backbone(
+        bcfg,
+        h_train,
+        h_val,
+        space,
+        pc["epochs"],
+        pc["batch_size"],
+        pc["lr"],
+        pc["seed"],
+        curves=CurveLog(curves_root, "backbone"),
+    )
     save_backbone(backbone, space, ckpt_root / "backbone.safetensors", {"history": phist, "human": hc})
     torch.manual_seed(pc["seed"] + 1)
     random_backbone = Backbone(bcfg).freeze()
-    save_backbone(random_backbone, space, ckpt_root / "random_backbone.safetensors", {"initialisation": "random"})
+    save_backbone(
+        random_backbone, space, ckpt_root / "random_backbone.safetensors", {"initialisation": "random"}
+    )
     t_pre = time.time() - t_start
     # 2. adapters and baselines per seed; Table 6.1
     rc = cfg["robot"]
     episodes = load_robot_episodes(_path(rc["dataset"]), rc["state_key"], rc["action_key"])
-    per_seed = [run_seed(cfg, seed, episodes, {"pretrained": backbone, "random": random_backbone}, ckpt_root,
-                         curves_root) for seed in range(cfg["seeds"])]
+    per_seed = [
+        run_seed(
+            cfg, seed, episodes, {"pretrained": backbone, "random": random_backbone}, ckpt_root, curves_root
+        )
+        for seed in range(cfg["seeds"])
+    ]
     methods = list(cfg["baselines"]["methods"]) + list(METHODS)
     rmse: dict[str, dict] = {}
     for h in cfg["horizons"]:
         for m in methods:
             for k in cfg["eval_epochs"]:
                 rmse.setdefault(h, {}).setdefault(m, {})[f"epochs_{k}"] = ev.aggregate(
-                    [r["rmse"][m][f"epochs_{k}"][h] for r in per_seed])
-    metrics: dict[str, Any] = {"dynamics_rmse": rmse, "rmse_space": "normalised state (training-window mean/std)",
-                               "pretrain_history": phist}
+                    [r["rmse"][m][f"epochs_{k}"][h] for r in per_seed]
+                )
+    metrics: dict[str, Any] = {
+        "dynamics_rmse": rmse,
+        "rmse_space": "normalised state (training-window mean/std)",
+        "pretrain_history": phist,
+    }
     ev.rmse_figure(rmse, list(cfg["horizons"]), methods, max(cfg["eval_epochs"]), out / "dynamics_rmse.png")
     for h in cfg["horizons"]:  # the evaluation curves: mean RMSE over seeds after each of eval_epochs
         curve = CurveLog(curves_root, f"dynamics_rmse/{h}")
@@ -186,11 +264,21 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             scores["shuffled_baseline"] = s["shuffled"]["score"]
             scores["shuffled_baseline_detail"] = s["shuffled"]
             rows = ev.analogy_table(h, z, all_w, cfg["analogies"]["per_task"])
-            z_by_task = {t: z[all_w.task == t].reshape(-1, z.shape[-1]) for t in sorted(set(all_w.task.tolist()))}
-            ev.tsne_figure(h, z_by_task, out / "tsne.png", 0, cfg["analogies"]["tsne_points"],
-                           "Human events (dots) and robot skills (crosses), Video2Skill latent space")
-    scores["measures"] = ("mean Jaccard overlap of the nearest human events of robot windows of the same task "
-                          "(different episodes) minus that of different tasks; 0 = no task structure")
+            z_by_task = {
+                t: z[all_w.task == t].reshape(-1, z.shape[-1]) for t in sorted(set(all_w.task.tolist()))
+            }
+            ev.tsne_figure(
+                h,
+                z_by_task,
+                out / "tsne.png",
+                0,
+                cfg["analogies"]["tsne_points"],
+                "Human events (dots) and robot skills (crosses), Video2Skill latent space",
+            )
+    scores["measures"] = (
+        "mean Jaccard overlap of the nearest human events of robot windows of the same task "
+        "(different episodes) minus that of different tasks; 0 = no task structure"
+    )
     metrics["analogy_score"] = scores
     with open(out / "analogies.csv", "w", newline="") as f:
         if rows:
@@ -206,17 +294,35 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             zero_shot,
         )
 
-        events = {"video2skill": sample_human_events(backbone, space, h_test, zc["n_samples"], 0),
-                  "untrained_backbone": sample_human_events(random_backbone, space, h_test, zc["n_samples"], 0)}
-        models = {"video2skill": first["models"]["video2skill"],
-                  "untrained_backbone": first["models"]["video2skill_random_backbone"]}
+        events = {
+            "video2skill": sample_human_events(backbone, space, h_test, zc["n_samples"], 0),
+            "untrained_backbone": sample_human_events(random_backbone, space, h_test, zc["n_samples"], 0),
+        }
+        models = {
+            "video2skill": first["models"]["video2skill"],
+            "untrained_backbone": first["models"]["video2skill_random_backbone"],
+        }
         tasks = sorted({e.task for e in episodes})
-        metrics["zero_shot_dtw"] = zero_shot(models, events, tasks, zc, ns, na,
-                                             expert_ee_windows(episodes, rc["window"]), rc["window"],
-                                             out / "videos", seed=0)
-        metrics["zero_shot_dtw"]["measures"] = ("hard-DTW cost / T (metres) of the open-loop end-effector path to "
-                                                "the nearest same-length expert window; lower is closer")
+        metrics["zero_shot_dtw"] = zero_shot(
+            models,
+            events,
+            tasks,
+            zc,
+            ns,
+            na,
+            expert_ee_windows(episodes, rc["window"]),
+            rc["window"],
+            out / "videos",
+            seed=0,
+        )
+        metrics["zero_shot_dtw"]["measures"] = (
+            "hard-DTW cost / T (metres) of the open-loop end-effector path to "
+            "the nearest same-length expert window; lower is closer"
+        )
     timings = {"pretrain_seconds": round(t_pre, 1), "seconds": round(time.time() - t_start, 1)}
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
-    log.info("video2skill: full-horizon RMSE %s", json.dumps({m: rmse["full"][m] for m in methods} if "full" in rmse else {}))
+    log.info(
+        "video2skill: full-horizon RMSE %s",
+        json.dumps({m: rmse["full"][m] for m in methods} if "full" in rmse else {}),
+    )
     return {**metrics, "timings": timings}
