@@ -15,7 +15,11 @@ model:                      # RoboGPTConfig (models/robogpt.py)
   n_layers: 2
   dropout: 0.0
   loss: pixel               # pixel (the experiments) | embedding (eq. 7.1)
-epochs: 10
+  target: residual          # residual: decode the change from the last input frame (zero at init, so
+                            # training starts at copy-last-frame and the static scene, ~98% of the
+                            # pixels, is not what the loss rewards) | frame: decode the frame itself
+epochs: 16                  # at most; training stops after `patience` epochs without a lower val MSE
+patience: 3
 steps_per_epoch: 40         # windows are drawn at random, uniformly over all valid starts
 batch_size: 32
 lr: 0.0005

@@ -24,11 +24,11 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 
 @dataclass
 class PolicyConfig:
-    backbone: str = "robogpt_cnn"          # robogpt_cnn | efficientnet
-    image_size: int = 64                   # input side
-    robogpt: dict | None = None            # RoboGPTConfig fields of the robogpt_cnn backbone
+    backbone: str = "robogpt_cnn"  # robogpt_cnn | efficientnet
+    image_size: int = 64  # input side
+    robogpt: dict | None = None  # RoboGPTConfig fields of the robogpt_cnn backbone
     finetune_from_block: int | None = None  # efficientnet: first trained block (None = frozen)
-    proprio_dim: int = 0                   # 4 = hand xyz + gripper opening
+    proprio_dim: int = 0  # 4 = hand xyz + gripper opening
     action_dim: int = 4
     head_hidden: int = 512
     head_layers: int = 4
@@ -66,14 +66,19 @@ class EfficientNetParts(nn.Module):
         return self._run(x, 0, self.split)
 
     def body(self, a: torch.Tensor) -> torch.Tensor:
-        return a if self.split > len(self.net._blocks) else self._run(a, self.split, len(self.net._blocks) + 1)
+        return (
+            a if self.split > len(self.net._blocks) else self._run(a, self.split, len(self.net._blocks) + 1)
+        )
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         net, n = self.net, len(self.net._blocks)
         if self.split > n:
             return []
-        mods = list(net._blocks[self.split:]) + [net._conv_head, net._bn1] + (
-            [net._conv_stem, net._bn0] if self.split == 0 else [])
+        mods = (
+            list(net._blocks[self.split :])
+            + [net._conv_head, net._bn1]
+            + ([net._conv_stem, net._bn0] if self.split == 0 else [])
+        )
         return [p for m in mods for p in m.parameters()]
 
 

@@ -52,16 +52,18 @@ def random_shift(x: torch.Tensor, pad: int, gen: torch.Generator) -> torch.Tenso
     padded = F.pad(x, (pad, pad, pad, pad), mode="replicate")  # (N, 3, H+2p, W+2p)
     dx = torch.randint(0, 2 * pad + 1, (n,), generator=gen)
     dy = torch.randint(0, 2 * pad + 1, (n,), generator=gen)
-    return torch.stack([padded[i, :, dy[i]: dy[i] + h, dx[i]: dx[i] + w] for i in range(n)])
+    return torch.stack([padded[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
 
 
 @torch.no_grad()
-def precompute(fn, images: torch.Tensor, copies: int, pad: int, gen: torch.Generator, batch: int = 64) -> torch.Tensor:
+def precompute(
+    fn, images: torch.Tensor, copies: int, pad: int, gen: torch.Generator, batch: int = 64
+) -> torch.Tensor:
     """fn over `copies` augmented versions of every image (copy 0 unshifted): (copies, N, ...)."""
     out = []
     for c in range(copies):
         xs = images if c == 0 else random_shift(images, pad, gen)
-        out.append(torch.cat([fn(xs[i: i + batch]) for i in range(0, len(xs), batch)]))
+        out.append(torch.cat([fn(xs[i : i + batch]) for i in range(0, len(xs), batch)]))
     return torch.stack(out)
 
 
@@ -70,19 +72,20 @@ class BCTraining:
     """One behaviour-cloning (or inverse-dynamics) fit: `steps` AdamW steps on seeded batches."""
 
     steps: int
-    batch_size: int                 # the global batch
-    lr: float                       # the head's (and Omega's) learning rate
+    batch_size: int  # the global batch
+    lr: float  # the head's (and Omega's) learning rate
     weight_decay: float
-    shift: int                      # random-shift augmentation, pixels
-    aug_copies: int                 # precomputed augmented copies of a frozen prefix's outputs
+    shift: int  # random-shift augmentation, pixels
+    aug_copies: int  # precomputed augmented copies of a frozen prefix's outputs
     seed: int
     backbone_lr: float | None = None  # the trained part of the backbone (BC only; None: lr)
     desc: str = "bc"
     curves: CurveLog | None = None  # the loss of every step (or every CurveLog.every-th) as a DVC plot file
 
 
-def train_bc(policy: BCPolicy, frames: np.ndarray, proprio: np.ndarray | None, actions: np.ndarray,
-             run: BCTraining) -> list[float]:
+def train_bc(
+    policy: BCPolicy, frames: np.ndarray, proprio: np.ndarray | None, actions: np.ndarray, run: BCTraining
+) -> list[float]:
     """Fit normalised actions with MSE through `fit` (one step per "epoch"); returns the loss of every
     step. The backbone is trained jointly except its frozen prefix, whose outputs are precomputed
     over `aug_copies` shifts."""
@@ -114,26 +117,43 @@ def train_bc(policy: BCPolicy, frames: np.ndarray, proprio: np.ndarray | None, a
         loss = objective(engine.to_device(x[part.slice]), q, engine.to_device(y[idx][part.slice]))
         return {"loss": engine.step(loss, opt, part)}
 
-    result = fit(_BCObjective(policy), torch.optim.AdamW(groups, weight_decay=run.weight_decay),
-                 TrainConfig(run.steps, desc=run.desc, curves=run.curves), step, engine=engine)
+    result = fit(
+        _BCObjective(policy),
+        torch.optim.AdamW(groups, weight_decay=run.weight_decay),
+        TrainConfig(run.steps, desc=run.desc, curves=run.curves),
+        step,
+        engine=engine,
+    )
     policy.cpu().eval()
     return [h["loss"] for h in result.history]
 
 
-def train_inverse_dynamics(omega: InverseDynamics, predictor: RoboGPT, frames: list[np.ndarray],
-                           proprio: list[np.ndarray] | None, actions: list[np.ndarray], run: BCTraining) -> list[float]:
+def train_inverse_dynamics(
+    omega: InverseDynamics,
+    predictor: RoboGPT,
+    frames: list[np.ndarray],
+    proprio: list[np.ndarray] | None,
+    actions: list[np.ndarray],
+    run: BCTraining,
+) -> list[float]:
     """Fit Omega(h(x_t), h(x_{t+1})) -> a_t on the demos' consecutive frame pairs through `fit`; h (the
     predictor's encoder) stays frozen, its embeddings precomputed over `aug_copies` shifts."""
     torch.manual_seed(run.seed)
     gen = torch.Generator().manual_seed(run.seed)
     engine = TrainEngine()
     encoder = predictor.encoder.to(engine.device).eval()
-    z = [precompute(lambda x: encoder(engine.to_device(x)), to_float(f), run.aug_copies, run.shift, gen)
-         for f in frames]  # each (C, T, emb)
+    z = [
+        precompute(lambda x: encoder(engine.to_device(x)), to_float(f), run.aug_copies, run.shift, gen)
+        for f in frames
+    ]  # each (C, T, emb)
     z_t = torch.cat([e[:, :-1] for e in z], 1)  # (C, N, emb): the last frame has no successor
     z_next = torch.cat([e[:, 1:] for e in z], 1)
     y = torch.from_numpy(np.concatenate([a[:-1] for a in actions]).astype(np.float32))
-    p = None if proprio is None else torch.from_numpy(np.concatenate([q[:-1] for q in proprio]).astype(np.float32))
+    p = (
+        None
+        if proprio is None
+        else torch.from_numpy(np.concatenate([q[:-1] for q in proprio]).astype(np.float32))
+    )
     part = engine.part(run.batch_size)
 
     def step(_, model, opt, engine):
@@ -143,8 +163,13 @@ def train_inverse_dynamics(omega: InverseDynamics, predictor: RoboGPT, frames: l
         pred = model(*engine.to_device((z_t[c, i], z_next[c, i], None if p is None else p[i])))
         return {"loss": engine.step(F.mse_loss(pred, engine.to_device(y[i])), opt, part)}
 
-    result = fit(omega, torch.optim.AdamW(omega.parameters(), lr=run.lr, weight_decay=run.weight_decay),
-                 TrainConfig(run.steps, desc=run.desc, curves=run.curves), step, engine=engine)
+    result = fit(
+        omega,
+        torch.optim.AdamW(omega.parameters(), lr=run.lr, weight_decay=run.weight_decay),
+        TrainConfig(run.steps, desc=run.desc, curves=run.curves),
+        step,
+        engine=engine,
+    )
     omega.cpu().eval()
     predictor.cpu()
     return [h["loss"] for h in result.history]

@@ -13,8 +13,9 @@ import torch
 from models.atomic_io import atomic_file, building, write_atomic
 
 
-def save_checkpoint(folder: str | Path, tensors: dict[str, torch.Tensor], meta: dict[str, Any],
-                    optimizer: dict | None = None) -> Path:
+def save_checkpoint(
+    folder: str | Path, tensors: dict[str, torch.Tensor], meta: dict[str, Any], optimizer: dict | None = None
+) -> Path:
     """Write the checkpoint folder atomically (a reader sees the old one or the new one, whole)."""
     from safetensors.torch import save_file
 
@@ -42,7 +43,9 @@ def save_tensor_file(path: str | Path, tensors: dict[str, torch.Tensor], meta: d
     write_atomic(path.with_suffix(".json"), json.dumps(meta, indent=2))
 
 
-def load_checkpoint(folder: str | Path, with_optimizer: bool = False) -> tuple[dict[str, torch.Tensor], dict, dict | None]:
+def load_checkpoint(
+    folder: str | Path, with_optimizer: bool = False
+) -> tuple[dict[str, torch.Tensor], dict, dict | None]:
     """(tensors, meta, optimizer state or None). Raises FileNotFoundError naming what is missing."""
     from safetensors.torch import load_file
 
@@ -64,4 +67,4 @@ def prefixed(prefix: str, state: dict[str, torch.Tensor]) -> dict[str, torch.Ten
 
 def unprefixed(prefix: str, tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     p = prefix + "."
-    return {k[len(p):]: v for k, v in tensors.items() if k.startswith(p)}
+    return {k[len(p) :]: v for k, v in tensors.items() if k.startswith(p)}

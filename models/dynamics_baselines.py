@@ -22,18 +22,23 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 # Method name (as in Table 6.1, lower case) -> (members, probabilistic).
-BASELINES: dict[str, tuple[int, bool]] = {"pnn": (1, True), "dnn": (1, False), "de": (5, False), "pe": (5, True)}
+BASELINES: dict[str, tuple[int, bool]] = {
+    "pnn": (1, True),
+    "dnn": (1, False),
+    "de": (5, False),
+    "pe": (5, True),
+}
 
 
 @dataclass
 class DynamicsConfig:
     state_dim: int = 39
     action_dim: int = 4
-    hidden: int = 200             # PETS: 200-unit layers
-    n_layers: int = 3             # hidden layers
-    n_members: int = 1            # 1 = single network; 5 = the ensembles of Table 6.1
-    probabilistic: bool = False   # Gaussian NLL (True) or MSE (False)
-    min_logvar: float = -10.0     # soft bounds of the predicted log-variance (PETS)
+    hidden: int = 200  # PETS: 200-unit layers
+    n_layers: int = 3  # hidden layers
+    n_members: int = 1  # 1 = single network; 5 = the ensembles of Table 6.1
+    probabilistic: bool = False  # Gaussian NLL (True) or MSE (False)
+    min_logvar: float = -10.0  # soft bounds of the predicted log-variance (PETS)
     max_logvar: float = 0.5
 
 
@@ -43,7 +48,7 @@ class EnsembleLinear(nn.Module):
         self.w = nn.Parameter(torch.empty(n, i, o))
         self.b = nn.Parameter(torch.zeros(n, 1, o))
         for k in range(n):
-            nn.init.kaiming_uniform_(self.w.data[k].T, a=5 ** 0.5)
+            nn.init.kaiming_uniform_(self.w.data[k].T, a=5**0.5)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:  # (E, N, i) -> (E, N, o)
         return torch.baddbmm(self.b, x, self.w)
@@ -100,9 +105,19 @@ class DynamicsEnsemble(nn.Module):
         return torch.stack(states, 1)
 
 
-def train_epochs(model: DynamicsEnsemble, state: np.ndarray, action: np.ndarray, next_state: np.ndarray,
-                 epochs: int, seed: int, batch_size: int = 256, lr: float = 1e-3, weight_decay: float = 1e-5,
-                 on_epoch=None, curves=None) -> list[float]:
+def train_epochs(
+    model: DynamicsEnsemble,
+    state: np.ndarray,
+    action: np.ndarray,
+    next_state: np.ndarray,
+    epochs: int,
+    seed: int,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    weight_decay: float = 1e-5,
+    on_epoch=None,
+    curves=None,
+) -> list[float]:
     """Train for `epochs` passes over the N transitions; member k sees its own bootstrap resample
     (ensembles only; one network sees the data as it is). `on_epoch(epoch, model)` runs after each
     epoch (1-based); `curves` (a models.train_curves.CurveLog) gets the per-epoch train_loss.
@@ -126,7 +141,12 @@ def train_epochs(model: DynamicsEnsemble, state: np.ndarray, action: np.ndarray,
         return {"train_loss": float(np.mean(losses))}
 
     opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
-    result = fit(model, opt, TrainConfig(epochs, desc="dynamics", progress=False, curves=curves), train_epoch,
-                 on_epoch=on_epoch if on_epoch is not None else lambda *_: None)
+    result = fit(
+        model,
+        opt,
+        TrainConfig(epochs, desc="dynamics", progress=False, curves=curves),
+        train_epoch,
+        on_epoch=on_epoch if on_epoch is not None else lambda *_: None,
+    )
     model.cpu()
     return [h["train_loss"] for h in result.history]

@@ -38,7 +38,9 @@ def require(module: str, extra: str):
     try:
         return importlib.import_module(module)
     except ImportError as e:
-        raise ImportError(f"{module} is missing: install the project's '{extra}' extra (pip install -e '.[{extra}]')") from e
+        raise ImportError(
+            f"{module} is missing: install the project's '{extra}' extra (pip install -e '.[{extra}]')"
+        ) from e
 
 
 def file_sha256(path: Path) -> str:
@@ -60,16 +62,16 @@ def load_state_dict(path: Path) -> dict[str, torch.Tensor]:
 @dataclass
 class ImageEncoderConfig:
     name: str = "efficientnet-lite0"  # efficientnet-lite0 | torchvision:<arch> | hf:<folder>
-    weights: str | None = None        # local weights for torchvision models
-    input_size: int = 112             # square side the frames are resized to before the network
+    weights: str | None = None  # local weights for torchvision models
+    input_size: int = 112  # square side the frames are resized to before the network
     batch_size: int = 64
     device: str = "cpu"
 
 
 @dataclass
 class TextEncoderConfig:
-    name: str = "minilm"              # minilm | hf:<folder>
-    max_length: int = 64              # tokens per sentence
+    name: str = "minilm"  # minilm | hf:<folder>
+    max_length: int = 64  # tokens per sentence
     batch_size: int = 128
     device: str = "cpu"
 
@@ -101,13 +103,24 @@ class ImageEncoder:
             self.net, weights = self._hf(cfg.name.split(":", 1)[1])
             self.kind = "hf"
         else:
-            raise ValueError(f"unknown image encoder {cfg.name!r} (efficientnet-lite0 | torchvision:<arch> | hf:<folder>)")
+            raise ValueError(
+                f"unknown image encoder {cfg.name!r} (efficientnet-lite0 | torchvision:<arch> | hf:<folder>)"
+            )
         self.net.eval().requires_grad_(False).to(self.device)
         with torch.inference_mode():
             dim = self.encode(np.zeros((1, 32, 32, 3), np.uint8))["pooled"].shape[1]
-        self.card = EncoderCard(cfg.name, file_sha256(weights) if weights.is_file() else _folder_sha256(weights), dim,
-                                {"resize": [cfg.input_size, cfg.input_size], "interpolation": "bilinear, antialias",
-                                 "scale": "1/255", "mean": list(self.mean), "std": list(self.std)})
+        self.card = EncoderCard(
+            cfg.name,
+            file_sha256(weights) if weights.is_file() else _folder_sha256(weights),
+            dim,
+            {
+                "resize": [cfg.input_size, cfg.input_size],
+                "interpolation": "bilinear, antialias",
+                "scale": "1/255",
+                "mean": list(self.mean),
+                "std": list(self.std),
+            },
+        )
 
     @staticmethod
     def _efficientnet_lite0():
@@ -123,7 +136,9 @@ class ImageEncoder:
         import torchvision
 
         if weights is None:
-            raise ValueError(f"torchvision:{arch} needs `weights:` pointing at a local state_dict (nothing downloads)")
+            raise ValueError(
+                f"torchvision:{arch} needs `weights:` pointing at a local state_dict (nothing downloads)"
+            )
         path = Path(weights)
         if not path.exists():
             raise FileNotFoundError(f"{path}: no such weights file for torchvision:{arch}")
@@ -202,22 +217,38 @@ class TextEncoder:
         if not path.is_dir():
             raise FileNotFoundError(f"{path}: no such Hugging Face model folder")
         self.tokenizer = transformers.AutoTokenizer.from_pretrained(path, local_files_only=True)
-        self.net = transformers.AutoModel.from_pretrained(path, local_files_only=True).eval().requires_grad_(False)
+        self.net = (
+            transformers.AutoModel.from_pretrained(path, local_files_only=True).eval().requires_grad_(False)
+        )
         self.net.to(self.device)
         # sentence-transformers folders say whether embeddings are L2-normalised after pooling
-        self.normalize = (path / "modules.json").exists() and "Normalize" in (path / "modules.json").read_text()
+        self.normalize = (path / "modules.json").exists() and "Normalize" in (
+            path / "modules.json"
+        ).read_text()
         weights = path / "model.safetensors"
-        self.card = EncoderCard(cfg.name, file_sha256(weights) if weights.exists() else _folder_sha256(path),
-                                int(self.net.config.hidden_size),
-                                {"tokenizer": type(self.tokenizer).__name__, "max_length": cfg.max_length,
-                                 "pooling": "mean over attention mask", "l2_normalize": self.normalize})
+        self.card = EncoderCard(
+            cfg.name,
+            file_sha256(weights) if weights.exists() else _folder_sha256(path),
+            int(self.net.config.hidden_size),
+            {
+                "tokenizer": type(self.tokenizer).__name__,
+                "max_length": cfg.max_length,
+                "pooling": "mean over attention mask",
+                "l2_normalize": self.normalize,
+            },
+        )
 
     @torch.inference_mode()
     def encode(self, sentences: list[str]) -> dict[str, torch.Tensor]:
         pooled, tokens, masks = [], [], []
         for i in range(0, len(sentences), self.cfg.batch_size):
-            batch = self.tokenizer(sentences[i : i + self.cfg.batch_size], padding="max_length", truncation=True,
-                                   max_length=self.cfg.max_length, return_tensors="pt").to(self.device)
+            batch = self.tokenizer(
+                sentences[i : i + self.cfg.batch_size],
+                padding="max_length",
+                truncation=True,
+                max_length=self.cfg.max_length,
+                return_tensors="pt",
+            ).to(self.device)
             hidden = self.net(**batch).last_hidden_state  # (B, L, D)
             mask = batch["attention_mask"].unsqueeze(-1).to(hidden.dtype)  # (B, L, 1)
             mean = (hidden * mask).sum(1) / mask.sum(1).clamp(min=1e-9)  # (B, D)

@@ -41,8 +41,8 @@ class GroupedRidge:
         self.atom_of = self.atom_of.ravel()
         rows = [np.flatnonzero(self.atom_of == a) for a in range(len(self.atoms))]
         self.n = np.array([len(r) for r in rows], dtype=np.float64)
-        self.sx = np.stack([self.X[r].sum(0) for r in rows])               # (A, D)
-        self.gram = np.stack([self.X[r].T @ self.X[r] for r in rows])      # (A, D, D)
+        self.sx = np.stack([self.X[r].sum(0) for r in rows])  # (A, D)
+        self.gram = np.stack([self.X[r].T @ self.X[r] for r in rows])  # (A, D, D)
         self._basis: dict[tuple[int, ...], tuple] = {}
 
     def _fit_basis(self, atoms: tuple[int, ...]):
@@ -50,15 +50,16 @@ class GroupedRidge:
             idx = list(atoms)
             n = self.n[idx].sum()
             mu = self.sx[idx].sum(0) / n
-            scatter = self.gram[idx].sum(0) - n * np.outer(mu, mu)        # centred Xᵀ X
+            scatter = self.gram[idx].sum(0) - n * np.outer(mu, mu)  # centred Xᵀ X
             sd = np.sqrt(np.clip(np.diag(scatter) / n, 0.0, None))
             sd = np.where(sd > 1e-8, sd, 1.0)
-            lam, Q = np.linalg.eigh(scatter / np.outer(sd, sd))          # standardised scatter
+            lam, Q = np.linalg.eigh(scatter / np.outer(sd, sd))  # standardised scatter
             self._basis[atoms] = (n, mu, sd, np.clip(lam, 0.0, None), Q)
         return self._basis[atoms]
 
-    def predict(self, train_rows: np.ndarray, Y: np.ndarray, query_rows: np.ndarray,
-                alphas: list[float]) -> np.ndarray:
+    def predict(
+        self, train_rows: np.ndarray, Y: np.ndarray, query_rows: np.ndarray, alphas: list[float]
+    ) -> np.ndarray:
         """(len(alphas), M, K) predictions at X[query_rows] of fits on the rows `train_rows` (a boolean
         mask that must be a union of atoms) of Y (N, K)."""
         atoms = tuple(int(a) for a in np.unique(self.atom_of[train_rows]))
@@ -67,15 +68,21 @@ class GroupedRidge:
         n, mu, sd, lam, Q = self._fit_basis(atoms)
         Yt = Y[train_rows]
         y_mean = Yt.mean(0)
-        b = (self.X[train_rows] - mu).T @ (Yt - y_mean) / sd[:, None]    # Xsᵀ Yc, (D, K)
+        b = (self.X[train_rows] - mu).T @ (Yt - y_mean) / sd[:, None]  # Xsᵀ Yc, (D, K)
         Qb = Q.T @ b
-        Xq = (self.X[query_rows] - mu) / sd                               # (M, D)
+        Xq = (self.X[query_rows] - mu) / sd  # (M, D)
         XqQ = Xq @ Q
         return np.stack([XqQ @ (Qb / (lam + a)[:, None]) + y_mean for a in alphas])
 
 
-def grouped_ridge_oof(X: np.ndarray, Y: np.ndarray, outer: np.ndarray, inner: np.ndarray,
-                      alphas: list[float], ridge: GroupedRidge | None = None) -> tuple[np.ndarray, list[float]]:
+def grouped_ridge_oof(
+    X: np.ndarray,
+    Y: np.ndarray,
+    outer: np.ndarray,
+    inner: np.ndarray,
+    alphas: list[float],
+    ridge: GroupedRidge | None = None,
+) -> tuple[np.ndarray, list[float]]:
     """Out-of-fold ridge predictions (N, K) and the penalty chosen in each outer fold.
 
     `outer` (N,) names each frame's outer fold; `inner` (N,) its inner fold, used only within an
@@ -99,8 +106,9 @@ def grouped_ridge_oof(X: np.ndarray, Y: np.ndarray, outer: np.ndarray, inner: np
     return oof, chosen
 
 
-def episode_bootstrap(preds: dict[str, np.ndarray], Y: np.ndarray, episode: np.ndarray, stratum: np.ndarray,
-                      n: int, seed: int) -> dict[str, np.ndarray]:
+def episode_bootstrap(
+    preds: dict[str, np.ndarray], Y: np.ndarray, episode: np.ndarray, stratum: np.ndarray, n: int, seed: int
+) -> dict[str, np.ndarray]:
     """R² of each method's predictions on `n` bootstrap resamples of the episodes (with replacement,
     within each stratum, e.g. the task), the same resamples for every method, so differences are
     paired: name -> (n,) R² values."""

@@ -18,17 +18,20 @@ from torch import nn
 
 @dataclass
 class RoboGPTConfig:
-    image_size: int = 64          # square frames in, square frames out
-    emb_dim: int = 256            # size of h(x)
-    width: int = 32               # channels of the first conv (doubled at each of the 4 stages)
-    text_dim: int = 384           # instruction embedding size (MiniLM)
-    n_past: int = 2               # K: input frames
-    n_future: int = 1             # H: predicted frames (1: "2 in 1 out", 18: "2 in 18 out")
-    d_model: int = 256            # transformer width of Phi
+    image_size: int = 64  # square frames in, square frames out
+    emb_dim: int = 256  # size of h(x)
+    width: int = 32  # channels of the first conv (doubled at each of the 4 stages)
+    text_dim: int = 384  # instruction embedding size (MiniLM)
+    n_past: int = 2  # K: input frames
+    n_future: int = 1  # H: predicted frames (1: "2 in 1 out", 18: "2 in 18 out")
+    d_model: int = 256  # transformer width of Phi
     n_heads: int = 4
     n_layers: int = 2
     dropout: float = 0.0
-    loss: str = "pixel"           # pixel (the experiments) | embedding (eq. 7.1, stop-gradient targets)
+    loss: str = "pixel"  # pixel (the experiments) | embedding (eq. 7.1, stop-gradient targets)
+    target: str = "frame"  # frame: decode the future frame | residual: decode its change from the
+    # last input frame (zero at initialisation, so the model starts as
+    # copy-last-frame and the static scene costs nothing to predict)
 
 
 class FrameEncoder(nn.Module):
@@ -39,8 +42,14 @@ class FrameEncoder(nn.Module):
         w, layers, c_in = cfg.width, [], 3
         for i in range(4):
             c_out = w * 2**i
-            layers += [nn.Conv2d(c_in, c_out, 3, 2, 1), nn.GroupNorm(8, c_out), nn.GELU(),
-                       nn.Conv2d(c_out, c_out, 3, 1, 1), nn.GroupNorm(8, c_out), nn.GELU()]
+            layers += [
+                nn.Conv2d(c_in, c_out, 3, 2, 1),
+                nn.GroupNorm(8, c_out),
+                nn.GELU(),
+                nn.Conv2d(c_out, c_out, 3, 1, 1),
+                nn.GroupNorm(8, c_out),
+                nn.GELU(),
+            ]
             c_in = c_out
         self.convs = nn.Sequential(*layers)
         side = cfg.image_size // 16
@@ -52,7 +61,8 @@ class FrameEncoder(nn.Module):
 
 
 class FrameDecoder(nn.Module):
-    """(B, emb_dim) -> (B, 3, S, S) in [0, 1]: the mirror image of FrameEncoder."""
+    """(B, emb_dim) -> (B, 3, S, S): the mirror image of FrameEncoder. A frame in [0, 1], or (target
+    "residual") a change in [-1, 1] that is exactly zero at initialisation."""
 
     def __init__(self, cfg: RoboGPTConfig):
         super().__init__()
@@ -66,10 +76,16 @@ class FrameDecoder(nn.Module):
             c_in = c_out
         layers += [nn.ConvTranspose2d(c_in, 3, 4, 2, 1)]
         self.deconvs = nn.Sequential(*layers)
+        self.residual = cfg.target == "residual"
+        if cfg.target not in ("frame", "residual"):
+            raise ValueError(f"unknown RoboGPT target {cfg.target!r} (frame | residual)")
+        if self.residual:
+            nn.init.zeros_(layers[-1].weight)
+            nn.init.zeros_(layers[-1].bias)
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
-        x = self.proj(z).view(-1, self.c0, self.side, self.side)  # (B, C, s, s)
-        return torch.sigmoid(self.deconvs(x))  # (B, 3, S, S)
+        x = self.deconvs(self.proj(z).view(-1, self.c0, self.side, self.side))  # (B, C, s, s) -> (B, 3, S, S)
+        return torch.tanh(x) if self.residual else torch.sigmoid(x)
 
 
 class RoboGPT(nn.Module):
@@ -84,8 +100,15 @@ class RoboGPT(nn.Module):
         self.text_in = nn.Linear(cfg.text_dim, cfg.d_model)
         n_tokens = cfg.n_past + 1 + cfg.n_future
         self.pos = nn.Parameter(torch.randn(n_tokens, cfg.d_model) * 0.02)  # past, text, queries
-        layer = nn.TransformerEncoderLayer(cfg.d_model, cfg.n_heads, 4 * cfg.d_model, cfg.dropout,
-                                           batch_first=True, norm_first=True, activation="gelu")
+        layer = nn.TransformerEncoderLayer(
+            cfg.d_model,
+            cfg.n_heads,
+            4 * cfg.d_model,
+            cfg.dropout,
+            batch_first=True,
+            norm_first=True,
+            activation="gelu",
+        )
         self.transformer = nn.TransformerEncoder(layer, cfg.n_layers, enable_nested_tensor=False)
         self.out = nn.Sequential(nn.LayerNorm(cfg.d_model), nn.Linear(cfg.d_model, cfg.emb_dim))
 
@@ -94,8 +117,16 @@ class RoboGPT(nn.Module):
         b, k = past.shape[:2]
         z = self.encoder(past.flatten(0, 1)).view(b, k, -1)  # (B, K, emb)
         queries = torch.zeros(b, self.cfg.n_future, self.cfg.d_model, device=past.device)
-        tokens = torch.cat([self.frame_in(z), self.text_in(text)[:, None], queries], 1) + self.pos  # (B, K+1+H, d)
-        return self.out(self.transformer(tokens)[:, k + 1:])  # (B, H, emb)
+        tokens = (
+            torch.cat([self.frame_in(z), self.text_in(text)[:, None], queries], 1) + self.pos
+        )  # (B, K+1+H, d)
+        return self.out(self.transformer(tokens)[:, k + 1 :])  # (B, H, emb)
+
+    def frames(self, z: torch.Tensor, last: torch.Tensor) -> torch.Tensor:
+        """Decoded future frames: z (B, H', emb) predicted embeddings, last (B, 3, S, S) the last input
+        frame -> (B, H', 3, S, S) in [0, 1]."""
+        out = self.decoder(z.flatten(0, 1)).view(*z.shape[:2], *last.shape[1:])  # (B, H', 3, S, S)
+        return (last[:, None] + out).clamp(0.0, 1.0) if self.cfg.target == "residual" else out
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: past (B, K, 3, S, S), future (B, H', 3, S, S), future_index (B, H') long in 0..H-1
@@ -104,15 +135,16 @@ class RoboGPT(nn.Module):
         idx = batch["future_index"]  # (B, H')
         z_hat = torch.gather(pred, 1, idx[..., None].expand(-1, -1, pred.shape[-1]))  # (B, H', emb)
         future = batch["future"]
+        last = batch["past"][:, -1]  # (B, 3, S, S)
         if self.cfg.loss == "pixel":
-            frames = self.decoder(z_hat.flatten(0, 1)).view_as(future)  # (B, H', 3, S, S)
+            frames = self.frames(z_hat, last)  # (B, H', 3, S, S)
             loss = F.mse_loss(frames, future)
             return loss, {"mse": float(loss.detach())}
         if self.cfg.loss == "embedding":
             with torch.no_grad():
                 target = self.encoder(future.flatten(0, 1)).view_as(z_hat)  # (B, H', emb)
             loss = F.mse_loss(z_hat, target)
-            frames = self.decoder(z_hat.detach().flatten(0, 1)).view_as(future)
+            frames = self.frames(z_hat.detach(), last)
             rec = F.mse_loss(frames, future)  # trains the decoder only (for monitoring/inference)
             return loss + rec, {"mse": float(rec.detach()), "embedding_mse": float(loss.detach())}
         raise ValueError(f"unknown RoboGPT loss {self.cfg.loss!r} (pixel | embedding)")
@@ -121,8 +153,8 @@ class RoboGPT(nn.Module):
     def next_embedding(self, past: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
         """The predicted h(x_{t+1}) (B, emb): the encoding of the decoded frame under the pixel loss,
         the predicted embedding itself under the embedding loss."""
-        z = self.predict(past, text)[:, 0]  # (B, emb)
-        return self.encoder(self.decoder(z)) if self.cfg.loss == "pixel" else z
+        z = self.predict(past, text)[:, :1]  # (B, 1, emb)
+        return self.encoder(self.frames(z, past[:, -1])[:, 0]) if self.cfg.loss == "pixel" else z[:, 0]
 
 
 class InverseDynamics(nn.Module):
@@ -131,10 +163,17 @@ class InverseDynamics(nn.Module):
     def __init__(self, emb_dim: int, action_dim: int = 4, proprio_dim: int = 0, hidden: int = 512):
         super().__init__()
         self.norm = nn.LayerNorm(2 * emb_dim)
-        self.mlp = nn.Sequential(nn.Linear(2 * emb_dim + proprio_dim, hidden), nn.GELU(),
-                                 nn.Linear(hidden, hidden), nn.GELU(), nn.Linear(hidden, action_dim))
+        self.mlp = nn.Sequential(
+            nn.Linear(2 * emb_dim + proprio_dim, hidden),
+            nn.GELU(),
+            nn.Linear(hidden, hidden),
+            nn.GELU(),
+            nn.Linear(hidden, action_dim),
+        )
 
-    def forward(self, z_t: torch.Tensor, z_next: torch.Tensor, proprio: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self, z_t: torch.Tensor, z_next: torch.Tensor, proprio: torch.Tensor | None = None
+    ) -> torch.Tensor:
         x = self.norm(torch.cat([z_t, z_next], -1))  # (B, 2 emb)
         if proprio is not None:
             x = torch.cat([x, proprio], -1)

@@ -35,8 +35,13 @@ class WindowSampler:
         if not self.starts:
             raise ValueError(f"no episode is long enough for {n_past} past + {n_future} future frames")
 
-    def batch(self, rng: np.random.Generator, size: int, n_targets: int | None = None,
-              picks: np.ndarray | None = None) -> dict[str, torch.Tensor]:
+    def batch(
+        self,
+        rng: np.random.Generator,
+        size: int,
+        n_targets: int | None = None,
+        picks: np.ndarray | None = None,
+    ) -> dict[str, torch.Tensor]:
         """A batch of windows; `n_targets` of the H future frames per window (all when None)."""
         picks = rng.integers(len(self.starts), size=size) if picks is None else picks
         n_t = self.h if n_targets is None else min(n_targets, self.h)
@@ -45,13 +50,16 @@ class WindowSampler:
             e, t = self.starts[int(p)]
             f = self.episodes[e]
             j = np.arange(self.h) if n_t == self.h else np.sort(rng.choice(self.h, n_t, replace=False))
-            past.append(f[t - self.k + 1: t + 1])          # (K, S, S, 3)
-            future.append(f[t + 1 + j])                   # (H', S, S, 3)
+            past.append(f[t - self.k + 1 : t + 1])  # (K, S, S, 3)
+            future.append(f[t + 1 + j])  # (H', S, S, 3)
             index.append(j)
             text.append(self.texts[e])
-        return {"past": to_float(np.stack(past)), "future": to_float(np.stack(future)),
-                "future_index": torch.from_numpy(np.stack(index)).long(),
-                "text": torch.from_numpy(np.stack(text)).float()}
+        return {
+            "past": to_float(np.stack(past)),
+            "future": to_float(np.stack(future)),
+            "future_index": torch.from_numpy(np.stack(index)).long(),
+            "text": torch.from_numpy(np.stack(text)).float(),
+        }
 
 
 @dataclass
@@ -60,38 +68,59 @@ class RoboGPTTraining:
 
     epochs: int
     steps_per_epoch: int
-    batch_size: int                   # the global batch
-    lr: float                         # AdamW
+    batch_size: int  # the global batch
+    lr: float  # AdamW
     weight_decay: float
-    max_decoded_frames: int | None    # decode at most this many target frames per window (None: all)
-    val_windows: int                  # fixed validation windows (seeded by seed + 1)
+    max_decoded_frames: int | None  # decode at most this many target frames per window (None: all)
+    val_windows: int  # fixed validation windows (seeded by seed + 1)
     seed: int
-    patience: int | None = None       # early stopping on the validation MSE
+    patience: int | None = None  # early stopping on the validation MSE
     desc: str = "robogpt"
-    curves: CurveLog | None = None    # per-epoch train_mse / val_mse as DVC plot files
+    curves: CurveLog | None = None  # per-epoch train_mse / val_mse as DVC plot files
 
 
-def train_robogpt(cfg: RoboGPTConfig, train: WindowSampler, val: WindowSampler, ckpt_dir: str | Path,
-                  run: RoboGPTTraining, extra_meta: dict | None = None) -> dict:
+def train_robogpt(
+    cfg: RoboGPTConfig,
+    train: WindowSampler,
+    val: WindowSampler,
+    ckpt_dir: str | Path,
+    run: RoboGPTTraining,
+    extra_meta: dict | None = None,
+) -> dict:
     """Train (or resume from `<ckpt_dir>/last`, or extend to more epochs) through `fit`, keeping the
     best-by-validation model in `<ckpt_dir>/best`. Returns {"history": [{epoch, train_mse, val_mse,
     seconds}], "best_val_mse"}."""
-    run_key = {"model": asdict(cfg), "steps_per_epoch": run.steps_per_epoch, "batch_size": run.batch_size,
-               "lr": run.lr, "weight_decay": run.weight_decay, "max_decoded_frames": run.max_decoded_frames,
-               "seed": run.seed, "n_train_windows": len(train.starts), "n_val_windows": len(val.starts)}
+    run_key = {
+        "model": asdict(cfg),
+        "steps_per_epoch": run.steps_per_epoch,
+        "batch_size": run.batch_size,
+        "lr": run.lr,
+        "weight_decay": run.weight_decay,
+        "max_decoded_frames": run.max_decoded_frames,
+        "seed": run.seed,
+        "n_train_windows": len(train.starts),
+        "n_val_windows": len(val.starts),
+    }
     torch.manual_seed(run.seed)
     model = RoboGPT(cfg)
     opt = torch.optim.AdamW(model.parameters(), lr=run.lr, weight_decay=run.weight_decay)
-    val_picks = np.random.default_rng(run.seed + 1).integers(len(val.starts), size=run.val_windows)
+    val_picks = validation_picks(val, run.seed, run.val_windows)
 
     def train_epoch(epoch, net, opt, engine):
         rng = np.random.default_rng([run.seed, epoch])  # resuming gives the same windows as an unbroken run
         part = engine.part(run.batch_size)
         losses = []
-        bar = tqdm(range(run.steps_per_epoch), desc=f"{run.desc} epoch {epoch + 1}/{run.epochs}", unit="step",
-                   leave=False, disable=not engine.is_main)
+        bar = tqdm(
+            range(run.steps_per_epoch),
+            desc=f"{run.desc} epoch {epoch + 1}/{run.epochs}",
+            unit="step",
+            leave=False,
+            disable=not engine.is_main,
+        )
         for _ in bar:
-            batch = train.batch(rng, run.batch_size, run.max_decoded_frames)  # the same global batch on every process
+            batch = train.batch(
+                rng, run.batch_size, run.max_decoded_frames
+            )  # the same global batch on every process
             loss, metrics = net(engine.to_device({k: v[part.slice] for k, v in batch.items()}))
             engine.step(loss, opt, part, model.parameters(), clip=1.0)
             losses.append(engine.mean(metrics["mse"], part))
@@ -103,31 +132,58 @@ def train_robogpt(cfg: RoboGPTConfig, train: WindowSampler, val: WindowSampler, 
         log.info("%s: val mse %.5f", run.desc, val_mse)
         return {"val_mse": val_mse}
 
-    result = fit(model, opt, TrainConfig(run.epochs, monitor="val_mse", patience=run.patience, ckpt_dir=ckpt_dir,
-                                         desc=run.desc, progress=False, curves=run.curves), train_epoch, validate, run_key=run_key,
-                 meta={"kind": "robogpt", "config": asdict(cfg), **(extra_meta or {})})
+    result = fit(
+        model,
+        opt,
+        TrainConfig(
+            run.epochs,
+            monitor="val_mse",
+            patience=run.patience,
+            ckpt_dir=ckpt_dir,
+            desc=run.desc,
+            progress=False,
+            curves=run.curves,
+        ),
+        train_epoch,
+        validate,
+        run_key=run_key,
+        meta={"kind": "robogpt", "config": asdict(cfg), **(extra_meta or {})},
+    )
     if result.start_epoch:
         log.info("%s: resumed after epoch %d", run.desc, result.start_epoch)
     return {"history": result.history, "best_val_mse": result.best}
 
 
+def validation_picks(val: WindowSampler, seed: int, n: int) -> np.ndarray:
+    """The fixed validation windows of a run with this seed (indices into `val.starts`)."""
+    return np.random.default_rng(seed + 1).integers(len(val.starts), size=n)
+
+
 @torch.no_grad()
-def evaluate_mse(model: RoboGPT, val: WindowSampler, picks: np.ndarray, batch_size: int,
-                 engine: TrainEngine | None = None) -> float:
-    """Pixel MSE over all H predicted frames of fixed validation windows (every process computes
-    the same value)."""
+def horizon_mse(
+    model: RoboGPT, val: WindowSampler, picks: np.ndarray, batch_size: int, engine: TrainEngine | None = None
+) -> dict[str, np.ndarray]:
+    """Pixel MSE per horizon (H,) on fixed validation windows, of the model ("model") and of copying the
+    last input frame ("copy_last_frame"), on the same windows (every process computes the same)."""
     model.eval()
     rng = np.random.default_rng(0)
-    total, n = 0.0, 0
+    total, copy, n = 0.0, 0.0, 0
     for i in range(0, len(picks), batch_size):
-        b = val.batch(rng, 0, None, picks=picks[i: i + batch_size])
+        b = val.batch(rng, 0, None, picks=picks[i : i + batch_size])
         if engine is not None:
             b = engine.to_device(b)
-        z = model.predict(b["past"], b["text"])  # (B, H, emb)
-        frames = model.decoder(z.flatten(0, 1)).view_as(b["future"])
-        total += float(((frames - b["future"]) ** 2).mean()) * len(b["past"])
+        frames = model.frames(model.predict(b["past"], b["text"]), b["past"][:, -1])  # (B, H, 3, S, S)
+        total = total + ((frames - b["future"]) ** 2).mean((2, 3, 4)).sum(0).double().cpu().numpy()  # (H,)
+        copy = copy + ((b["past"][:, -1:] - b["future"]) ** 2).mean((2, 3, 4)).sum(0).double().cpu().numpy()
         n += len(b["past"])
-    return total / max(n, 1)
+    return {"model": total / max(n, 1), "copy_last_frame": copy / max(n, 1)}
+
+
+def evaluate_mse(
+    model: RoboGPT, val: WindowSampler, picks: np.ndarray, batch_size: int, engine: TrainEngine | None = None
+) -> float:
+    """Pixel MSE over all H predicted frames of fixed validation windows."""
+    return float(horizon_mse(model, val, picks, batch_size, engine)["model"].mean())
 
 
 def load_robogpt(folder: str | Path) -> tuple[RoboGPT, dict]:

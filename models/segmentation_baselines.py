@@ -75,11 +75,23 @@ class KMeansSegmentation:
     and the shortest run is merged into the neighbour with the closer mean embedding until k remain.
     k = None: fit picks K in `ks` by mean TW-IoU on the VALIDATION videos (name `kmeans_best`)."""
 
-    def __init__(self, k: int | None = 4, time_weight: float = 1.0, ks=(2, 3, 4, 5, 6, 8),
-                 pca_dim: int = 32, n_init: int = 4):
+    def __init__(
+        self,
+        k: int | None = 4,
+        time_weight: float = 1.0,
+        ks=(2, 3, 4, 5, 6, 8),
+        pca_dim: int = 32,
+        n_init: int = 4,
+    ):
         if k is not None and k < 1:
             raise ValueError("k must be >= 1")
-        self.k, self.time_weight, self.ks, self.pca_dim, self.n_init = k, time_weight, tuple(ks), pca_dim, n_init
+        self.k, self.time_weight, self.ks, self.pca_dim, self.n_init = (
+            k,
+            time_weight,
+            tuple(ks),
+            pca_dim,
+            n_init,
+        )
         self.seed, self.select = 0, k is None
         self.name = "kmeans_best" if k is None else f"kmeans_k{k}"
 
@@ -131,8 +143,13 @@ class KMeansSegmentation:
         return _finish(bounds[1:], T)
 
 
-def best_k_kmeans(val_videos: list[EventVideo], ks=(2, 3, 4, 5, 6, 8), level: int = 0, seed: int = 0,
-                  time_weight: float = 1.0) -> tuple[KMeansSegmentation, int]:
+def best_k_kmeans(
+    val_videos: list[EventVideo],
+    ks=(2, 3, 4, 5, 6, 8),
+    level: int = 0,
+    seed: int = 0,
+    time_weight: float = 1.0,
+) -> tuple[KMeansSegmentation, int]:
     """(fitted `kmeans_best` baseline, chosen K): K maximising mean TW-IoU on the given VALIDATION videos."""
     b = KMeansSegmentation(None, time_weight, ks)
     info = b.fit([], val_videos, level, seed)
@@ -151,7 +168,9 @@ class _BiGRU(nn.Module):
     def forward(self, x: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         h = self.proj(x)  # (B, T, proj)
         packed = nn.utils.rnn.pack_padded_sequence(h, lengths.cpu(), batch_first=True, enforce_sorted=False)
-        h = nn.utils.rnn.pad_packed_sequence(self.rnn(packed)[0], batch_first=True, total_length=x.shape[1])[0]
+        h = nn.utils.rnn.pad_packed_sequence(self.rnn(packed)[0], batch_first=True, total_length=x.shape[1])[
+            0
+        ]
         return self.head(h)  # (B, T, out)
 
 
@@ -166,11 +185,18 @@ class _GRUBaseline:
     out_dim = 1
     curves = None
 
-    def __init__(self, epochs: int = 30, hidden: int = 64, lr: float = 1e-3, device: str = "cpu",
-                 batch_size: int = 8):
+    def __init__(
+        self, epochs: int = 30, hidden: int = 64, lr: float = 1e-3, device: str = "cpu", batch_size: int = 8
+    ):
         if epochs < 1 or hidden < 1 or lr <= 0 or batch_size < 1:
             raise ValueError("epochs, hidden, batch_size must be >= 1 and lr > 0")
-        self.epochs, self.hidden, self.lr, self.device, self.batch_size = epochs, hidden, lr, device, batch_size
+        self.epochs, self.hidden, self.lr, self.device, self.batch_size = (
+            epochs,
+            hidden,
+            lr,
+            device,
+            batch_size,
+        )
         self.model: _BiGRU | None = None
 
     def _setup(self, train: list[EventVideo], level: int) -> dict: ...
@@ -229,13 +255,20 @@ class _GRUBaseline:
             self.model.eval()
             score = self._epoch_loss(val, level) if val else train_loss
             if self.curves is not None:
-                self.curves.log({"epoch": epoch + 1, "train_loss": train_loss, **({"val_loss": score} if val else {})})
+                self.curves.log(
+                    {"epoch": epoch + 1, "train_loss": train_loss, **({"val_loss": score} if val else {})}
+                )
             if score < best:
                 best, best_state, best_epoch = score, copy.deepcopy(self.model.state_dict()), epoch
         self.model.load_state_dict(best_state)
         self.model.eval()
-        return {**info, "best_epoch": best_epoch, "best_val_loss": best, "final_train_loss": train_loss,
-                "fit_seconds": time.perf_counter() - start}
+        return {
+            **info,
+            "best_epoch": best_epoch,
+            "best_val_loss": best,
+            "final_train_loss": train_loss,
+            "fit_seconds": time.perf_counter() - start,
+        }
 
     @torch.no_grad()
     def predict_ends(self, video: EventVideo) -> list[int]:
@@ -256,8 +289,16 @@ class GRUChangePoint(_GRUBaseline):
 
     name = "gru_change_point"
 
-    def __init__(self, epochs: int = 30, hidden: int = 64, lr: float = 1e-3, device: str = "cpu",
-                 batch_size: int = 8, nms: int = 3, smooth: float = 0.5):
+    def __init__(
+        self,
+        epochs: int = 30,
+        hidden: int = 64,
+        lr: float = 1e-3,
+        device: str = "cpu",
+        batch_size: int = 8,
+        nms: int = 3,
+        smooth: float = 0.5,
+    ):
         super().__init__(epochs, hidden, lr, device, batch_size)
         self.nms, self.smooth = nms, smooth
 
@@ -276,8 +317,9 @@ class GRUChangePoint(_GRUBaseline):
         return y
 
     def _loss(self, logits, y, mask):
-        bce = nn.functional.binary_cross_entropy_with_logits(logits[..., 0], y, pos_weight=self.pos_weight,
-                                                             reduction="none")  # (B, T)
+        bce = nn.functional.binary_cross_entropy_with_logits(
+            logits[..., 0], y, pos_weight=self.pos_weight, reduction="none"
+        )  # (B, T)
         return (bce * mask).sum() / mask.sum()
 
     def _decode(self, logits) -> list[int]:

@@ -26,22 +26,22 @@ from models.soft_dtw import dtw_path, soft_dtw, soft_dtw_divergence, squared_l2
 
 @dataclass
 class SherlockConfig:
-    frame_dim: int = 1280         # input frame embedding size
-    word_dim: int = 384           # input word embedding size
-    d_model: int = 128            # event / hidden size
+    frame_dim: int = 1280  # input frame embedding size
+    word_dim: int = 384  # input word embedding size
+    d_model: int = 128  # event / hidden size
     n_heads: int = 4
-    n_layers: int = 2             # transformer layers per encoder / decoder
-    n_low: int = 16               # low-level event slots
-    n_high: int = 4               # high-level event slots
-    n_mid: int = 0                # > 0: a three-level hierarchy (e.g. 16 / 8 / 4)
-    n_levels: int = 2             # 1: non-hierarchical (n_high events straight from the sequence)
-    frames_per_event: int = 12    # frames each decoded low-level event generates
+    n_layers: int = 2  # transformer layers per encoder / decoder
+    n_low: int = 16  # low-level event slots
+    n_high: int = 4  # high-level event slots
+    n_mid: int = 0  # > 0: a three-level hierarchy (e.g. 16 / 8 / 4)
+    n_levels: int = 2  # 1: non-hierarchical (n_high events straight from the sequence)
+    frames_per_event: int = 12  # frames each decoded low-level event generates
     backbone: str = "transformer"  # transformer | gru
-    with_comment: bool = True     # use the commentary modality
-    cross_decoding: bool = True   # decode each modality from the OTHER modality's events
+    with_comment: bool = True  # use the commentary modality
+    cross_decoding: bool = True  # decode each modality from the OTHER modality's events
     single_level_decoding: bool = False  # decode the sequence from high-level events directly
-    use_l2: bool = True           # the L_static alignment terms
-    use_low_align: bool = True    # the sdtw(Z^L, Z'^L) terms
+    use_l2: bool = True  # the L_static alignment terms
+    use_low_align: bool = True  # the sdtw(Z^L, Z'^L) terms
     beta: float = 1.0
     gamma: float = 1.0
     dropout: float = 0.1
@@ -60,12 +60,18 @@ class SequenceEncoder(nn.Module):
 
     def __init__(self, in_dim: int, cfg: SherlockConfig):
         super().__init__()
-        self.proj = nn.Sequential(nn.Linear(in_dim, cfg.d_model), nn.GELU(), nn.Linear(cfg.d_model, cfg.d_model))
+        self.proj = nn.Sequential(
+            nn.Linear(in_dim, cfg.d_model), nn.GELU(), nn.Linear(cfg.d_model, cfg.d_model)
+        )
         self.kind = cfg.backbone
         if cfg.backbone == "gru":
-            self.rnn = nn.GRU(cfg.d_model, cfg.d_model // 2, num_layers=cfg.n_layers, batch_first=True, bidirectional=True)
+            self.rnn = nn.GRU(
+                cfg.d_model, cfg.d_model // 2, num_layers=cfg.n_layers, batch_first=True, bidirectional=True
+            )
         else:
-            layer = nn.TransformerEncoderLayer(cfg.d_model, cfg.n_heads, 2 * cfg.d_model, cfg.dropout, batch_first=True)
+            layer = nn.TransformerEncoderLayer(
+                cfg.d_model, cfg.n_heads, 2 * cfg.d_model, cfg.dropout, batch_first=True
+            )
             self.net = nn.TransformerEncoder(layer, cfg.n_layers, enable_nested_tensor=False)
 
     def forward(self, x: torch.Tensor, pad: torch.Tensor) -> torch.Tensor:  # pad (B, T) True = padding
@@ -82,7 +88,9 @@ class EventPooler(nn.Module):
     def __init__(self, n_events: int, cfg: SherlockConfig):
         super().__init__()
         self.slots = nn.Parameter(torch.randn(n_events, cfg.d_model) * 0.02)
-        layer = nn.TransformerDecoderLayer(cfg.d_model, cfg.n_heads, 2 * cfg.d_model, cfg.dropout, batch_first=True)
+        layer = nn.TransformerDecoderLayer(
+            cfg.d_model, cfg.n_heads, 2 * cfg.d_model, cfg.dropout, batch_first=True
+        )
         self.net = nn.TransformerDecoder(layer, cfg.n_layers)
 
     def forward(self, memory: torch.Tensor, pad: torch.Tensor | None = None) -> torch.Tensor:
@@ -99,7 +107,9 @@ class SequenceDecoder(nn.Module):
         self.F = frames_per_event
         self.step = nn.Parameter(torch.randn(frames_per_event, cfg.d_model) * 0.02)
         self.rnn = nn.GRU(cfg.d_model, cfg.d_model, batch_first=True)
-        self.out = nn.Sequential(nn.Linear(cfg.d_model, cfg.d_model), nn.GELU(), nn.Linear(cfg.d_model, out_dim))
+        self.out = nn.Sequential(
+            nn.Linear(cfg.d_model, cfg.d_model), nn.GELU(), nn.Linear(cfg.d_model, out_dim)
+        )
 
     def forward(self, events: torch.Tensor) -> torch.Tensor:
         B, K, d = events.shape
@@ -154,7 +164,9 @@ class Sherlock(nn.Module):
             return soft_dtw_divergence(a, b, self.cfg.gamma, la, lb).mean()
         with torch.no_grad():
             aa = soft_dtw(a, a, self.cfg.gamma, la, la)
-        return (soft_dtw(a, b, self.cfg.gamma, la, lb) - 0.5 * (aa + soft_dtw(b, b, self.cfg.gamma, lb, lb))).mean()
+        return (
+            soft_dtw(a, b, self.cfg.gamma, la, lb) - 0.5 * (aa + soft_dtw(b, b, self.cfg.gamma, lb, lb))
+        ).mean()
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: frames (B, T, Df), frame_len (B,), words (B, L, Dw), word_len (B,)."""
@@ -189,8 +201,13 @@ class Sherlock(nn.Module):
         return loss, {k: float(v.detach()) for k, v in terms.items()}
 
     @torch.no_grad()
-    def segment(self, frames: torch.Tensor, length: int, words: torch.Tensor | None = None,
-                word_len: int | None = None) -> dict[str, list[int]]:
+    def segment(
+        self,
+        frames: torch.Tensor,
+        length: int,
+        words: torch.Tensor | None = None,
+        word_len: int | None = None,
+    ) -> dict[str, list[int]]:
         """Event boundaries of one video, as exclusive end frame indices per level ("high", "low").
 
         The frame sequence is decoded from the events (the text's, with commentary and cross-

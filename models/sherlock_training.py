@@ -50,7 +50,9 @@ class FrameSpace:
         return ((v.words - self.word_mean) / self.word_std).astype(np.float32)
 
 
-def make_batch(videos: list[EventVideo], space: FrameSpace, n_frames: int | None = None) -> dict[str, torch.Tensor]:
+def make_batch(
+    videos: list[EventVideo], space: FrameSpace, n_frames: int | None = None
+) -> dict[str, torch.Tensor]:
     fr = [space.frames(v, n_frames) for v in videos]
     wd = [space.words(v) for v in videos]
     T, L = max(len(f) for f in fr), max(len(w) for w in wd)
@@ -58,8 +60,12 @@ def make_batch(videos: list[EventVideo], space: FrameSpace, n_frames: int | None
     words = np.zeros((len(videos), L, wd[0].shape[1]), np.float32)
     for i, (f, w) in enumerate(zip(fr, wd, strict=True)):
         frames[i, : len(f)], words[i, : len(w)] = f, w
-    return {"frames": torch.from_numpy(frames), "frame_len": torch.tensor([len(f) for f in fr]),
-            "words": torch.from_numpy(words), "word_len": torch.tensor([len(w) for w in wd])}
+    return {
+        "frames": torch.from_numpy(frames),
+        "frame_len": torch.tensor([len(f) for f in fr]),
+        "words": torch.from_numpy(words),
+        "word_len": torch.tensor([len(w) for w in wd]),
+    }
 
 
 def load_sherlock(folder: str | Path) -> Sherlock:
@@ -76,23 +82,35 @@ class SherlockTraining:
 
     epochs: int
     batch_size: int
-    lr: float                      # Adam
-    seed: int                      # model initialisation and the per-epoch order
-    n_frames: int | None = None    # frames per video (None: all)
-    patience: int | None = None    # early stopping on the validation loss
+    lr: float  # Adam
+    seed: int  # model initialisation and the per-epoch order
+    n_frames: int | None = None  # frames per video (None: all)
+    patience: int | None = None  # early stopping on the validation loss
     desc: str = "sherlock"
     curves: CurveLog | None = None  # per-epoch train_loss / val_loss as DVC plot files
 
 
-def train_sherlock(cfg: SherlockConfig, train: list[EventVideo], val: list[EventVideo], space: FrameSpace,
-                   ckpt_dir: str | Path, run: SherlockTraining) -> tuple[Sherlock, dict]:
+def train_sherlock(
+    cfg: SherlockConfig,
+    train: list[EventVideo],
+    val: list[EventVideo],
+    space: FrameSpace,
+    ckpt_dir: str | Path,
+    run: SherlockTraining,
+) -> tuple[Sherlock, dict]:
     """Train (or resume, or extend) one model through `fit`; returns the best-by-validation model
     (`<ckpt_dir>/best`) and its history {"train_loss": [...], "val_loss": [...]}."""
     torch.manual_seed(run.seed)
     model = Sherlock(cfg)
     opt = torch.optim.Adam(model.parameters(), lr=run.lr)
-    run_key = {"config": asdict(cfg), "batch_size": run.batch_size, "lr": run.lr, "seed": run.seed,
-               "n_frames": run.n_frames, "train": [v.episode_index for v in train]}
+    run_key = {
+        "config": asdict(cfg),
+        "batch_size": run.batch_size,
+        "lr": run.lr,
+        "seed": run.seed,
+        "n_frames": run.n_frames,
+        "train": [v.episode_index for v in train],
+    }
     val_batch: dict = {}
 
     def train_epoch(epoch, net, opt, engine):
@@ -111,9 +129,22 @@ def train_sherlock(cfg: SherlockConfig, train: list[EventVideo], val: list[Event
         with torch.no_grad(), engine.autocast():
             return {"val_loss": float(model(val_batch)[0])}
 
-    result = fit(model, opt, TrainConfig(run.epochs, monitor="val_loss", patience=run.patience, ckpt_dir=ckpt_dir,
-                                         desc=run.desc, curves=run.curves), train_epoch, validate, run_key=run_key,
-                 meta={"kind": "sherlock", "config": asdict(cfg)})
+    result = fit(
+        model,
+        opt,
+        TrainConfig(
+            run.epochs,
+            monitor="val_loss",
+            patience=run.patience,
+            ckpt_dir=ckpt_dir,
+            desc=run.desc,
+            curves=run.curves,
+        ),
+        train_epoch,
+        validate,
+        run_key=run_key,
+        meta={"kind": "sherlock", "config": asdict(cfg)},
+    )
     if result.start_epoch:
         log.info("%s: resumed after epoch %d", run.desc, result.start_epoch)
     history = {k: [h[k] for h in result.history] for k in ("train_loss", "val_loss")}
@@ -126,5 +157,7 @@ def predict_ends(model: Sherlock, video: EventVideo, space: FrameSpace, n_frames
     L = int(b["frame_len"][0])
     seg = model.segment(b["frames"][0], L, b["words"][0], int(b["word_len"][0]))
     scale = video.length / L  # back to full-length frame indices when frames were subsampled
-    return {k: sorted({min(video.length, max(1, int(round(e * scale)))) for e in v} | {video.length})
-            for k, v in seg.items()}
+    return {
+        k: sorted({min(video.length, max(1, int(round(e * scale)))) for e in v} | {video.length})
+        for k, v in seg.items()
+    }

@@ -49,8 +49,10 @@ _PAD = 2  # zeroed weight slots before each pair's table
 @intrinsic
 def _f64_from_bits(typingctx, x):
     """The float64 whose IEEE-754 bits are the int64 x (an LLVM bitcast: free, vectorisable)."""
+
     def codegen(context, builder, signature, args):
         return builder.bitcast(args[0], ir.DoubleType())
+
     return types.float64(types.int64), codegen
 
 
@@ -71,8 +73,12 @@ def _exp_neg(a):
     r4 = r2 * r2
     r8 = r4 * r4
     s0 = (1.0 + r) + r2 * (0.5 + r * 0.16666666666666666)
-    s1 = (0.041666666666666664 + r * 0.008333333333333333) + r2 * (0.001388888888888889 + r * 0.0001984126984126984)
-    s2 = (2.48015873015873e-05 + r * 2.7557319223985893e-06) + r2 * (2.755731922398589e-07 + r * 2.505210838544172e-08)
+    s1 = (0.041666666666666664 + r * 0.008333333333333333) + r2 * (
+        0.001388888888888889 + r * 0.0001984126984126984
+    )
+    s2 = (2.48015873015873e-05 + r * 2.7557319223985893e-06) + r2 * (
+        2.755731922398589e-07 + r * 2.505210838544172e-08
+    )
     p = (s0 + r4 * s1) + r8 * (s2 + r4 * 2.08767569878681e-09)
     return p * _f64_from_bits((np.int64(kf) + 1023) << 52) if ok else 0.0
 
@@ -152,8 +158,9 @@ def _backward_cells(e_up, w_up, e_left, w_left, e_diag, w1_diag, w2_diag, cur, L
     """L cells of one anti-diagonal: E(i, j) = sum over the three successors of E(succ) times the
     weight succ gave (i, j) in the forward (the diagonal one is 1 - the other two)."""
     for k in range(L):
-        cur[k] = (e_up[k + 1] * w_up[k + 1] + e_left[k] * w_left[k]
-                  + e_diag[k] * (1.0 - w1_diag[k] - w2_diag[k]))
+        cur[k] = (
+            e_up[k + 1] * w_up[k + 1] + e_left[k] * w_left[k] + e_diag[k] * (1.0 - w1_diag[k] - w2_diag[k])
+        )
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
@@ -189,17 +196,26 @@ def _forward_cpu(D, nx, ny, gamma, band, W, LO, HI, OFF):
                 for k in range(L):  # gather the diagonal of D (strided) into a contiguous row
                     dd[k] = Db[a + k - 1, d - a - k - 1]
                 if store:
-                    _forward_cells(p2[a - 1:], p1[a - 1:], cur[a - 1:], dd, L, inv_g, gamma,
-                                   wb[0, o:], wb[1, o:], True)
+                    _forward_cells(
+                        p2[a - 1 :],
+                        p1[a - 1 :],
+                        cur[a - 1 :],
+                        dd,
+                        L,
+                        inv_g,
+                        gamma,
+                        wb[0, o:],
+                        wb[1, o:],
+                        True,
+                    )
                 else:
-                    _forward_cells(p2[a - 1:], p1[a - 1:], cur[a - 1:], dd, L, inv_g, gamma,
-                                   dd, dd, False)
+                    _forward_cells(p2[a - 1 :], p1[a - 1 :], cur[a - 1 :], dd, L, inv_g, gamma, dd, dd, False)
                 cur[a - 1] = _INF  # the rows next to the diagonal, read by the next two
                 cur[z + 1] = _INF
                 o += L
             p2, p1, cur = p1, cur, p2
         if store:
-            wb[:, o:o + n + 2 * _PAD] = 0.0  # reads of absent neighbours land in a zeroed tail
+            wb[:, o : o + n + 2 * _PAD] = 0.0  # reads of absent neighbours land in a zeroed tail
             off[n + m + 1] = o - n - 1
         out[b] = p1[n]
     return out
@@ -229,8 +245,17 @@ def _backward_cpu(W, vals, nx, ny, LO, HI, OFF, g, G):
                 L = z - a + 1
                 o1, o2 = off[d + 1], off[d + 2]
                 # successors of row i: (i+1, j) and (i, j+1) on d+1, (i+1, j+1) on d+2
-                _backward_cells(e1b[a:], w1[o1 + a:], e1b[a:], w2[o1 + a:], e2b[a + 1:],
-                                w1[o2 + a + 1:], w2[o2 + a + 1:], cur[a:], L)
+                _backward_cells(
+                    e1b[a:],
+                    w1[o1 + a :],
+                    e1b[a:],
+                    w2[o1 + a :],
+                    e2b[a + 1 :],
+                    w1[o2 + a + 1 :],
+                    w2[o2 + a + 1 :],
+                    cur[a:],
+                    L,
+                )
                 for k in range(L):  # scatter the diagonal into G (strided)
                     Gb[a + k - 1, d - a - k - 1] = cur[a + k] * gb
                 cur[a - 1] = 0.0
@@ -303,7 +328,9 @@ def _forward_torch(D, nx, ny, gamma, band):
 def _backward_torch(D, R, nx, ny, gamma, band):
     B, N, M = D.shape
     valid = torch.zeros((B, N + 2, M + 2), dtype=torch.bool, device=D.device)
-    valid[:, 1 : N + 1, 1 : M + 1] = band_mask(nx, ny, N, M, band) & torch.isfinite(R[:, 1 : N + 1, 1 : M + 1])
+    valid[:, 1 : N + 1, 1 : M + 1] = band_mask(nx, ny, N, M, band) & torch.isfinite(
+        R[:, 1 : N + 1, 1 : M + 1]
+    )
     bidx = torch.arange(B, device=D.device)
     Rb = torch.where(valid, R, torch.full_like(R, -math.inf))
     Rb[bidx, nx + 1, ny + 1] = R[bidx, nx, ny]
@@ -442,8 +469,14 @@ def _lengths(lengths, B: int, full: int, device) -> torch.Tensor:
     return lengths
 
 
-def soft_dtw_from_cost(D: torch.Tensor, gamma: float = 1.0, x_lengths=None, y_lengths=None,
-                       band: float = 0.0, backend: str = "auto") -> torch.Tensor:
+def soft_dtw_from_cost(
+    D: torch.Tensor,
+    gamma: float = 1.0,
+    x_lengths=None,
+    y_lengths=None,
+    band: float = 0.0,
+    backend: str = "auto",
+) -> torch.Tensor:
     """Soft-DTW values (B,) of cost matrices D (B, N, M); differentiable in D.
 
     Pairs shorter than the padding use only D[b, :x_lengths[b], :y_lengths[b]]; `band` > 0
@@ -474,8 +507,15 @@ def squared_l2(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     return d.clamp_min(0.0)
 
 
-def soft_dtw(x: torch.Tensor, y: torch.Tensor, gamma: float = 1.0, x_lengths=None, y_lengths=None,
-             band: float = 0.0, backend: str = "auto") -> torch.Tensor:
+def soft_dtw(
+    x: torch.Tensor,
+    y: torch.Tensor,
+    gamma: float = 1.0,
+    x_lengths=None,
+    y_lengths=None,
+    band: float = 0.0,
+    backend: str = "auto",
+) -> torch.Tensor:
     """Soft-DTW (B,) between sequences x (B, N, d) and y (B, M, d) under squared-L2 cost."""
     if x.dim() == 2:
         x, y = x.unsqueeze(0), y.unsqueeze(0)
@@ -483,7 +523,9 @@ def soft_dtw(x: torch.Tensor, y: torch.Tensor, gamma: float = 1.0, x_lengths=Non
     if not cpu or x.dtype not in (torch.float32, torch.float64) or y.dtype != x.dtype:
         return soft_dtw_from_cost(squared_l2(x, y), gamma, x_lengths, y_lengths, band, backend)
     if x.dim() != 3 or y.dim() != 3 or x.shape[0] != y.shape[0] or x.shape[2] != y.shape[2]:
-        raise ValueError(f"x (B, N, d) and y (B, M, d) must agree in B and d, got {tuple(x.shape)}, {tuple(y.shape)}")
+        raise ValueError(
+            f"x (B, N, d) and y (B, M, d) must agree in B and d, got {tuple(x.shape)}, {tuple(y.shape)}"
+        )
     if x.device.type != "cpu" or y.device.type != "cpu":
         raise ValueError("the numba backend needs CPU tensors")
     if gamma <= 0:
@@ -495,8 +537,9 @@ def soft_dtw(x: torch.Tensor, y: torch.Tensor, gamma: float = 1.0, x_lengths=Non
     return _cpu_value(_squared_l2_inplace(x, y)[0], nx, ny, gamma, band)
 
 
-def soft_dtw_divergence(x: torch.Tensor, y: torch.Tensor, gamma: float = 1.0, x_lengths=None, y_lengths=None,
-                        band: float = 0.0) -> torch.Tensor:
+def soft_dtw_divergence(
+    x: torch.Tensor, y: torch.Tensor, gamma: float = 1.0, x_lengths=None, y_lengths=None, band: float = 0.0
+) -> torch.Tensor:
     """sdtw(x, y) - (sdtw(x, x) + sdtw(y, y)) / 2, (B,): zero for x == y, differentiable."""
     xy = soft_dtw(x, y, gamma, x_lengths, y_lengths, band)
     xx = soft_dtw(x, x, gamma, x_lengths, x_lengths, band)

@@ -35,9 +35,9 @@ NOT_LOGGED = frozenset({"epoch", "seconds"})  # the step itself; wall-clock time
 class CurveLog:
     """Per-epoch metrics of one training run, appended to `<root>/plots/metrics/<run>/<name>.tsv`."""
 
-    root: str | Path         # the DVCLive-style folder of a stage (several runs may share it)
-    run: str = ""            # the run's metric prefix, "/"-separated ("": metrics at the top)
-    every: int = 1           # keep every `every`-th epoch (and the first); for loops of many one-step "epochs"
+    root: str | Path  # the DVCLive-style folder of a stage (several runs may share it)
+    run: str = ""  # the run's metric prefix, "/"-separated ("": metrics at the top)
+    every: int = 1  # keep every `every`-th epoch (and the first); for loops of many one-step "epochs"
 
     def path(self, name: str) -> Path:
         return Path(self.root) / "plots" / "metrics" / self.run / f"{name}.tsv"

@@ -43,6 +43,7 @@ from models.train_curves import CurveLog
 @dataclass(frozen=True)
 class Part:
     """This process's contiguous share [start, stop) of a global batch of `n` samples."""
+
     start: int
     stop: int
     n: int
@@ -88,7 +89,9 @@ def _accelerator():
 
     # find_unused_parameters: the ablations leave whole decoders out of the loss
     ddp = DistributedDataParallelKwargs(find_unused_parameters=True)
-    return Accelerator(mixed_precision=_mixed_precision(), kwargs_handlers=[ddp], cpu=not torch.cuda.is_available())
+    return Accelerator(
+        mixed_precision=_mixed_precision(), kwargs_handlers=[ddp], cpu=not torch.cuda.is_available()
+    )
 
 
 class TrainEngine:
@@ -142,8 +145,14 @@ class TrainEngine:
         """Autocast for forward passes outside the prepared model (evaluation, frozen encoders)."""
         return self.acc.autocast() if self.acc.mixed_precision != "no" else nullcontext()
 
-    def step(self, loss: torch.Tensor, optimizer: torch.optim.Optimizer, part: Part | None = None,
-             params=None, clip: float | None = None) -> float:
+    def step(
+        self,
+        loss: torch.Tensor,
+        optimizer: torch.optim.Optimizer,
+        part: Part | None = None,
+        params=None,
+        clip: float | None = None,
+    ) -> float:
         """Backward (weighted by the part's share), gradient all-reduce, optional clipping, step,
         zero_grad; returns the global batch's mean loss."""
         w = 1.0 if part is None or self.world == 1 else part.weight
@@ -186,27 +195,32 @@ class TrainEngine:
 
 # ---- the one epoch loop ------------------------------------------------------------------------
 
+
 @dataclass
 class TrainConfig:
     """How `fit` runs a model's epochs (the model, optimiser and batching stay with the caller)."""
 
-    epochs: int                          # epochs in total; a resumed run continues up to this number
-    monitor: str | None = None           # the validation metric kept lowest ("val_loss"); None: no validation
-    patience: int | None = None          # early stopping: stop after this many epochs without a lower `monitor`
-    ckpt_dir: str | Path | None = None   # <ckpt_dir>/last (resume) and <ckpt_dir>/best; None: best kept in memory
-    keep_best: bool = True               # in memory: load the best epoch's weights back at the end
-    desc: str = "train"                  # progress-bar label
-    progress: bool = True                # one bar over the epochs (off for loops with many cheap "epochs")
-    curves: CurveLog | None = None       # per-epoch metrics as DVC plot files (models.train_curves); None: none
+    epochs: int  # epochs in total; a resumed run continues up to this number
+    monitor: str | None = None  # the validation metric kept lowest ("val_loss"); None: no validation
+    patience: int | None = None  # early stopping: stop after this many epochs without a lower `monitor`
+    ckpt_dir: str | Path | None = (
+        None  # <ckpt_dir>/last (resume) and <ckpt_dir>/best; None: best kept in memory
+    )
+    keep_best: bool = True  # in memory: load the best epoch's weights back at the end
+    desc: str = "train"  # progress-bar label
+    progress: bool = True  # one bar over the epochs (off for loops with many cheap "epochs")
+    curves: CurveLog | None = None  # per-epoch metrics as DVC plot files (models.train_curves); None: none
 
 
 @dataclass
 class FitResult:
-    history: list[dict[str, float]]      # one row per epoch: {"epoch": k (1-based), **train, **validation, "seconds"}
+    history: list[
+        dict[str, float]
+    ]  # one row per epoch: {"epoch": k (1-based), **train, **validation, "seconds"}
     #                                      ("seconds" only for epochs run by this call: checkpoints do not keep it)
-    best: float                          # the lowest `monitor` value (inf without validation)
-    best_epoch: int | None               # its epoch (1-based)
-    start_epoch: int                     # epochs already done when this call began (0 = a fresh run)
+    best: float  # the lowest `monitor` value (inf without validation)
+    best_epoch: int | None  # its epoch (1-based)
+    start_epoch: int  # epochs already done when this call began (0 = a fresh run)
     stopped_early: bool
 
 
@@ -216,12 +230,17 @@ def _jsonable(obj: Any) -> Any:
     return json.loads(json.dumps(obj, sort_keys=True, default=str))
 
 
-def fit(model: torch.nn.Module, optimizer: torch.optim.Optimizer, cfg: TrainConfig,
-        train_epoch: Callable[[int, torch.nn.Module, torch.optim.Optimizer, TrainEngine], dict[str, float]],
-        validate: Callable[[torch.nn.Module, TrainEngine], dict[str, float]] | None = None,
-        run_key: dict | None = None, meta: dict | None = None,
-        on_epoch: Callable[[int, torch.nn.Module], None] | None = None,
-        engine: TrainEngine | None = None) -> FitResult:
+def fit(
+    model: torch.nn.Module,
+    optimizer: torch.optim.Optimizer,
+    cfg: TrainConfig,
+    train_epoch: Callable[[int, torch.nn.Module, torch.optim.Optimizer, TrainEngine], dict[str, float]],
+    validate: Callable[[torch.nn.Module, TrainEngine], dict[str, float]] | None = None,
+    run_key: dict | None = None,
+    meta: dict | None = None,
+    on_epoch: Callable[[int, torch.nn.Module], None] | None = None,
+    engine: TrainEngine | None = None,
+) -> FitResult:
     """Run `cfg.epochs` epochs of `train_epoch(epoch, net, opt, engine) -> train metrics` (epoch is
     0-based; it draws its own seeded order from (seed, epoch), so a resumed run sees the same batches),
     then `validate(model, engine) -> metrics` and `on_epoch(epoch (1-based), model on the CPU)`.
@@ -259,8 +278,9 @@ def fit(model: torch.nn.Module, optimizer: torch.optim.Optimizer, cfg: TrainConf
     best_state = None
 
     def stale() -> bool:
-        return (cfg.patience is not None and best_epoch is not None
-                and len(history) - best_epoch >= cfg.patience)
+        return (
+            cfg.patience is not None and best_epoch is not None and len(history) - best_epoch >= cfg.patience
+        )
 
     stopped = stale()
     if cfg.curves is not None and engine.is_main:
@@ -288,13 +308,23 @@ def fit(model: torch.nn.Module, optimizer: torch.optim.Optimizer, cfg: TrainConf
         if ckpt_dir is not None:
             # the checkpoint keeps what the seed determines (the same bytes on a rerun): no run times
             kept = [{k: v for k, v in h.items() if k != "seconds"} for h in history]
-            m = {**(meta or {}), "run_key": key, "epoch": epoch + 1, "history": kept,
-                 "best_epoch": best_epoch, **({f"best_{cfg.monitor}": best} if cfg.monitor else {})}
+            m = {
+                **(meta or {}),
+                "run_key": key,
+                "epoch": epoch + 1,
+                "history": kept,
+                "best_epoch": best_epoch,
+                **({f"best_{cfg.monitor}": best} if cfg.monitor else {}),
+            }
             if engine.is_main:
                 if improved:
                     save_checkpoint(ckpt_dir / "best", model.state_dict(), m)
-                save_checkpoint(ckpt_dir / "last", model.state_dict(), m,
-                                optimizer={"optimizer": optimizer.state_dict(), "torch_rng": torch.get_rng_state()})
+                save_checkpoint(
+                    ckpt_dir / "last",
+                    model.state_dict(),
+                    m,
+                    optimizer={"optimizer": optimizer.state_dict(), "torch_rng": torch.get_rng_state()},
+                )
             engine.wait()
         elif improved and cfg.keep_best:
             best_state = copy.deepcopy(model.state_dict())

@@ -34,14 +34,14 @@ from models.soft_dtw import soft_dtw, soft_dtw_divergence
 
 @dataclass
 class BackboneConfig:
-    frame_dim: int = 64           # input frame embedding size (after PCA + standardisation)
-    word_dim: int = 384           # input word embedding size (MiniLM tokens)
-    d_model: int = 64             # event / hidden size (paper: 768)
+    frame_dim: int = 64  # input frame embedding size (after PCA + standardisation)
+    word_dim: int = 384  # input word embedding size (MiniLM tokens)
+    d_model: int = 64  # event / hidden size (paper: 768)
     n_heads: int = 4
-    n_layers: int = 1             # transformer layers per encoder / event pooler
-    n_events: int = 8             # K events per sequence (paper: 17)
-    frames_per_event: int = 12    # F steps each event decodes (K * F decoded steps)
-    gamma: float = 1.0            # soft-DTW smoothing
+    n_layers: int = 1  # transformer layers per encoder / event pooler
+    n_events: int = 8  # K events per sequence (paper: 17)
+    frames_per_event: int = 12  # F steps each event decodes (K * F decoded steps)
+    gamma: float = 1.0  # soft-DTW smoothing
     dropout: float = 0.0
 
 
@@ -49,15 +49,23 @@ class BackboneConfig:
 class AdapterConfig:
     state_dim: int = 39
     action_dim: int = 4
-    hidden: int = 128             # adapter MLP / GRU width
-    gamma: float = 0.1            # soft-DTW smoothing of L_distil
-    band: float = 0.0             # Sakoe-Chiba half-width in steps (models/soft_dtw.py); 0 = none
+    hidden: int = 128  # adapter MLP / GRU width
+    gamma: float = 0.1  # soft-DTW smoothing of L_distil
+    band: float = 0.0  # Sakoe-Chiba half-width in steps (models/soft_dtw.py); 0 = none
 
 
 def _blocks_cfg(cfg: BackboneConfig) -> SherlockConfig:
-    return SherlockConfig(frame_dim=cfg.frame_dim, word_dim=cfg.word_dim, d_model=cfg.d_model, n_heads=cfg.n_heads,
-                          n_layers=cfg.n_layers, n_low=cfg.n_events, n_high=cfg.n_events,
-                          frames_per_event=cfg.frames_per_event, dropout=cfg.dropout)
+    return SherlockConfig(
+        frame_dim=cfg.frame_dim,
+        word_dim=cfg.word_dim,
+        d_model=cfg.d_model,
+        n_heads=cfg.n_heads,
+        n_layers=cfg.n_layers,
+        n_low=cfg.n_events,
+        n_high=cfg.n_events,
+        frames_per_event=cfg.frames_per_event,
+        dropout=cfg.dropout,
+    )
 
 
 def resample(x: torch.Tensor, length: int) -> torch.Tensor:
@@ -67,7 +75,9 @@ def resample(x: torch.Tensor, length: int) -> torch.Tensor:
     return F.interpolate(x.transpose(1, 2), size=length, mode="linear", align_corners=True).transpose(1, 2)
 
 
-def sdtw_div(a: torch.Tensor, b: torch.Tensor, gamma: float, la=None, lb=None, band: float = 0.0) -> torch.Tensor:
+def sdtw_div(
+    a: torch.Tensor, b: torch.Tensor, gamma: float, la=None, lb=None, band: float = 0.0
+) -> torch.Tensor:
     """Soft-DTW divergence (mean over the batch) on costs scaled by 1/dim. The self-term of a
     constant input (the data) carries no gradient and is computed without autograd."""
     s = 1.0 / math.sqrt(a.shape[-1])
@@ -116,9 +126,11 @@ class Backbone(nn.Module):
         V, lv, W, lw = batch["frames"], batch["frame_len"], batch["words"], batch["word_len"]
         zv, zw = self.encode_video(V, lv), self.encode_text(W, lw)
         g = self.cfg.gamma
-        terms = {"sdtw_V": sdtw_div(V, self.decode_video(zw), g, lv, None),
-                 "sdtw_Z": sdtw_div(zv, zw, g),
-                 "sdtw_W": sdtw_div(W, self.decode_text(zv), g, lw, None)}
+        terms = {
+            "sdtw_V": sdtw_div(V, self.decode_video(zw), g, lv, None),
+            "sdtw_Z": sdtw_div(zv, zw, g),
+            "sdtw_W": sdtw_div(W, self.decode_text(zv), g, lw, None),
+        }
         loss = sum(terms.values())
         return loss, {k: float(v.detach()) for k, v in terms.items()}
 
@@ -194,7 +206,9 @@ class CyclicHomomorphism(nn.Module):
         """batch: states (B, T, ds), actions (B, T-1, da), normalised -> L_distil."""
         S, A = batch["states"], batch["actions"]
         c = self.cfg
-        terms = {"sdtw_S": sdtw_div(S, self.predict_states(S[:, 0], A), c.gamma, band=c.band),
-                 "sdtw_A": sdtw_div(A, self.predict_actions(S), c.gamma, band=c.band)}
+        terms = {
+            "sdtw_S": sdtw_div(S, self.predict_states(S[:, 0], A), c.gamma, band=c.band),
+            "sdtw_A": sdtw_div(A, self.predict_actions(S), c.gamma, band=c.band),
+        }
         loss = sum(terms.values())
         return loss, {k: float(v.detach()) for k, v in terms.items()}

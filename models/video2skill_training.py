@@ -27,8 +27,18 @@ log = logging.getLogger(__name__)
 FORMAT = "efm.video2skill/1"
 
 
-def pretrain_backbone(cfg: BackboneConfig, train, val, space: FrameSpace, epochs: int, batch_size: int,
-                      lr: float, seed: int, desc: str = "backbone", curves=None) -> tuple[Backbone, dict]:
+def pretrain_backbone(
+    cfg: BackboneConfig,
+    train,
+    val,
+    space: FrameSpace,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    seed: int,
+    desc: str = "backbone",
+    curves=None,
+) -> tuple[Backbone, dict]:
     """L_pretrain on human videos (EventVideos); returns the best-by-validation-loss backbone, frozen.
     `curves` (a models.train_curves.CurveLog): per-epoch train_loss / val_loss as DVC plot files."""
     torch.manual_seed(seed)
@@ -53,15 +63,29 @@ def pretrain_backbone(cfg: BackboneConfig, train, val, space: FrameSpace, epochs
         log.info("%s: val %.4f %s", desc, float(val_loss), terms)
         return {"val_loss": float(val_loss)}
 
-    result = fit(model, torch.optim.Adam(model.parameters(), lr=lr),
-                 TrainConfig(epochs, monitor="val_loss", desc=desc, curves=curves), train_epoch, validate)  # best kept in memory
+    result = fit(
+        model,
+        torch.optim.Adam(model.parameters(), lr=lr),
+        TrainConfig(epochs, monitor="val_loss", desc=desc, curves=curves),
+        train_epoch,
+        validate,
+    )  # best kept in memory
     history = {k: [h[k] for h in result.history] for k in ("train_loss", "val_loss")}
     return model.cpu().freeze(), history
 
 
-def train_adapters(model: CyclicHomomorphism, states: np.ndarray, actions: np.ndarray, epochs: int, seed: int,
-                   batch_size: int = 32, lr: float = 1e-3, on_epoch=None, desc: str = "adapters",
-                   curves=None) -> list[float]:
+def train_adapters(
+    model: CyclicHomomorphism,
+    states: np.ndarray,
+    actions: np.ndarray,
+    epochs: int,
+    seed: int,
+    batch_size: int = 32,
+    lr: float = 1e-3,
+    on_epoch=None,
+    desc: str = "adapters",
+    curves=None,
+) -> list[float]:
     """L_distil on normalised windows states (N, T, ds), actions (N, T-1, da), the backbone frozen.
     `on_epoch(epoch, model)` runs after each epoch (1-based); `curves` (a CurveLog) gets the
     per-epoch train_loss. Returns the training loss per epoch."""
@@ -78,8 +102,13 @@ def train_adapters(model: CyclicHomomorphism, states: np.ndarray, actions: np.nd
             losses.append(engine.step(loss, opt, part, list(model.adapter_parameters()), clip=1.0))
         return {"train_loss": float(np.mean(losses))}
 
-    result = fit(model, torch.optim.Adam(model.adapter_parameters(), lr=lr), TrainConfig(epochs, desc=desc, curves=curves),
-                 train_epoch, on_epoch=on_epoch if on_epoch is not None else lambda *_: None)
+    result = fit(
+        model,
+        torch.optim.Adam(model.adapter_parameters(), lr=lr),
+        TrainConfig(epochs, desc=desc, curves=curves),
+        train_epoch,
+        on_epoch=on_epoch if on_epoch is not None else lambda *_: None,
+    )
     model.cpu()
     return [h["train_loss"] for h in result.history]
 
@@ -90,8 +119,10 @@ def _write(tensors: dict[str, torch.Tensor], path: Path, meta: dict) -> None:
 
 def save_backbone(model: Backbone, space: FrameSpace, path: str | Path, extra: dict | None = None) -> None:
     """Weights + the frame space (PCA, standardisation) in one safetensors file; config in JSON."""
-    fs = {f"frame_space.{k}": torch.from_numpy(np.asarray(getattr(space, k), np.float32))
-          for k in ("mean", "components", "std", "word_mean", "word_std")}
+    fs = {
+        f"frame_space.{k}": torch.from_numpy(np.asarray(getattr(space, k), np.float32))
+        for k in ("mean", "components", "std", "word_mean", "word_std")
+    }
     _write({**model.state_dict(), **fs}, Path(path), {"backbone": asdict(model.cfg), **(extra or {})})
 
 
@@ -112,8 +143,11 @@ def load_backbone(path: str | Path) -> tuple[Backbone, FrameSpace, dict]:
 def save_cyclic(model: CyclicHomomorphism, path: str | Path, extra: dict | None = None) -> None:
     """The whole model (frozen backbone + adapters) with both configs; `extra` (JSON-able) adds
     e.g. the state/action normalisation and the window length."""
-    _write(model.state_dict(), Path(path),
-           {"backbone": asdict(model.backbone.cfg), "adapters": asdict(model.cfg), **(extra or {})})
+    _write(
+        model.state_dict(),
+        Path(path),
+        {"backbone": asdict(model.backbone.cfg), "adapters": asdict(model.cfg), **(extra or {})},
+    )
 
 
 def load_cyclic(path: str | Path) -> tuple[CyclicHomomorphism, dict]:
@@ -123,6 +157,8 @@ def load_cyclic(path: str | Path) -> tuple[CyclicHomomorphism, dict]:
     meta = json.loads(path.with_suffix(".json").read_text())
     if meta.get("format") != FORMAT:
         raise ValueError(f"{path}: not a {FORMAT} checkpoint (format {meta.get('format')!r})")
-    model = CyclicHomomorphism(Backbone(BackboneConfig(**meta["backbone"])), AdapterConfig(**meta["adapters"]))
+    model = CyclicHomomorphism(
+        Backbone(BackboneConfig(**meta["backbone"])), AdapterConfig(**meta["adapters"])
+    )
     model.load_state_dict(load_file(str(path)))
     return model.eval(), meta

@@ -296,3 +296,49 @@ def test_checkpoint_rejects_a_folder_without_weights(tmp_path):
     (tmp_path / "x" / "meta.json").write_text(json.dumps({"kind": "bc"}))
     with pytest.raises(FileNotFoundError, match="weights.safetensors"):
         load_checkpoint(tmp_path / "x")
+
+
+def _moving_squares(n=4, length=24, size=16, seed=0):
+    """Episodes of one static textured scene (as a fixed robot workspace) in which a bright 4x4 square
+    starts at a random place and moves 1 px per frame."""
+    rng = np.random.default_rng(seed)
+    bg = rng.integers(0, 60, (size, size, 3), dtype=np.uint8)
+    eps = []
+    for _ in range(n):
+        x0, y0, dx = int(rng.integers(0, size - 4)), int(rng.integers(0, size - 4)), 1
+        frames = np.repeat(bg[None], length, 0)
+        for t in range(length):
+            x = (x0 + dx * t) % (size - 4)
+            frames[t, y0 : y0 + 4, x : x + 4] = 250
+        eps.append(frames)
+    return eps
+
+
+def test_residual_target_starts_as_copy_last_frame_and_learns_to_beat_it(tmp_path):
+    from models.robogpt_training import horizon_mse, validation_picks
+
+    eps, texts = _moving_squares(n=5), [np.ones(8, np.float32)] * 5
+    cfg = RoboGPTConfig(**{**TINY, "emb_dim": 64, "d_model": 32}, n_future=3, target="residual")
+    train, val = WindowSampler(eps[:4], texts[:4], 2, 3), WindowSampler(eps[4:], texts[4:], 2, 3)
+    torch.manual_seed(0)
+    picks = validation_picks(val, 0, 16)
+    at_init = horizon_mse(RoboGPT(cfg), val, picks, 8)
+    assert at_init["model"].shape == (3,) and (at_init["copy_last_frame"] > 0).all()
+    np.testing.assert_allclose(at_init["model"], at_init["copy_last_frame"], rtol=1e-6)  # exactly a copy
+    assert at_init["copy_last_frame"][2] > at_init["copy_last_frame"][0]  # further ahead, more change
+    args = dict(
+        steps_per_epoch=40,
+        batch_size=16,
+        lr=2e-3,
+        weight_decay=0.0,
+        max_decoded_frames=None,
+        val_windows=16,
+        seed=0,
+        desc="t",
+    )
+    train_robogpt(cfg, train, val, tmp_path / "r", RoboGPTTraining(epochs=6, **args))
+    model, _ = load_robogpt(tmp_path / "r" / "best")
+    after = horizon_mse(model, val, picks, 8)
+    assert (after["model"] < after["copy_last_frame"]).all(), after
+    with pytest.raises(ValueError, match="target"):
+        RoboGPT(RoboGPTConfig(**TINY, target="delta"))

@@ -595,6 +595,35 @@ def probe_block(folder: Path, md: list[str]) -> Html:
     )
 
 
+def horizon_table(block: dict, variants: list[str]) -> Html:
+    """Validation pixel MSE per prediction horizon, model against copy-last-frame (selected horizons)."""
+    rows = []
+    for v in variants:
+        per_h = dig(block, v, "val_mse_by_horizon")
+        if not isinstance(per_h, dict) or not per_h:
+            continue
+        hs = sorted(per_h, key=lambda h: int(h) if str(h).isdigit() else 0)
+        shown = [h for i, h in enumerate(hs) if i in {0, len(hs) - 1} or int(h) % 6 == 0]
+        rows += [
+            [
+                v,
+                h,
+                fmt(dig(per_h, h, "model"), 6),
+                fmt(dig(per_h, h, "copy_last_frame"), 6),
+                fmt(dig(per_h, h, "ratio"), 3),
+            ]
+            for h in shown
+        ]
+    if not rows:
+        return Html("")
+    return Html(
+        table(["variant", "horizon (frames ahead)", "model MSE", "copy-last-frame MSE", "ratio"], rows)
+        + note(
+            "validation windows of the best checkpoint; ratio < 1: the model beats copying the last input frame"
+        )
+    )
+
+
 def robogpt_block(folder: Path, md: list[str]) -> Html:
     metrics, why = load_json(folder / "metrics.json")
     block = dig(metrics, "robogpt")
@@ -605,7 +634,16 @@ def robogpt_block(folder: Path, md: list[str]) -> Html:
     out = []
     if isinstance(block, dict):
         variants = [k for k, v in block.items() if isinstance(v, dict)]
-        cols = ["best_val_mse", "best_epoch", "final_train_mse", "epochs", "n_future"]
+        cols = [
+            "best_val_mse",
+            "copy_last_frame_val_mse",
+            "worst_horizon_ratio",
+            "gate_below_copy_last_frame_every_horizon",
+            "best_epoch",
+            "final_train_mse",
+            "epochs",
+            "n_future",
+        ]
         rows = [
             [
                 v,
@@ -617,6 +655,7 @@ def robogpt_block(folder: Path, md: list[str]) -> Html:
             for v in variants
         ]
         out.append(table(["variant", *cols], rows))
+        out.append(horizon_table(block, variants))
         if "dataset" in block:
             out.append(
                 note(
@@ -627,8 +666,12 @@ def robogpt_block(folder: Path, md: list[str]) -> Html:
         out.append(seconds_note(folder))
         md += [
             "",
-            "RoboGPT best validation MSE: "
-            + ", ".join(f"{v} {fmt(dig(block, v, 'best_val_mse'), 5)}" for v in variants),
+            "RoboGPT best validation MSE (copy-last-frame on the same windows): "
+            + ", ".join(
+                f"{v} {fmt(dig(block, v, 'best_val_mse'), 5)} ({fmt(dig(block, v, 'copy_last_frame_val_mse'), 5)}); "
+                f"below copy at every horizon: {dig(block, v, 'gate_below_copy_last_frame_every_horizon')}"
+                for v in variants
+            ),
         ]
     if curves:
         out.append(

@@ -3,7 +3,8 @@
 Needs: a video dataset (conf/robogpt.yaml `dataset`; the default is the action-free
 datasets/metaworld_videos, whose tasks are disjoint from the behaviour-cloning tasks) and the
 packaged MiniLM text encoder. Writes checkpoints/robogpt/<variant>/{best,last}/ and
-reports/robogpt/: metrics.json, curve_<variant>.csv (epoch, train_mse, val_mse),
+reports/robogpt/: metrics.json (per variant: best validation MSE, and per horizon next to copying the
+last input frame on the same windows, with the gate "below copy-last-frame at every horizon"), curve_<variant>.csv (epoch, train_mse, val_mse),
 curves/ (DVC plots: plots/metrics/<variant>/{train_mse,val_mse}.tsv; curves/metrics.json the last
 epochs), samples_<variant>.png (input, predicted and true frames of validation windows).
     efm stage robogpt
@@ -24,7 +25,14 @@ import torch
 
 from models.encoders import TextEncoder, TextEncoderConfig
 from models.robogpt import RoboGPTConfig
-from models.robogpt_training import RoboGPTTraining, WindowSampler, load_robogpt, train_robogpt
+from models.robogpt_training import (
+    RoboGPTTraining,
+    WindowSampler,
+    horizon_mse,
+    load_robogpt,
+    train_robogpt,
+    validation_picks,
+)
 from models.train_curves import CurveLog, write_summary
 from models.train_engine import is_main_process, launched
 from pipelines.config import ConfigError, Outputs, as_outputs, load_stage_config, stage_output
@@ -127,7 +135,10 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             "best_epoch": best_epoch,
             "final_train_mse": round(hist[-1]["train_mse"], 6),
             "epochs": len(hist),
+            "stopped_early": len(hist) < cfg["epochs"],
             "n_future": mcfg.n_future,
+            "target": mcfg.target,
+            **copy_gate(ckpt_root / name / "best", samplers[name], cfg),
         }
         train_seconds[name] = round(sum(h.get("seconds", 0.0) for h in hist), 1)
         if main:
@@ -143,6 +154,27 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     return {**metrics, "timings": timings}
 
 
+def copy_gate(ckpt: Path, val: WindowSampler, cfg: dict[str, Any]) -> dict[str, Any]:
+    """The best checkpoint's validation pixel MSE per horizon next to copying the last input frame on
+    the same windows, and the gate: below copy-last-frame at every horizon."""
+    model, _ = load_robogpt(ckpt)
+    per_h = horizon_mse(model, val, validation_picks(val, cfg["seed"], cfg["val_windows"]), cfg["batch_size"])
+    ratio = per_h["model"] / np.maximum(per_h["copy_last_frame"], 1e-12)
+    return {
+        "copy_last_frame_val_mse": round(float(per_h["copy_last_frame"].mean()), 6),
+        "val_mse_by_horizon": {
+            str(h + 1): {
+                "model": round(float(m), 6),
+                "copy_last_frame": round(float(c), 6),
+                "ratio": round(float(r), 4),
+            }
+            for h, (m, c, r) in enumerate(zip(per_h["model"], per_h["copy_last_frame"], ratio, strict=True))
+        },
+        "gate_below_copy_last_frame_every_horizon": bool((ratio < 1.0).all()),
+        "worst_horizon_ratio": round(float(ratio.max()), 4),
+    }
+
+
 def _train_variant(job: tuple) -> tuple[str, dict]:
     name, mcfg, train, val, ckpt, cfg, curves_root = job
     torch.set_num_threads(cfg["threads"] or torch.get_num_threads())
@@ -155,6 +187,7 @@ def _train_variant(job: tuple) -> tuple[str, dict]:
         cfg["max_decoded_frames"],
         cfg["val_windows"],
         cfg["seed"],
+        patience=cfg.get("patience"),
         desc=name,
         curves=CurveLog(curves_root, name),
     )
@@ -184,7 +217,7 @@ def sample_figure(ckpt: Path, val: WindowSampler, path: Path, seed: int, n: int 
     rng = np.random.default_rng(seed + 7)
     b = val.batch(rng, n)
     with torch.no_grad():
-        pred = model.decoder(model.predict(b["past"], b["text"]).flatten(0, 1)).view_as(b["future"])
+        pred = model.frames(model.predict(b["past"], b["text"]), b["past"][:, -1])  # (B, H, 3, S, S)
     shown = np.unique(np.linspace(0, b["future"].shape[1] - 1, min(6, b["future"].shape[1])).astype(int))
     cols = b["past"].shape[1] + 2 * len(shown)
     fig, axes = plt.subplots(n, cols, figsize=(1.3 * cols, 1.4 * n), squeeze=False)
