@@ -532,7 +532,7 @@ def test_every_code_is_documented_and_tested():
         for n in ("findings.py", "integrity.py", "sidecar_checks.py", "provenance_checks.py")
     )
     assert set(re.findall(r'"(EFM-[A-Z]{2}\d{3})"', src)) == set(table)
-    assert set(re.findall(r'warn\(out, "(EFM-[A-Z]{2}\d{3})"', src)) == {
+    assert set(re.findall(r'warn\(\s*out,\s*"(EFM-[A-Z]{2}\d{3})"', src)) == {
         c for c, s in table.items() if s == "warning"
     }
     tested = set(
