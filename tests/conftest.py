@@ -12,6 +12,17 @@ import numpy as np
 import pytest
 
 
+@pytest.fixture(autouse=True)
+def _normal_scheduling():
+    """SVT-AV1 (LeRobot's default video encoder, used by the plain-LeRobot fixtures) run as root
+    switches the calling thread to real-time SCHED_FIFO. Every process started after that inherits
+    it, and real-time busy children (test_byte_stable.cpu_load) then starve everything else: the CI
+    run that hung for 90 minutes. Put the test process back to normal scheduling after each test."""
+    yield
+    if hasattr(os, "sched_getscheduler") and os.sched_getscheduler(0) != os.SCHED_OTHER:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
 @pytest.fixture(scope="session")
 def smoke_cfg():
     from pipelines.config import load_stage_config

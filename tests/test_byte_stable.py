@@ -32,10 +32,14 @@ def assert_same_tree(a: Path, b: Path) -> None:
     assert not differ, f"files whose bytes differ between the two runs: {differ}"
 
 
+# Children start with normal (not real-time) scheduling whatever their parent has: see conftest.py.
+NORMAL_SCHEDULING = "import os; os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))"
+
+
 @contextmanager
 def cpu_load(n: int = 2):
     """`n` busy processes competing for the cores while the block runs (the CI machine under load)."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    procs = [subprocess.Popen([sys.executable, "-c", NORMAL_SCHEDULING + "\nwhile True: pass"]) for _ in range(n)]
     try:
         yield
     finally:
@@ -50,8 +54,8 @@ def run_fresh(function: str, cfg: dict, output: Path, timeout: float = 900) -> d
     errors or is still running after `timeout` s (its process group, pool workers included, is
     killed), so a wedged worker pool costs minutes, never the whole CI run."""
     module, name = function.rsplit(".", 1)
-    code = (
-        "import json, sys; from importlib import import_module; "
+    code = NORMAL_SCHEDULING + (
+        "\nimport json, sys; from importlib import import_module; "
         f"r = getattr(import_module({module!r}), {name!r})(json.loads(sys.argv[1]), sys.argv[2]); "
         "print('RESULT ' + json.dumps(r, default=str))"
     )
@@ -103,3 +107,16 @@ def test_d4rl_ingestion_same_bytes_twice(smoke_demos, tmp_path):
     with cpu_load():
         ingest_d4rl(h5, tmp_path / "b", fps=30)
     assert_same_tree(tmp_path / "a", tmp_path / "b")
+
+
+def test_children_start_with_normal_scheduling(write_plain_lerobot, tmp_path):
+    """LeRobot's default AV1 encoder, run as root, leaves the writing thread real-time (SCHED_FIFO);
+    the processes these tests start must not inherit that (they would starve the machine)."""
+    write_plain_lerobot(tmp_path / "plain")
+    child = subprocess.run(
+        [sys.executable, "-c", NORMAL_SCHEDULING + "\nprint(os.sched_getscheduler(0))"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert child.stdout.strip() == str(os.SCHED_OTHER), child.stderr
