@@ -535,8 +535,11 @@ stages:
       - pipelines/data/robot_windows.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/metaworld_env.py
+      - pipelines/evaluation/perturbed_windows.py
       - pipelines/evaluation/video2skill_eval.py
+      - pipelines/evaluation/video2skill_probe.py
       - pipelines/evaluation/video2skill_zero_shot.py
+      - pipelines/job_pool.py
       - pipelines/stages/video2skill.py
       - conf/metaworld_tasks.yaml
       - ${paths.datasets}/metaworld_demos

@@ -9,20 +9,27 @@ robot:
   state_key: observation.state
   action_key: action
   window: 32                  # T states (and T-1 actions) per window; "full" horizon = T-1 steps
-  stride: 4                   # frames between window starts (overlapping windows)
+  stride: 8                   # frames between window starts (overlapping windows; 8 for the 25-min budget)
   test_fraction: 0.1          # share of EPISODES held out (seeded per training seed); 90/10 as the paper
+  val_fraction: 0.15          # share of the remaining episodes held out for every choice (the epoch kept)
 backbone:                     # models/video2skill.py BackboneConfig
   d_model: 64                 # event size (paper: 768; 2 CPU cores here)
   n_heads: 4
   n_layers: 1
   n_events: 8                 # K events per sequence (paper: 17)
-  frames_per_event: 6         # steps each event decodes (K * F = 48, resampled to each target length)
-  gamma: 1.0                  # soft-DTW smoothing of L_pretrain
+  frames_per_event: 25        # steps each event decodes: K * F = 200 = the human videos' length (180-220),
+                              #   so a decoded frame is matched to about one input frame (resampled for robots)
 pretrain:
-  epochs: 10                  # L_pretrain epochs (best by validation loss: it overfits after ~3 here),
-  batch_size: 8               #   one backbone for all seeds
+  epochs: 30                  # at most; the best validation epoch is kept, stopping after `patience`
+  patience: 4                 #   epochs without improvement; one backbone for all seeds
+  batch_size: 8
   lr: 0.003
   seed: 0
+  gamma_relative: 5.0         # soft-DTW gamma of L_pretrain = this x the frame cost scale (the mean cost
+                              #   of matching two frames of one training video; written to metrics.json).
+                              #   Chosen by the probe on the VALIDATION human videos (mean of step and
+                              #   primitive accuracy) over 0.1 / 0.5 / 1.5 / 5 / 10 / 20: .289 .305 .307 .333
+                              #   .293 .296 (random backbone .245); the test videos were not looked at
 adapters:                     # AdapterConfig + training of f_s, f_a, g_s, g_a (backbone frozen)
   hidden: 64                  # adapter MLP / GRU width
   gamma: 0.1                  # soft-DTW smoothing of L_distil
@@ -30,10 +37,20 @@ adapters:                     # AdapterConfig + training of f_s, f_a, g_s, g_a (
                               #   0 = unconstrained soft-DTW, as the paper
   batch_size: 16
   lr: 0.006
-epochs: 10                    # training epochs of every dynamics model (adapters and baselines)
-eval_epochs: [1, 5, 10]       # evaluate after these epochs (Table 6.1)
+epochs: 20                    # at most, for every dynamics model; `converged` = its best validation epoch
+eval_epochs: [1, 5, 10]       # also score after these epochs (Table 6.1's budget)
+equal_updates: 250            # and after exactly this many optimiser updates, for every model alike
 horizons: {step_2: 2, step_5: 5, full: 0}   # RMSE over the first h predicted states; 0 = whole window
-seeds: 3                      # training seeds (episode split, init, batches); mean +- standard error
+seeds: 10                     # training seeds (episode splits, init, batches); differences paired by seed
+workers: 0                    # processes the seeds run over (0 = one per core); results do not depend on it
+probe:                        # the backbone gate (pipelines/evaluation/video2skill_probe.py)
+  n_boot: 2000                # bootstrap resamples of the test videos
+  seed: 0
+perturbed:                    # non-expert test windows: expert actions + noise, replayed in Metaworld
+  enabled: true               #   (needs Metaworld episode metadata: task, env_seed, placement)
+  noise: 0.5                  # Gaussian noise sd added to each action (actions lie in [-1, 1]), clipped
+  per_episode: 2              # windows per episode (evenly spaced starts)
+  seed: 0
 baselines:                    # models/dynamics_baselines.py (PETS-style, autoregressive rollouts)
   methods: [pnn, dnn, de, pe]
   hidden: 200
@@ -58,6 +75,7 @@ zero_shot:
 #     robot: {dataset: kitchen, window: 180, stride: 10, test_fraction: 0.1}   # states 180x60, actions 179x9
 #     backbone: {d_model: 768, n_heads: 8, n_layers: 2, n_events: 17, frames_per_event: 12}
 #     pretrain: {epochs: 50}
+#     perturbed: {enabled: false}   # no simulator for Franka Kitchen here
 #     adapters: {hidden: 256}
 #     seeds: 10
 #     zero_shot: {enabled: false}   # Franka Kitchen is not a Metaworld env (no simulator here)

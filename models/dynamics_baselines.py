@@ -117,11 +117,15 @@ def train_epochs(
     weight_decay: float = 1e-5,
     on_epoch=None,
     curves=None,
+    validate=None,
+    on_update=None,
 ) -> list[float]:
     """Train for `epochs` passes over the N transitions; member k sees its own bootstrap resample
     (ensembles only; one network sees the data as it is). `on_epoch(epoch, model)` runs after each
     epoch (1-based); `curves` (a models.train_curves.CurveLog) gets the per-epoch train_loss.
-    Returns the mean training loss per epoch."""
+    `validate(model) -> float` (lower is better) runs after each epoch, and the model ends with the
+    weights of its best validation epoch (early stopping by selection); `on_update(n, model)` runs
+    after the n-th optimiser update (1-based). Returns the mean training loss per epoch."""
     g = np.random.default_rng(seed)
     torch.manual_seed(seed)
     E, N = model.cfg.n_members, len(state)
@@ -138,14 +142,21 @@ def train_epochs(
             i = idx[:, part.slice]  # (E, n_local): this process's slice
             loss, _ = net(engine.to_device({"state": S[i], "action": A[i], "next_state": S1[i]}))
             losses.append(engine.step(loss, opt, part))
+            updates[0] += 1
+            if on_update is not None:
+                on_update(updates[0], model)
         return {"train_loss": float(np.mean(losses))}
 
+    updates = [0]
     opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
     result = fit(
         model,
         opt,
-        TrainConfig(epochs, desc="dynamics", progress=False, curves=curves),
+        TrainConfig(
+            epochs, monitor="val" if validate else None, desc="dynamics", progress=False, curves=curves
+        ),
         train_epoch,
+        (lambda m, _engine: {"val": float(validate(m))}) if validate else None,
         on_epoch=on_epoch if on_epoch is not None else lambda *_: None,
     )
     model.cpu()

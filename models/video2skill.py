@@ -162,23 +162,31 @@ class InverseAdapter(nn.Module):
 
 
 class CyclicHomomorphism(nn.Module):
-    """Frozen backbone + adapters f_s, f_a, g_s, g_a (Fig. 6.2 / 6.3)."""
+    """Frozen backbone + adapters f_s, f_a, g_s, g_a (Fig. 6.2 / 6.3).
 
-    def __init__(self, backbone: Backbone, cfg: AdapterConfig):
+    `backbone=None` is the no-backbone control: the same four adapters with the backbone taken out,
+    g_s reading f_a(a_{t-1}) at step t (a GRU sequence model from (s_0, A) to S, causal) and g_a reading
+    f_s(S) resampled to T-1 steps; `frame_dim` / `word_dim` give the adapters' embedding sizes."""
+
+    def __init__(self, backbone: Backbone | None, cfg: AdapterConfig, frame_dim: int = 64, word_dim: int = 384):
         super().__init__()
-        self.cfg, self.backbone = cfg, backbone.freeze()
-        bc = backbone.cfg
-        self.f_s = _mlp(cfg.state_dim, cfg.hidden, bc.frame_dim)
-        self.f_a = _mlp(cfg.action_dim, cfg.hidden, bc.word_dim)
-        self.g_s = InverseAdapter(bc.frame_dim, cfg.state_dim, cfg.state_dim, cfg.hidden, residual=True)
-        self.g_a = InverseAdapter(bc.word_dim, cfg.state_dim, cfg.action_dim, cfg.hidden, residual=False)
+        self.cfg = cfg
+        self.backbone = backbone.freeze() if backbone is not None else None
+        fd, wd = (backbone.cfg.frame_dim, backbone.cfg.word_dim) if backbone is not None else (frame_dim, word_dim)
+        self.f_s = _mlp(cfg.state_dim, cfg.hidden, fd)
+        self.f_a = _mlp(cfg.action_dim, cfg.hidden, wd)
+        # g_s reads decoded frames (backbone) or the action embeddings themselves (no backbone)
+        gs_in, ga_in = (fd, wd) if backbone is not None else (wd, fd)
+        self.g_s = InverseAdapter(gs_in, cfg.state_dim, cfg.state_dim, cfg.hidden, residual=True)
+        self.g_a = InverseAdapter(ga_in, cfg.state_dim, cfg.action_dim, cfg.hidden, residual=False)
 
     def train(self, mode: bool = True) -> CyclicHomomorphism:
         super().train(mode)
-        self.backbone.eval()  # frozen: never in training mode
+        if self.backbone is not None:
+            self.backbone.eval()  # frozen: never in training mode
         return self
 
-    def adapter_parameters(self):
+    def adapter_parameters(self):  # everything but the frozen backbone
         return [p for n, p in self.named_parameters() if not n.startswith("backbone.")]
 
     # -- the two arms of the cycle --------------------------------------------------------
@@ -196,10 +204,24 @@ class CyclicHomomorphism(nn.Module):
 
     def predict_states(self, s0: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """The dynamics model: start state (B, ds) + whole action sequence (B, H, da) -> (B, H+1, ds)."""
+        if self.backbone is None:
+            e = self.f_a(actions)  # (B, H, wd): step t reads a_{t-1}; step 0 reads nothing
+            return self.g_s(F.pad(e, (0, 0, 1, 0)), s0)
         return self.states_from_skills(self.skills_from_actions(actions), s0, actions.shape[1] + 1)
+
+    @torch.no_grad()
+    def predict_states_causal(self, s0: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """The dynamics model without future actions: s_h from (s_0, a_0..a_{h-1}) only, one pass per
+        prefix. (B, ds), (B, H, da) -> (B, H+1, ds)."""
+        out = [s0]
+        for h in range(1, actions.shape[1] + 1):
+            out.append(self.predict_states(s0, actions[:, :h])[:, -1])
+        return torch.stack(out, 1)
 
     def predict_actions(self, states: torch.Tensor) -> torch.Tensor:
         """The skill policy: a state window (B, T, ds) -> its actions (B, T-1, da)."""
+        if self.backbone is None:
+            return self.g_a(resample(self.f_s(states), states.shape[1] - 1), states[:, 0])
         return self.actions_from_skills(self.skills_from_states(states), states[:, 0], states.shape[1] - 1)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:

@@ -38,8 +38,10 @@ def pretrain_backbone(
     seed: int,
     desc: str = "backbone",
     curves=None,
+    patience: int | None = None,
 ) -> tuple[Backbone, dict]:
-    """L_pretrain on human videos (EventVideos); returns the best-by-validation-loss backbone, frozen.
+    """L_pretrain on human videos (EventVideos); returns the best-by-validation-loss backbone, frozen,
+    after at most `epochs` (fewer when the validation loss has not improved for `patience` epochs).
     `curves` (a models.train_curves.CurveLog): per-epoch train_loss / val_loss as DVC plot files."""
     torch.manual_seed(seed)
     model = Backbone(cfg)
@@ -66,11 +68,12 @@ def pretrain_backbone(
     result = fit(
         model,
         torch.optim.Adam(model.parameters(), lr=lr),
-        TrainConfig(epochs, monitor="val_loss", desc=desc, curves=curves),
+        TrainConfig(epochs, monitor="val_loss", patience=patience, desc=desc, curves=curves),
         train_epoch,
         validate,
     )  # best kept in memory
     history = {k: [h[k] for h in result.history] for k in ("train_loss", "val_loss")}
+    history["best_epoch"] = result.best_epoch
     return model.cpu().freeze(), history
 
 
@@ -85,28 +88,41 @@ def train_adapters(
     on_epoch=None,
     desc: str = "adapters",
     curves=None,
+    validate=None,
+    on_update=None,
+    prefixes: bool = False,
 ) -> list[float]:
     """L_distil on normalised windows states (N, T, ds), actions (N, T-1, da), the backbone frozen.
     `on_epoch(epoch, model)` runs after each epoch (1-based); `curves` (a CurveLog) gets the
-    per-epoch train_loss. Returns the training loss per epoch."""
+    per-epoch train_loss. `validate(model) -> float` (lower is better) runs after each epoch and the
+    model ends with its best validation epoch's weights; `on_update(n, model)` runs after the n-th
+    optimiser update. `prefixes`: each batch is cut to a random prefix of 1..T-1 actions (seeded), so
+    the model learns to predict from the actions so far (the causal variant). Returns the training
+    loss per epoch."""
     torch.manual_seed(seed)
     g = np.random.default_rng(seed)
     S, A = torch.from_numpy(np.asarray(states, np.float32)), torch.from_numpy(np.asarray(actions, np.float32))
+    updates = [0]
 
     def train_epoch(epoch, net, opt, engine):
         losses = []
         for idx in np.array_split(g.permutation(len(S)), max(1, int(np.ceil(len(S) / batch_size)))):
             part = engine.part(len(idx))  # idx: the global batch; this process trains on its slice
             i = idx[part.slice]
-            loss, _ = net(engine.to_device({"states": S[i], "actions": A[i]}))
+            h = int(g.integers(1, A.shape[1] + 1)) if prefixes else A.shape[1]  # actions kept
+            loss, _ = net(engine.to_device({"states": S[i, : h + 1], "actions": A[i, :h]}))
             losses.append(engine.step(loss, opt, part, list(model.adapter_parameters()), clip=1.0))
+            updates[0] += 1
+            if on_update is not None:
+                on_update(updates[0], model)
         return {"train_loss": float(np.mean(losses))}
 
     result = fit(
         model,
         torch.optim.Adam(model.adapter_parameters(), lr=lr),
-        TrainConfig(epochs, desc=desc, curves=curves),
+        TrainConfig(epochs, monitor="val" if validate else None, desc=desc, curves=curves),
         train_epoch,
+        (lambda m, _engine: {"val": float(validate(m))}) if validate else None,
         on_epoch=on_epoch if on_epoch is not None else lambda *_: None,
     )
     model.cpu()
@@ -143,10 +159,12 @@ def load_backbone(path: str | Path) -> tuple[Backbone, FrameSpace, dict]:
 def save_cyclic(model: CyclicHomomorphism, path: str | Path, extra: dict | None = None) -> None:
     """The whole model (frozen backbone + adapters) with both configs; `extra` (JSON-able) adds
     e.g. the state/action normalisation and the window length."""
+    bb = model.backbone
+    dims = {"frame_dim": model.f_s[-1].out_features, "word_dim": model.f_a[-1].out_features}
     _write(
         model.state_dict(),
         Path(path),
-        {"backbone": asdict(model.backbone.cfg), "adapters": asdict(model.cfg), **(extra or {})},
+        {"backbone": asdict(bb.cfg) if bb is not None else None, **dims, "adapters": asdict(model.cfg), **(extra or {})},
     )
 
 
@@ -157,8 +175,9 @@ def load_cyclic(path: str | Path) -> tuple[CyclicHomomorphism, dict]:
     meta = json.loads(path.with_suffix(".json").read_text())
     if meta.get("format") != FORMAT:
         raise ValueError(f"{path}: not a {FORMAT} checkpoint (format {meta.get('format')!r})")
+    bb = Backbone(BackboneConfig(**meta["backbone"])) if meta["backbone"] is not None else None
     model = CyclicHomomorphism(
-        Backbone(BackboneConfig(**meta["backbone"])), AdapterConfig(**meta["adapters"])
+        bb, AdapterConfig(**meta["adapters"]), meta.get("frame_dim", 64), meta.get("word_dim", 384)
     )
     model.load_state_dict(load_file(str(path)))
     return model.eval(), meta

@@ -200,6 +200,19 @@ def write_fixtures(root: Path) -> None:
         },
         "analogy_score": {"video2skill": 0.321, "shuffled_baseline": 0.01, "measures": "fixture measure"},
         "zero_shot_dtw": {"video2skill": {"mean": 0.4}, "measures": "fixture dtw"},
+        "backbone_probe": {
+            "pretrained": {t: {"mean": 0.6543, "ci95_low": 0.61, "ci95_high": 0.7} for t in ("step", "primitive")},
+            "diff": {"pretrained_vs_random": {t: {"mean": 0.0777, "ci95_low": 0.01, "ci95_high": 0.14}
+                                              for t in ("step", "primitive")}},
+            "n_test_videos": 30,
+        },
+        "backbone_gate_holds": True,
+        "dynamics_rmse_diff": {
+            h: {"video2skill_vs_no_backbone": {"mean": -0.0123, "ci95_low": -0.02, "ci95_high": -0.0046}}
+            for h in ("step_2", "step_5", "full")
+        },
+        "best_pets": "dnn",
+        "best_pets_full_rmse_ratio": 1.5,
     }
     (rep / "video2skill").mkdir()
     (rep / "video2skill" / "metrics.json").write_text(json.dumps(v2s))
@@ -316,6 +329,8 @@ def test_fixture_values_appear_in_tables(fixture_report):
     assert "40 (n=2)" in s["robot"]  # per-task mean over training seeds
     assert "0.03210" in s["robot"] and "0.876" in s["robot"] and "VC-1" in s["robot"]
     assert "0.812 [0.700, 0.900]" in s["robot"] and "0.312 [0.200, 0.400]" in s["robot"]  # the probe table
+    assert "0.654 [0.610, 0.700]" in s["video2skill"] and "0.078 [0.010, 0.140]" in s["video2skill"]
+    assert "-0.0123 [-0.0200, -0.0046]" in s["video2skill"]  # the paired difference table
     assert "not run" not in s["sherlock"] + s["video2skill"]
     md = (root / "reports" / "report" / "summary.md").read_text()
     assert "12.34 ± 0.56" in md and "0.1234 ± 0.0012" in md

@@ -203,3 +203,67 @@ def test_nearest_dtw_matches_dtw_path():
     traj, bank = g.normal(size=(7, 3)), g.normal(size=(4, 7, 3))
     costs = [dtw_path(np.linalg.norm(traj[:, None] - b[None], axis=-1))[0] for b in bank]
     assert nearest_dtw(traj, bank) == pytest.approx(min(costs) / 7)
+
+
+def test_no_backbone_and_causal_predictions_ignore_future_actions():
+    """The no-backbone control (a GRU from (s_0, A)) and the causal evaluation of Video2Skill predict
+    s_h from a_0..a_{h-1} only: changing later actions leaves the earlier predicted states unchanged."""
+    W, Wt, ns, na, _, _ = windows_split()
+    S, A = torch.from_numpy(ns(Wt.states[:3])), torch.from_numpy(na(Wt.actions[:3]))
+    A2 = A.clone()
+    A2[:, 5:] += 3.0  # actions 5.. differ
+    torch.manual_seed(0)
+    nb = CyclicHomomorphism(None, AdapterConfig(state_dim=6, action_dim=2, hidden=16), frame_dim=8, word_dim=12)
+    full = tiny_model()
+    with torch.no_grad():
+        for pred in (nb.predict_states, full.predict_states_causal):
+            p1, p2 = pred(S[:, 0], A), pred(S[:, 0], A2)
+            assert p1.shape == (3, 12, 6) and torch.equal(p1[:, 0], S[:, 0])
+            assert torch.allclose(p1[:, :6], p2[:, :6]) and not torch.allclose(p1[:, 6:], p2[:, 6:])
+        # the non-causal Video2Skill sees the whole sequence: an early state moves with late actions
+        assert not torch.allclose(full.predict_states(S[:, 0], A)[:, 1], full.predict_states(S[:, 0], A2)[:, 1])
+        assert nb.predict_actions(S).shape == (3, 11, 2)
+
+
+def test_validation_keeps_the_best_epoch_and_updates_are_counted(tmp_path):
+    """With `validate`, the model ends with the weights of its lowest validation score (not the last
+    epoch's); on_update sees every optimiser update once; a no-backbone model round-trips."""
+    W, Wt, ns, na, _, _ = windows_split()
+    S, A = ns(Wt.states), na(Wt.actions)
+    m = tiny_model()
+    vals, seen = [], []
+
+    def validate(model):
+        vals.append(ev.horizon_rmse(ev.predict_video2skill(model, S, A), S, {"full": 0})["full"])
+        return -len(vals) if len(vals) == 2 else vals[-1] + 100  # epoch 2 "best" on purpose
+
+    snapshot = {}
+
+    def on_epoch(epoch, model):
+        if epoch == 2:
+            snapshot["p"] = ev.predict_video2skill(model, S, A)
+
+    train_adapters(m, ns(W.states), na(W.actions), 4, 0, 16, 3e-3, on_epoch=on_epoch, validate=validate,
+                   on_update=lambda n, _m: seen.append(n))
+    assert len(vals) == 4 and np.array_equal(ev.predict_video2skill(m, S, A), snapshot["p"])
+    per_epoch = int(np.ceil(len(W) / 16))
+    assert seen == list(range(1, 4 * per_epoch + 1))
+    torch.manual_seed(0)
+    nb = CyclicHomomorphism(None, AdapterConfig(state_dim=6, action_dim=2, hidden=16), frame_dim=8, word_dim=12)
+    train_adapters(nb, ns(W.states), na(W.actions), 1, 0, 16, prefixes=True)
+    save_cyclic(nb, tmp_path / "nb.safetensors")
+    nb2, _ = load_cyclic(tmp_path / "nb.safetensors")
+    with torch.no_grad():
+        assert torch.equal(nb.predict_states(torch.from_numpy(S[:, 0]), torch.from_numpy(A)),
+                           nb2.predict_states(torch.from_numpy(S[:, 0]), torch.from_numpy(A)))
+
+
+def test_paired_interval_is_the_student_t_interval_of_seed_differences():
+    a, b = [1.0, 2.0, 3.0, 4.0], [0.5, 1.0, 2.5, 3.0]
+    d = np.array(a) - np.array(b)
+    r = ev.paired_interval(a, b)
+    half = 3.182446305284263 * d.std(ddof=1) / 2  # t_{0.975, 3}
+    assert r["mean"] == pytest.approx(d.mean()) and r["n_seeds"] == 4
+    assert r["ci95_low"] == pytest.approx(d.mean() - half, abs=1e-5)
+    assert r["ci95_high"] == pytest.approx(d.mean() + half, abs=1e-5)
+    assert ev.paired_interval([1.0], [0.0])["ci95_low"] is None

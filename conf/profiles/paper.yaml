@@ -87,6 +87,7 @@ video2skill:                  # untested here: ingest Franka Kitchen first (efm 
   adapters: {hidden: 256}
   seeds: 10
   zero_shot: {enabled: false}   # Franka Kitchen has no simulator here
+  perturbed: {enabled: false}   # (nor for the perturbed-action test windows)
 # (no soft_dtw_bench, eval_bench or report overrides at paper scale: the sections are tracked by dvc.yaml)
 soft_dtw_bench: {}
 eval_bench: {}

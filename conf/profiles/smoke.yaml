@@ -88,7 +88,10 @@ video2skill:
   adapters: {hidden: 32}
   epochs: 2
   eval_epochs: [1, 2]
+  equal_updates: 2
   seeds: 1
+  probe: {n_boot: 50}
+  perturbed: {per_episode: 1}
   baselines: {hidden: 32, n_layers: 2}
   analogies: {tsne_points: 200}
   zero_shot: {n_samples: 2, videos: 1, image_size: [48, 48]}

@@ -51,6 +51,19 @@ def predict_video2skill(model, states: np.ndarray, actions: np.ndarray, batch_si
     return np.concatenate(out)
 
 
+def predict_video2skill_causal(model, states: np.ndarray, actions: np.ndarray, batch_size: int = 128) -> np.ndarray:
+    """As predict_video2skill, but state h comes from the first h actions only (no future action)."""
+    was_training = model.training
+    model.eval()
+    out = []
+    with torch.no_grad():
+        for b in range(0, len(states), batch_size):
+            s0 = torch.from_numpy(states[b : b + batch_size, 0])
+            out.append(model.predict_states_causal(s0, torch.from_numpy(actions[b : b + batch_size])).numpy())
+    model.train(was_training)
+    return np.concatenate(out)
+
+
 def predict_baseline(model, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
     return model.rollout(torch.from_numpy(states[:, 0]), torch.from_numpy(actions)).numpy()
 
@@ -60,6 +73,18 @@ def aggregate(values: list[float]) -> dict[str, float]:
     v = np.asarray(values, np.float64)
     se = float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else 0.0
     return {"mean": round(float(v.mean()), 4), "se": round(se, 4), "n_seeds": len(v)}
+
+
+def paired_interval(a: list[float], b: list[float]) -> dict[str, float]:
+    """a - b paired by seed: mean and the 95% Student-t interval of the mean difference."""
+    from scipy.stats import t
+
+    d = np.asarray(a, np.float64) - np.asarray(b, np.float64)
+    n, m = len(d), float(d.mean())
+    if n < 2:  # no interval from one seed
+        return {"mean": round(m, 5), "ci95_low": None, "ci95_high": None, "n_seeds": n}
+    half = float(t.ppf(0.975, n - 1) * d.std(ddof=1) / np.sqrt(n))
+    return {"mean": round(m, 5), "ci95_low": round(m - half, 5), "ci95_high": round(m + half, 5), "n_seeds": n}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -215,7 +240,7 @@ def tsne_figure(
     plt.close(fig)
 
 
-def rmse_figure(metrics: dict, horizons: list[str], methods: list[str], epochs: int, path) -> None:
+def rmse_figure(metrics: dict, horizons: list[str], methods: list[str], budget: str, path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -224,13 +249,13 @@ def rmse_figure(metrics: dict, horizons: list[str], methods: list[str], epochs: 
     fig, ax = plt.subplots(figsize=(6, 4))
     x = np.arange(len(horizons))
     for m in methods:
-        mean = [metrics[h][m][f"epochs_{epochs}"]["mean"] for h in horizons]
-        se = [metrics[h][m][f"epochs_{epochs}"]["se"] for h in horizons]
+        mean = [metrics[h][m][budget]["mean"] for h in horizons]
+        se = [metrics[h][m][budget]["se"] for h in horizons]
         ax.errorbar(x, mean, yerr=se, marker="o", capsize=3, label=m)
     ax.set_xticks(x, horizons)
     ax.set_yscale("log")
     ax.set_ylabel("RMSE (normalised state space)")
-    ax.set_title(f"Long-horizon dynamics on unseen windows, {epochs} epochs")
+    ax.set_title(f"Long-horizon dynamics on unseen windows ({budget.replace('_', ' ')})")
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

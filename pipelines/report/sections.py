@@ -322,7 +322,7 @@ def soft_dtw_table(path: Path, md: list[str]) -> Html:
 
 
 # -- Video2Skill ------------------------------------------------------------------------------
-V2S_METHODS = ["pnn", "dnn", "de", "pe", "video2skill", "video2skill_random_backbone"]
+V2S_METHODS = ["pnn", "dnn", "de", "pe", "video2skill", "video2skill_random_backbone", "no_backbone", "causal"]
 HORIZONS = ["step_2", "step_5", "full"]
 
 
@@ -383,6 +383,8 @@ def video2skill_section(folder: Path, paper: dict, budget: MediaBudget, max_vide
         md += ["Dynamics RMSE (this run):", "", md_table(["method", "epochs", *horizons], mrows)]
     else:
         body.append(not_run("dynamics RMSE", "no dynamics_rmse entries"))
+    body.append(v2s_gate_block(metrics, md))
+    body.append(v2s_diff_block(metrics, horizons, md))
     for key, title in (
         ("analogy_score", "Unsupervised analogies"),
         ("zero_shot_dtw", "Zero-shot skills (DTW to experts)"),
@@ -405,6 +407,71 @@ def video2skill_section(folder: Path, paper: dict, budget: MediaBudget, max_vide
         videos(sorted(folder.rglob("*.mp4")), budget, max_videos),
     ]
     return Section("video2skill", "Video2Skill", "\n".join(body), "\n\n".join(x for x in md if x))
+
+
+def ci_text(e: Any, digits: int = 3) -> str:
+    """'mean [low, high]' of a {mean, ci95_low, ci95_high} entry ('—' without a mean)."""
+    m, lo, hi = (num(dig(e, k)) for k in ("mean", "ci95_low", "ci95_high"))
+    if m is None:
+        return "—"
+    return fmt(m, digits) + (f" [{fmt(lo, digits)}, {fmt(hi, digits)}]" if lo is not None and hi is not None else "")
+
+
+def v2s_gate_block(metrics: dict, md: list[str]) -> Html:
+    """The backbone probe gate: step / primitive accuracy per feature set and the paired differences."""
+    probe = dig(metrics, "backbone_probe")
+    if not isinstance(probe, dict):
+        return not_run("backbone probe", "no backbone_probe in metrics.json")
+    sets = [k for k in ("pretrained", "random", "position", "frames", "majority") if isinstance(probe.get(k), dict)]
+    rows = [[k, *[ci_text(dig(probe, k, t)) for t in ("step", "primitive")]] for k in sets]
+    rows += [
+        [f"Δ {k.replace('_vs_', ' − ')}", *[ci_text(dig(probe, "diff", k, t)) for t in ("step", "primitive")]]
+        for k in mapping(dig(probe, "diff"))
+    ]
+    holds = dig(metrics, "backbone_gate_holds")
+    g = mapping(dig(metrics, "backbone_gamma"))
+    md += ["", f"Backbone probe gate (holds: {holds}); accuracy [95% CI] on held-out human videos:", "",
+           md_table(["features", "step", "primitive"], rows)]
+    return Html(
+        f"<h3>Backbone gate: probe accuracy on held-out human videos (holds: {esc(holds)})</h3>"
+        + table(["features", "step accuracy", "primitive accuracy"], rows)
+        + note(
+            f"{dig(probe, 'measures') or ''}; {dig(probe, 'n_test_videos')} test videos. Gate: the pretrained "
+            f"backbone's interval against the random backbone's above zero for both targets. Soft-DTW gamma "
+            f"{g.get('gamma', '?')} = {g.get('relative', '?')} x frame cost scale {g.get('frame_cost_scale', '?')}."
+        )
+    )
+
+
+def v2s_diff_block(metrics: dict, horizons: list[str], md: list[str]) -> Html:
+    """Paired differences (Video2Skill minus each control), per budget and horizon, 95% intervals over seeds."""
+    out, mrows = [], []
+    for key, label in (
+        ("dynamics_rmse_diff", "converged, expert windows"),
+        ("dynamics_rmse_diff_equal_updates", "equal updates, expert windows"),
+        ("dynamics_rmse_diff_perturbed", "converged, perturbed (non-expert) windows"),
+    ):
+        block = mapping(dig(metrics, key))
+        if not block:
+            continue
+        pairs = list(mapping(block.get(horizons[-1] if horizons else "full")))
+        rows = [[p.replace("_vs_", " − "), *[ci_text(dig(block, h, p), 4) for h in horizons]] for p in pairs]
+        out += [f"<h3>RMSE difference, Video2Skill − control ({esc(label)}); &lt; 0: Video2Skill better</h3>",
+                table(["pair", *horizons], rows)]
+        mrows += [[label, *r] for r in rows]
+    if not out:
+        return Html("")
+    best = dig(metrics, "best_pets")
+    ratio = dig(metrics, "best_pets_full_rmse_ratio")
+    md += ["", "Paired RMSE differences (mean [95% CI] over seeds):", "", md_table(["budget", "pair", *horizons], mrows),
+           "", f"Best PETS model (chosen on validation): {best}; its full-horizon RMSE / Video2Skill's: {ratio}"]
+    return Html(
+        "\n".join(out)
+        + note(
+            f"Student-t intervals of the per-seed paired differences. best_pets = {esc(best)} (chosen on the "
+            f"validation windows); best PETS full RMSE / Video2Skill's = {esc(ratio)} (paper: 6.6x)."
+        )
+    )
 
 
 def flatten_numbers(data: Any, prefix: str = "", limit: int = 60) -> list[tuple[str, float]]:

@@ -4,19 +4,23 @@ Needs: datasets/human_corpus + datasets/embeddings/human_corpus (pretraining), a
 dataset (default datasets/metaworld_demos), conf/video2skill.yaml (+ profile).
     efm stage video2skill
     efm stage video2skill --profile smoke --output /tmp/v2s
-Writes reports/video2skill/: metrics.json (dynamics_rmse.<horizon>.<method>.epochs_<k> =
-{mean, se, n_seeds}; analogy_score; zero_shot_dtw; seconds), dynamics_rmse.png, tsne.png,
-analogies.csv, videos/*.mp4, curves/ (DVC plots: plots/metrics/backbone/{train_loss,val_loss}.tsv
-and plots/metrics/<method>/seed_<k>/train_loss.tsv per epoch, plots/metrics/dynamics_rmse/<horizon>/
-<method>.tsv the mean RMSE after each of eval_epochs; curves/metrics.json the last epochs);
-checkpoints/video2skill/{backbone,random_backbone}.safetensors and <method>/seed_<k>/model.safetensors
-(+ .json: configs, normalisation, window).
-Protocol: ONE backbone is pretrained (pretrain.seed) and frozen; per training seed the robot
-episodes are split 90/10 (seeded), states/actions standardised with training-window statistics,
-and every method trains on the training windows' data for `epochs`, evaluated on the unseen
-windows after each of `eval_epochs`. Caveat: some adapter settings in conf/video2skill.yaml (window
-stride, batch, lr) were chosen while looking at seed 0's unseen windows; a validation split of the
-training episodes should replace that (see README).
+Writes reports/video2skill/: metrics.json (backbone_probe + backbone_gate_holds: the probe gate;
+dynamics_rmse.<horizon>.<method>.<budget> = {mean, se, n_seeds} with budget converged | equal_updates |
+epochs_<k>; dynamics_rmse_diff[_equal_updates|_perturbed].<horizon>.video2skill_vs_<control> = paired
+{mean, ci95_low, ci95_high, n_seeds}; dynamics_rmse_perturbed; validation; analogy_score; zero_shot_dtw),
+dynamics_rmse.png, tsne.png, analogies.csv, videos/*.mp4, curves/ (DVC plots: backbone train/val loss,
+every model's train_loss and val per epoch, the mean test RMSE after each of eval_epochs);
+checkpoints/video2skill/{backbone,random_backbone}.safetensors and <method>/seed_<k>/model.safetensors.
+Protocol: ONE backbone is pretrained (pretrain.seed; soft-DTW gamma relative to the frame cost scale,
+decoded length K * F = the human videos' length, early-stopped on the validation videos) and frozen;
+the probe gate scores its events against a random backbone's on the held-out human videos. Per training
+seed the robot episodes are split into test (test_fraction), validation (val_fraction of the rest) and
+fitting episodes; states/actions are standardised with fitting-window statistics; every model (PETS
+baselines; Video2Skill with the pretrained, a random or no backbone; a causal Video2Skill trained on
+action prefixes and scored without future actions) trains for `epochs`, keeps its best validation epoch
+(`converged`), and is also scored after exactly `equal_updates` updates and after each of eval_epochs.
+The test windows, and the perturbed-action windows replayed in Metaworld, are scored at those budgets
+only. No setting in conf/video2skill.yaml was chosen on test windows since the validation split exists.
 """
 
 from __future__ import annotations
@@ -37,13 +41,23 @@ from models.dynamics_baselines import BASELINES, DynamicsConfig, DynamicsEnsembl
 from models.sherlock_training import FrameSpace
 from models.train_curves import CurveLog, write_summary
 from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
-from models.video2skill_training import pretrain_backbone, save_backbone, save_cyclic, train_adapters
-from pipelines.config import Outputs, as_outputs
+from models.video2skill_training import (
+    load_backbone,
+    load_cyclic,
+    pretrain_backbone,
+    save_backbone,
+    save_cyclic,
+    train_adapters,
+)
+from pipelines.config import ConfigError, Outputs, as_outputs
 from pipelines.data.robot_windows import Normaliser, load_robot_episodes, make_windows, split_episodes
 from pipelines.evaluation import video2skill_eval as ev
+from pipelines.job_pool import n_workers, spawn_pool
 
 log = logging.getLogger(__name__)
-METHODS = ("video2skill", "video2skill_random_backbone")
+METHODS = ("video2skill", "video2skill_random_backbone")  # the two backbones of the analogies / zero-shot
+ADAPTER_METHODS = (*METHODS, "no_backbone", "causal")  # every model trained through the cyclic adapters
+BUDGETS_FIXED = ("converged", "equal_updates")
 
 
 def _path(name: str) -> Path:
@@ -68,6 +82,11 @@ def transitions(windows, norm_s: Normaliser, norm_a: Normaliser):
     return norm_s(np.stack(s)), norm_a(np.stack(a)), norm_s(np.stack(s1))
 
 
+def _windows(episodes, ids, rc):
+    keep = set(ids)
+    return make_windows([e for e in episodes if e.episode in keep], rc["window"], rc["stride"])
+
+
 def run_seed(
     cfg: dict,
     seed: int,
@@ -75,83 +94,117 @@ def run_seed(
     backbones: dict[str, Backbone],
     ckpt_root: Path,
     curves_root: Path | None = None,
+    perturbed=None,
 ) -> dict:
-    """Every method for one training seed -> {method: {epochs_k: {horizon: rmse}}}, and the models;
-    each method's training loss per epoch goes to `curves_root` (models.train_curves)."""
+    """Every method for one training seed -> {"rmse": {method: {budget: {horizon: rmse}}}, "val":
+    {method: best validation full-horizon RMSE}, "models", "norm"}. Splits: test episodes (seeded),
+    then validation episodes out of the rest (seeded); statistics, training and every choice (the
+    epoch kept) use the fitting and validation episodes only, and the test windows are scored at the
+    reported budgets alone: `epochs_<k>` (cfg eval_epochs), `equal_updates` (after exactly that many
+    optimiser updates) and `converged` (the weights of the best validation epoch within `epochs`).
+    `perturbed` (RobotWindows from the simulator, optional): scored at `converged` as `perturbed`."""
 
     def curves(name: str) -> CurveLog | None:
         return None if curves_root is None else CurveLog(curves_root, f"{name}/seed_{seed}")
 
     rc = cfg["robot"]
     train_ids, test_ids = split_episodes([e.episode for e in episodes], seed, rc["test_fraction"])
-    train_w = make_windows([e for e in episodes if e.episode in set(train_ids)], rc["window"], rc["stride"])
-    test_w = make_windows([e for e in episodes if e.episode in set(test_ids)], rc["window"], rc["stride"])
-    ns, na = Normaliser.fit(train_w.states), Normaliser.fit(train_w.actions)
-    S_te, A_te = ns(test_w.states), na(test_w.actions)
-    eval_at, horizons = set(cfg["eval_epochs"]), cfg["horizons"]
+    fit_ids, val_ids = split_episodes(train_ids, 1_000_003 * (seed + 1), rc["val_fraction"])
+    fit_w, val_w, test_w = (_windows(episodes, ids, rc) for ids in (fit_ids, val_ids, test_ids))
+    for part, w in (("fitting", fit_w), ("validation", val_w), ("test", test_w)):
+        if not len(w):
+            raise ConfigError(
+                f"video2skill seed {seed}: no {part} window of {rc['window']} states (episodes too short "
+                f"or too few for test_fraction {rc['test_fraction']} / val_fraction {rc['val_fraction']})"
+            )
+    ns, na = Normaliser.fit(fit_w.states), Normaliser.fit(fit_w.actions)
+    S_va, A_va, S_te, A_te = ns(val_w.states), na(val_w.actions), ns(test_w.states), na(test_w.actions)
+    if perturbed is not None:
+        keep = np.isin(perturbed.episode, test_ids)
+        S_pe, A_pe = ns(perturbed.states[keep]), na(perturbed.actions[keep])
+    eval_at, horizons, U = set(cfg["eval_epochs"]), cfg["horizons"], int(cfg["equal_updates"])
     log.info(
-        "seed %d: %d train windows (%d episodes), %d test windows (%d episodes)",
-        seed,
-        len(train_w),
-        len(train_ids),
-        len(test_w),
-        len(test_ids),
+        "seed %d: %d fit windows (%d episodes), %d validation (%d), %d test (%d)",
+        seed, len(fit_w), len(fit_ids), len(val_w), len(val_ids), len(test_w), len(test_ids),
     )
     results: dict[str, dict] = {}
+    val_best: dict[str, dict] = {}
+    seconds: dict[str, float] = {}
 
-    def recorder(name, predict):
+    def hooks(name, predict):
+        """validate / on_epoch / on_update for one model; the test windows only at the budgets."""
+        vals: list[float] = []
+
+        def validate(model):
+            vals.append(ev.horizon_rmse(predict(model, S_va, A_va), S_va, {"full": 0})["full"])
+            return vals[-1]
+
         def on_epoch(epoch, model):
             if epoch in eval_at:
                 results.setdefault(name, {})[f"epochs_{epoch}"] = ev.horizon_rmse(
                     predict(model, S_te, A_te), S_te, horizons
                 )
 
-        return on_epoch
+        def on_update(n, model):
+            if n == U:
+                model.eval()
+                results.setdefault(name, {})["equal_updates"] = ev.horizon_rmse(
+                    predict(model, S_te, A_te), S_te, horizons
+                )
+                model.train()
+
+        def converged(model):
+            r = results.setdefault(name, {})
+            if "equal_updates" not in r:
+                raise ConfigError(
+                    f"video2skill: {name} made fewer than equal_updates = {U} optimiser updates in "
+                    f"{cfg['epochs']} epochs; lower equal_updates or raise epochs"
+                )
+            r["converged"] = ev.horizon_rmse(predict(model, S_te, A_te), S_te, horizons)
+            if perturbed is not None:
+                r["perturbed"] = ev.horizon_rmse(predict(model, S_pe, A_pe), S_pe, horizons)
+            best = int(np.argmin(vals))
+            val_best[name] = {"val_full_rmse": vals[best], "best_epoch": best + 1}
+
+        return validate, on_epoch, on_update, converged
 
     bc = cfg["baselines"]
-    s, a, s1 = transitions(train_w, ns, na)
+    s, a, s1 = transitions(fit_w, ns, na)
     for name in bc["methods"]:
+        t0 = time.time()
         members, prob = BASELINES[name]
         torch.manual_seed(seed)
         model = DynamicsEnsemble(
             DynamicsConfig(s.shape[1], a.shape[1], bc["hidden"], bc["n_layers"], members, prob)
         )
+        validate, on_epoch, on_update, converged = hooks(name, ev.predict_baseline)
         train_epochs(
-            model,
-            s,
-            a,
-            s1,
-            cfg["epochs"],
-            seed,
-            bc["batch_size"],
-            bc["lr"],
-            on_epoch=recorder(name, ev.predict_baseline),
-            curves=curves(name),
+            model, s, a, s1, cfg["epochs"], seed, bc["batch_size"], bc["lr"],
+            on_epoch=on_epoch, curves=curves(name), validate=validate, on_update=on_update,
         )
+        converged(model)
+        seconds[name] = round(time.time() - t0, 1)
     ac = cfg["adapters"]
+    frame_dim, word_dim = backbones["pretrained"].cfg.frame_dim, backbones["pretrained"].cfg.word_dim
+    acfg = AdapterConfig(
+        state_dim=s.shape[1], action_dim=a.shape[1], hidden=ac["hidden"], gamma=ac["gamma"], band=ac["band"]
+    )
     models = {}
-    for name, backbone in zip(METHODS, (backbones["pretrained"], backbones["random"]), strict=True):
+    for name in ADAPTER_METHODS:
+        t0 = time.time()
+        backbone = {"video2skill_random_backbone": backbones["random"], "no_backbone": None}.get(
+            name, backbones["pretrained"]
+        )
         torch.manual_seed(seed)
-        acfg = AdapterConfig(
-            state_dim=s.shape[1],
-            action_dim=a.shape[1],
-            hidden=ac["hidden"],
-            gamma=ac["gamma"],
-            band=ac["band"],
-        )
-        model = CyclicHomomorphism(backbone, acfg)
+        model = CyclicHomomorphism(backbone, acfg, frame_dim, word_dim)
+        predict = ev.predict_video2skill_causal if name == "causal" else ev.predict_video2skill
+        validate, on_epoch, on_update, converged = hooks(name, predict)
         hist = train_adapters(
-            model,
-            ns(train_w.states),
-            na(train_w.actions),
-            cfg["epochs"],
-            seed,
-            ac["batch_size"],
-            ac["lr"],
-            on_epoch=recorder(name, ev.predict_video2skill),
-            desc=f"{name}/{seed}",
-            curves=curves(name),
+            model, ns(fit_w.states), na(fit_w.actions), cfg["epochs"], seed, ac["batch_size"], ac["lr"],
+            on_epoch=on_epoch, desc=f"{name}/{seed}", curves=curves(name), validate=validate,
+            on_update=on_update, prefixes=name == "causal",
         )
+        converged(model)
         save_cyclic(
             model,
             ckpt_root / name / f"seed_{seed}" / "model.safetensors",
@@ -163,13 +216,66 @@ def run_seed(
                 "state_key": rc["state_key"],
                 "action_key": rc["action_key"],
                 "seed": seed,
-                "train_episodes": train_ids,
+                "fit_episodes": fit_ids,
+                "validation_episodes": val_ids,
                 "test_episodes": test_ids,
                 "loss_history": hist,
+                **val_best[name],
             },
         )
         models[name] = model
-    return {"rmse": results, "models": models, "norm": (ns, na)}
+        seconds[name] = round(time.time() - t0, 1)
+    log.info("seed %d: seconds per method %s", seed, seconds)
+    return {"rmse": results, "val": val_best, "models": models, "norm": (ns, na), "seconds": seconds}
+
+
+def _worker_init() -> None:
+    import numba
+
+    torch.set_num_threads(1)
+    numba.set_num_threads(1)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+
+
+def seed_job(job: dict) -> dict:
+    """One training seed in this process: the frozen backbones from their checkpoints (so a seed's
+    result does not depend on which process runs it), then run_seed; the models stay on disk."""
+    ckpt_root = Path(job["ckpt_root"])
+    backbones = {
+        "pretrained": load_backbone(ckpt_root / "backbone.safetensors")[0],
+        "random": load_backbone(ckpt_root / "random_backbone.safetensors")[0],
+    }
+    r = run_seed(job["cfg"], job["seed"], job["episodes"], backbones, ckpt_root, Path(job["curves_root"]),
+                 job["perturbed"])
+    return {k: v for k, v in r.items() if k not in ("models", "norm")}
+
+
+def frame_cost_scale(videos, space) -> float:
+    """The soft-DTW cost scale of the backbone's frame term: the mean cell cost (squared distance / dim)
+    between two frames of one training video, i.e. twice the mean within-video variance per dimension."""
+    from models.sherlock_training import make_batch
+
+    v = [make_batch([x], space)["frames"][0].numpy() for x in videos]
+    return float(np.mean([2.0 * x.var(0).mean() for x in v]))
+
+
+def backbone_gate(backbone, random_backbone, space, videos, seg, train, val, test, pc: dict) -> dict:
+    """The probe gate (pipelines/evaluation/video2skill_probe.py): step / primitive accuracy of a linear
+    probe on the pretrained backbone's events against the random backbone's and reference features."""
+    from pipelines.evaluation import video2skill_probe as vp
+
+    labels = vp.frame_labels(videos, seg)
+    feats = {
+        "pretrained": vp.event_features(backbone, space, videos),
+        "random": vp.event_features(random_backbone, space, videos),
+        "frames": vp.frame_space_features(space, videos),
+        "position": vp.position_features(videos),
+    }
+    ids = [[v.episode_index for v in part] for part in (train, val, test)]
+    out = vp.probe(feats, labels, *ids, n_boot=pc["n_boot"], seed=pc["seed"],
+                   pairs=(("pretrained", "random"), ("pretrained", "position")))
+    log.info("backbone probe: %s", json.dumps(out["diff"]))
+    return out
 
 
 def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
@@ -196,9 +302,12 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     h_train, h_val, h_test = split_videos(videos, hc["split_seed"])
     space = FrameSpace(h_train, hc["pca_dim"], hc["split_seed"])
     pc = cfg["pretrain"]
+    cost_scale = frame_cost_scale(h_train, space)
+    gamma = pc["gamma_relative"] * cost_scale
     bcfg = BackboneConfig(
-        frame_dim=space.components.shape[0], word_dim=videos[0].words.shape[1], **cfg["backbone"]
+        frame_dim=space.components.shape[0], word_dim=videos[0].words.shape[1], gamma=gamma, **cfg["backbone"]
     )
+    log.info("backbone: soft-DTW gamma %.4f = %.3g x the frame cost scale %.4f", gamma, pc["gamma_relative"], cost_scale)
     backbone, phist = pretrain_backbone(
         bcfg,
         h_train,
@@ -209,6 +318,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         pc["lr"],
         pc["seed"],
         curves=CurveLog(curves_root, "backbone"),
+        patience=pc["patience"],
     )
     save_backbone(backbone, space, ckpt_root / "backbone.safetensors", {"history": phist, "human": hc})
     torch.manual_seed(pc["seed"] + 1)
@@ -216,30 +326,86 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     save_backbone(
         random_backbone, space, ckpt_root / "random_backbone.safetensors", {"initialisation": "random"}
     )
+    seg = read_segments(human_root)
+    gate = backbone_gate(backbone, random_backbone, space, videos, seg, h_train, h_val, h_test, cfg["probe"])
     t_pre = time.time() - t_start
     # 2. adapters and baselines per seed; Table 6.1
     rc = cfg["robot"]
     episodes = load_robot_episodes(_path(rc["dataset"]), rc["state_key"], rc["action_key"])
-    per_seed = [
-        run_seed(
-            cfg, seed, episodes, {"pretrained": backbone, "random": random_backbone}, ckpt_root, curves_root
+    perturbed, replay_error = None, None
+    pt = cfg["perturbed"]
+    if pt["enabled"]:
+        from pipelines.evaluation.perturbed_windows import perturbed_windows
+
+        perturbed, replay_error = perturbed_windows(
+            episodes, rc["window"], pt["noise"], pt["seed"], pt["per_episode"]
         )
+        log.info("perturbed windows: %d (replay error %.2e)", len(perturbed), replay_error)
+    jobs = [
+        dict(cfg=cfg, seed=seed, episodes=episodes, ckpt_root=str(ckpt_root), curves_root=str(curves_root),
+             perturbed=perturbed)
         for seed in range(cfg["seeds"])
     ]
-    methods = list(cfg["baselines"]["methods"]) + list(METHODS)
+    workers = min(n_workers(cfg["workers"]), len(jobs))
+    log.info("video2skill: %d seeds over %d process(es)", len(jobs), workers)
+    if workers == 1:
+        per_seed = [seed_job(j) for j in jobs]
+    else:
+        with spawn_pool(workers, initializer=_worker_init) as pool:
+            per_seed = list(pool.imap(seed_job, jobs))
+    methods = list(cfg["baselines"]["methods"]) + list(ADAPTER_METHODS)
+    budgets = [f"epochs_{k}" for k in cfg["eval_epochs"]] + list(BUDGETS_FIXED)
     rmse: dict[str, dict] = {}
+    rmse_perturbed: dict[str, dict] = {}
     for h in cfg["horizons"]:
         for m in methods:
-            for k in cfg["eval_epochs"]:
-                rmse.setdefault(h, {}).setdefault(m, {})[f"epochs_{k}"] = ev.aggregate(
-                    [r["rmse"][m][f"epochs_{k}"][h] for r in per_seed]
+            for k in budgets:
+                rmse.setdefault(h, {}).setdefault(m, {})[k] = ev.aggregate([r["rmse"][m][k][h] for r in per_seed])
+            if perturbed is not None:
+                rmse_perturbed.setdefault(h, {})[m] = ev.aggregate([r["rmse"][m]["perturbed"][h] for r in per_seed])
+    val = {m: [r["val"][m]["val_full_rmse"] for r in per_seed] for m in methods}
+    best_pets = min(cfg["baselines"]["methods"], key=lambda m: float(np.mean(val[m])))  # chosen on validation
+    others = {"random_backbone": "video2skill_random_backbone", "no_backbone": "no_backbone", "causal": "causal",
+              "best_pets": best_pets}
+
+    def diffs(budget: str, key: str = "rmse") -> dict:
+        return {
+            h: {
+                f"video2skill_vs_{o}": ev.paired_interval(
+                    [r["rmse"]["video2skill"][budget][h] for r in per_seed], [r["rmse"][m][budget][h] for r in per_seed]
                 )
+                for o, m in others.items()
+            }
+            for h in cfg["horizons"]
+        }
+
+    full_v2s, full_pets = rmse["full"]["video2skill"]["converged"]["mean"], rmse["full"][best_pets]["converged"]["mean"]
     metrics: dict[str, Any] = {
+        "backbone_probe": gate,
+        "backbone_gate_holds": all(gate["diff"]["pretrained_vs_random"][t]["ci95_low"] > 0 for t in ("step", "primitive")),
+        "backbone_gamma": {"gamma": round(gamma, 5), "relative": pc["gamma_relative"], "frame_cost_scale": round(cost_scale, 5)},
         "dynamics_rmse": rmse,
-        "rmse_space": "normalised state (training-window mean/std)",
+        "dynamics_rmse_diff": diffs("converged"),
+        "dynamics_rmse_diff_equal_updates": diffs("equal_updates"),
+        "best_pets": best_pets,
+        "best_pets_full_rmse_ratio": round(full_pets / full_v2s, 3),
+        "validation": {
+            m: {"val_full_rmse": ev.aggregate(val[m]), "best_epoch": [r["val"][m]["best_epoch"] for r in per_seed]}
+            for m in methods
+        },
+        "budgets": {
+            "converged": f"weights of the best validation epoch within {cfg['epochs']} epochs",
+            "equal_updates": f"after exactly {cfg['equal_updates']} optimiser updates",
+            "epochs_k": "after k epochs (the paper's Table 6.1 budget; updates per epoch differ by method)",
+        },
+        "rmse_space": "normalised state (fitting-window mean/std)",
         "pretrain_history": phist,
     }
-    ev.rmse_figure(rmse, list(cfg["horizons"]), methods, max(cfg["eval_epochs"]), out / "dynamics_rmse.png")
+    if perturbed is not None:
+        metrics["dynamics_rmse_perturbed"] = rmse_perturbed
+        metrics["dynamics_rmse_diff_perturbed"] = diffs("perturbed")
+        metrics["perturbed"] = {"windows": len(perturbed), "noise": pt["noise"], "replay_max_abs_error": replay_error}
+    ev.rmse_figure(rmse, list(cfg["horizons"]), methods, "converged", out / "dynamics_rmse.png")
     for h in cfg["horizons"]:  # the evaluation curves: mean RMSE over seeds after each of eval_epochs
         curve = CurveLog(curves_root, f"dynamics_rmse/{h}")
         curve.start([])
@@ -247,9 +413,10 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             curve.log({"epoch": k, **{m: rmse[h][m][f"epochs_{k}"]["mean"] for m in methods}})
     write_summary(curves_root)
     # 3. analogies in the shared latent space (seed 0's adapters; all windows: no labels are used)
-    seg = read_segments(human_root)
-    first = per_seed[0]
-    ns, na = first["norm"]
+    first = {"models": {}}
+    for name in METHODS:  # seed 0's models, from their checkpoints
+        first["models"][name], meta0 = load_cyclic(ckpt_root / name / "seed_0" / "model.safetensors")
+    ns, na = Normaliser.from_dict(meta0["state_norm"]), Normaliser.from_dict(meta0["action_norm"])
     all_w = make_windows(episodes, rc["window"], rc["stride"])
     scores, rows = {}, []
     for name, bb in zip(METHODS, (backbone, random_backbone), strict=True):
@@ -319,7 +486,11 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             "hard-DTW cost / T (metres) of the open-loop end-effector path to "
             "the nearest same-length expert window; lower is closer"
         )
-    timings = {"pretrain_seconds": round(t_pre, 1), "seconds": round(time.time() - t_start, 1)}
+    timings = {
+        "pretrain_seconds": round(t_pre, 1),
+        "seconds": round(time.time() - t_start, 1),
+        "seconds_by_method": {m: round(sum(r["seconds"][m] for r in per_seed), 1) for m in methods},
+    }
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
     log.info(
         "video2skill: full-horizon RMSE %s",
