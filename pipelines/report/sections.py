@@ -639,13 +639,9 @@ def probe_block(folder: Path, md: list[str]) -> Html:
         md.append(f"Representation probe: not run ({why})")
         return not_run("stage representation_probe", why or "no probe_r2 in metrics.json")
 
-    def ci(e: Any) -> str:
-        m, lo, hi = (num(dig(e, k)) for k in ("mean", "ci95_low", "ci95_high"))
-        return "—" if m is None else f"{m:.3f} [{lo:.3f}, {hi:.3f}]"
-
     targets = ["hand_pos", "action"]
-    rows = [[b, *[ci(dig(r2, b, t)) for t in targets]] for b in r2]
-    rows += [[f"Δ {k.replace('_vs_', ' − ')}", *[ci(dig(diff, k, t)) for t in targets]] for k in (diff or {})]
+    rows = [[b, *[ci_text(dig(r2, b, t)) for t in targets]] for b in r2]
+    rows += [[f"Δ {k.replace('_vs_', ' − ')}", *[ci_text(dig(diff, k, t)) for t in targets]] for k in (diff or {})]
     p = dig(metrics, "protocol") or {}
     md += [
         "",
