@@ -18,7 +18,12 @@ model:                      # RoboGPTConfig (models/robogpt.py)
   target: residual          # residual: decode the change from the last input frame (zero at init, so
                             # training starts at copy-last-frame and the static scene, ~98% of the
                             # pixels, is not what the loss rewards) | frame: decode the frame itself
-epochs: 16                  # at most; training stops after `patience` epochs without a lower val MSE
+frame_stride: 2             # frames between the K inputs and between the H targets (30 fps videos: 2 =
+                            # 15 fps, so consecutive targets differ by more than sub-pixel motion)
+horizon_weighting: copy_last  # each horizon's loss divided by copy-last-frame's MSE there (mean weight
+                            # 1): the near horizons, where copying is hard to beat, are not outweighed by
+                            # the far ones, whose raw errors are ~10x larger | null: plain MSE
+epochs: 20                  # at most; training stops after `patience` epochs without a lower val MSE
 patience: 3
 steps_per_epoch: 40         # windows are drawn at random, uniformly over all valid starts
 batch_size: 32

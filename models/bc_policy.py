@@ -2,7 +2,11 @@
 
 A backbone is split into a `prefix` that is never trained (its outputs may be precomputed once
 per demo frame) and a trainable `body`:
-    robogpt_cnn   RoboGPT's h (random init = "scratch", or from a RoboGPT checkpoint): all body
+    robogpt_cnn   RoboGPT's h (random init = "scratch", or from a RoboGPT checkpoint): its first
+                  `frozen_stages` conv stages (kept at their initialisation) in the prefix, the
+                  rest in the body
+    none          no image at all: the head reads proprioception only (the control that says how
+                  much the images matter)
     efficientnet  ImageNet EfficientNet-Lite0: frozen = all prefix; fine-tuned from block k =
                   stem and blocks < k in the prefix, blocks >= k and the head conv in the body
 Images enter as (B, 3, S, S) floats in [0, 1]; actions leave normalised (the checkpoint holds the
@@ -24,9 +28,10 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 
 @dataclass
 class PolicyConfig:
-    backbone: str = "robogpt_cnn"  # robogpt_cnn | efficientnet
+    backbone: str = "robogpt_cnn"  # robogpt_cnn | efficientnet | none
     image_size: int = 64  # input side
     robogpt: dict | None = None  # RoboGPTConfig fields of the robogpt_cnn backbone
+    frozen_stages: int = 0  # robogpt_cnn: leading conv stages (of 4) never trained
     finetune_from_block: int | None = None  # efficientnet: first trained block (None = frozen)
     proprio_dim: int = 0  # 4 = hand xyz + gripper opening
     action_dim: int = 4
@@ -90,7 +95,14 @@ class BCPolicy(nn.Module):
         self.cfg = cfg
         if cfg.backbone == "robogpt_cnn":
             self.cnn = FrameEncoder(RoboGPTConfig(**(cfg.robogpt or {})))
+            if not 0 <= cfg.frozen_stages <= 4:
+                raise ValueError(f"frozen_stages {cfg.frozen_stages} outside 0..4")
+            self.cnn.convs[: 6 * cfg.frozen_stages].requires_grad_(False)  # 6 layers per stage
             feat = self.cnn.proj.out_features
+        elif cfg.backbone == "none":
+            if not cfg.proprio_dim:
+                raise ValueError("backbone none (proprioception only) needs proprio_dim > 0")
+            feat = 0
         elif cfg.backbone == "efficientnet":
             self.effnet = EfficientNetParts(cfg.finetune_from_block)
             self.effnet.requires_grad_(False)
@@ -98,8 +110,8 @@ class BCPolicy(nn.Module):
                 p.requires_grad_(True)
             feat = 1280
         else:
-            raise ValueError(f"unknown backbone {cfg.backbone!r} (robogpt_cnn | efficientnet)")
-        self.norm = nn.LayerNorm(feat)
+            raise ValueError(f"unknown backbone {cfg.backbone!r} (robogpt_cnn | efficientnet | none)")
+        self.norm = nn.LayerNorm(feat) if feat else nn.Identity()
         dims = [feat + cfg.proprio_dim] + [cfg.head_hidden] * (cfg.head_layers - 1) + [cfg.action_dim]
         layers: list[nn.Module] = []
         for i in range(len(dims) - 1):
@@ -110,14 +122,30 @@ class BCPolicy(nn.Module):
 
     @property
     def has_frozen_prefix(self) -> bool:
-        return self.cfg.backbone == "efficientnet"
+        return self.cfg.backbone in ("efficientnet", "none") or self.cfg.frozen_stages > 0
+
+    @property
+    def needs_images(self) -> bool:
+        return self.cfg.backbone != "none"
 
     def prefix(self, images: torch.Tensor) -> torch.Tensor:
-        """The untrained part (identity for robogpt_cnn)."""
-        return self.effnet.prefix(images) if self.has_frozen_prefix else images
+        """The untrained part: (B, 3, S, S) -> its activations (identity when everything trains)."""
+        if self.cfg.backbone == "efficientnet":
+            return self.effnet.prefix(images)
+        if self.cfg.backbone == "none":
+            return images.new_zeros(len(images), 0)  # (B, 0)
+        k = self.cfg.frozen_stages
+        return self.cnn.convs[: 6 * k]((images - self.cnn.mean) * 2.0) if k else images
 
     def body(self, a: torch.Tensor) -> torch.Tensor:
-        return self.effnet.body(a) if self.has_frozen_prefix else self.cnn(a)  # (B, feat)
+        """The trained part of the backbone: prefix activations -> (B, feat)."""
+        if self.cfg.backbone == "efficientnet":
+            return self.effnet.body(a)
+        if self.cfg.backbone == "none":
+            return a
+        k = self.cfg.frozen_stages
+        h = self.cnn.convs[6 * k :](a if k else (a - self.cnn.mean) * 2.0)  # (B, C, s, s)
+        return self.cnn.proj(h.flatten(1))  # same as FrameEncoder.forward when k = 0
 
     def head_forward(self, feats: torch.Tensor, proprio: torch.Tensor | None) -> torch.Tensor:
         x = self.norm(feats)
@@ -125,12 +153,16 @@ class BCPolicy(nn.Module):
             x = torch.cat([x, proprio], -1)  # (B, feat + P)
         return self.head(x)
 
-    def forward(self, images: torch.Tensor, proprio: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, images: torch.Tensor | None, proprio: torch.Tensor | None = None) -> torch.Tensor:
+        """images (B, 3, S, S) (None for backbone none), proprio (B, P) -> normalised actions (B, A)."""
+        if images is None:
+            images = proprio.new_zeros(len(proprio), 3, 1, 1)
         return self.head_forward(self.body(self.prefix(images)), proprio)
 
     def train(self, mode: bool = True):
         super().train(mode)
-        if self.has_frozen_prefix:  # BatchNorm statistics stay ImageNet's (few demos, small batches)
+        # BatchNorm statistics stay ImageNet's (few demos, small batches)
+        if self.cfg.backbone == "efficientnet":
             for m in self.effnet.modules():
                 if isinstance(m, nn.BatchNorm2d):
                     m.eval()

@@ -7,6 +7,7 @@ demos and are stored with the checkpoint.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,8 +80,18 @@ class BCTraining:
     aug_copies: int  # precomputed augmented copies of a frozen prefix's outputs
     seed: int
     backbone_lr: float | None = None  # the trained part of the backbone (BC only; None: lr)
+    schedule: str = "constant"  # constant | cosine: every learning rate decays to 0 over the steps
     desc: str = "bc"
     curves: CurveLog | None = None  # the loss of every step (or every CurveLog.every-th) as a DVC plot file
+
+
+def lr_factor(run: BCTraining, step: int) -> float:
+    """The learning-rate multiplier at 0-based `step` of `run.steps`."""
+    if run.schedule == "constant":
+        return 1.0
+    if run.schedule == "cosine":
+        return 0.5 * (1.0 + math.cos(math.pi * step / max(run.steps, 1)))
+    raise ValueError(f"unknown BC learning-rate schedule {run.schedule!r} (constant | cosine)")
 
 
 def train_bc(
@@ -104,8 +115,11 @@ def train_bc(
     backbone_lr = run.lr if run.backbone_lr is None else run.backbone_lr
     groups = [{"params": head, "lr": run.lr}] + ([{"params": body, "lr": backbone_lr}] if body else [])
     part = engine.part(run.batch_size)
+    base_lrs = [g["lr"] for g in groups]
 
-    def step(_, objective, opt, engine):
+    def step(i, objective, opt, engine):
+        for g, lr in zip(opt.param_groups, base_lrs, strict=True):
+            g["lr"] = lr * lr_factor(run, i)
         # the global batch is drawn identically on every process; each trains on its slice
         idx = torch.randint(0, len(y), (run.batch_size,), generator=gen)
         if cached is not None:

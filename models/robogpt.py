@@ -29,9 +29,9 @@ class RoboGPTConfig:
     n_layers: int = 2
     dropout: float = 0.0
     loss: str = "pixel"  # pixel (the experiments) | embedding (eq. 7.1, stop-gradient targets)
-    target: str = "frame"  # frame: decode the future frame | residual: decode its change from the
-    # last input frame (zero at initialisation, so the model starts as
-    # copy-last-frame and the static scene costs nothing to predict)
+    # frame: decode the future frame | residual: decode its change from the last input frame (zero at
+    # initialisation, so the model starts as copy-last-frame and the static scene costs nothing)
+    target: str = "frame"
 
 
 class FrameEncoder(nn.Module):
@@ -126,11 +126,12 @@ class RoboGPT(nn.Module):
         """Decoded future frames: z (B, H', emb) predicted embeddings, last (B, 3, S, S) the last input
         frame -> (B, H', 3, S, S) in [0, 1]."""
         out = self.decoder(z.flatten(0, 1)).view(*z.shape[:2], *last.shape[1:])  # (B, H', 3, S, S)
-        return (last[:, None] + out).clamp(0.0, 1.0) if self.cfg.target == "residual" else out
+        return (last[:, None] + out).clamp(0.0, 1.0) if self.decoder.residual else out
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: past (B, K, 3, S, S), future (B, H', 3, S, S), future_index (B, H') long in 0..H-1
-        (which of the H predicted frames each target is), text (B, text_dim)."""
+        (which of the H predicted frames each target is), text (B, text_dim), and optionally weight
+        (B, H'): each target frame's weight in the pixel loss (the reported "mse" is unweighted)."""
         pred = self.predict(batch["past"], batch["text"])  # (B, H, emb)
         idx = batch["future_index"]  # (B, H')
         z_hat = torch.gather(pred, 1, idx[..., None].expand(-1, -1, pred.shape[-1]))  # (B, H', emb)
@@ -138,8 +139,10 @@ class RoboGPT(nn.Module):
         last = batch["past"][:, -1]  # (B, 3, S, S)
         if self.cfg.loss == "pixel":
             frames = self.frames(z_hat, last)  # (B, H', 3, S, S)
-            loss = F.mse_loss(frames, future)
-            return loss, {"mse": float(loss.detach())}
+            per_frame = ((frames - future) ** 2).mean((2, 3, 4))  # (B, H')
+            mse = per_frame.mean()
+            loss = (per_frame * batch["weight"]).mean() if "weight" in batch else mse
+            return loss, {"mse": float(mse.detach())}
         if self.cfg.loss == "embedding":
             with torch.no_grad():
                 target = self.encoder(future.flatten(0, 1)).view_as(z_hat)  # (B, H', emb)

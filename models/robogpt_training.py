@@ -26,14 +26,33 @@ def to_float(frames: np.ndarray) -> torch.Tensor:
 
 
 class WindowSampler:
-    """Windows (K past frames, H future frames) of episodes, starts uniform over all valid starts."""
+    """Windows (K past frames, H future frames, `stride` frames apart) of episodes, starts uniform
+    over all valid starts. With `horizon_weights` (H,), each target frame's loss weight comes along."""
 
-    def __init__(self, episodes: list[np.ndarray], texts: list[np.ndarray], n_past: int, n_future: int):
-        self.episodes, self.texts, self.k, self.h = episodes, texts, n_past, n_future
-        # valid t (the last past frame): k-1 <= t <= T-1-h
-        self.starts = [(e, t) for e, f in enumerate(episodes) for t in range(n_past - 1, len(f) - n_future)]
+    def __init__(
+        self,
+        episodes: list[np.ndarray],
+        texts: list[np.ndarray],
+        n_past: int,
+        n_future: int,
+        stride: int = 1,
+        horizon_weights: np.ndarray | None = None,
+    ):
+        if stride < 1:
+            raise ValueError(f"frame stride {stride}: must be >= 1")
+        self.episodes, self.texts, self.k, self.h, self.stride = episodes, texts, n_past, n_future, stride
+        self.horizon_weights = horizon_weights
+        # valid t (the last past frame): (k-1) s <= t <= T-1-h s
+        lo, hi = (n_past - 1) * stride, n_future * stride
+        self.starts = [(e, t) for e, f in enumerate(episodes) for t in range(lo, len(f) - hi)]
         if not self.starts:
-            raise ValueError(f"no episode is long enough for {n_past} past + {n_future} future frames")
+            raise ValueError(
+                f"no episode is long enough for {n_past} past + {n_future} future frames at stride {stride}"
+            )
+
+    def with_weights(self, weights: np.ndarray | None) -> WindowSampler:
+        """The same windows, with per-horizon loss weights (H,)."""
+        return WindowSampler(self.episodes, self.texts, self.k, self.h, self.stride, weights)
 
     def batch(
         self,
@@ -45,21 +64,35 @@ class WindowSampler:
         """A batch of windows; `n_targets` of the H future frames per window (all when None)."""
         picks = rng.integers(len(self.starts), size=size) if picks is None else picks
         n_t = self.h if n_targets is None else min(n_targets, self.h)
+        s = self.stride
         past, future, index, text = [], [], [], []
         for p in picks:
             e, t = self.starts[int(p)]
             f = self.episodes[e]
             j = np.arange(self.h) if n_t == self.h else np.sort(rng.choice(self.h, n_t, replace=False))
-            past.append(f[t - self.k + 1 : t + 1])  # (K, S, S, 3)
-            future.append(f[t + 1 + j])  # (H', S, S, 3)
+            past.append(f[t - (self.k - 1) * s : t + 1 : s])  # (K, S, S, 3)
+            future.append(f[t + s * (1 + j)])  # (H', S, S, 3)
             index.append(j)
             text.append(self.texts[e])
-        return {
+        out = {
             "past": to_float(np.stack(past)),
             "future": to_float(np.stack(future)),
             "future_index": torch.from_numpy(np.stack(index)).long(),
             "text": torch.from_numpy(np.stack(text)).float(),
         }
+        if self.horizon_weights is not None:
+            out["weight"] = torch.from_numpy(np.asarray(self.horizon_weights, np.float32))[out["future_index"]]
+        return out
+
+
+def copy_last_weights(sampler: WindowSampler, seed: int, n: int = 512) -> np.ndarray:
+    """Per-horizon loss weights (H,), mean 1: the inverse of copy-last-frame's pixel MSE at each
+    horizon on `n` seeded windows, so that every horizon counts by its error relative to copying
+    (the gate's ratio) rather than by its raw error, which grows with the horizon."""
+    b = sampler.batch(np.random.default_rng([seed, 7]), n)
+    copy = ((b["past"][:, -1:] - b["future"]) ** 2).mean((0, 2, 3, 4)).double().numpy()  # (H,)
+    w = 1.0 / np.maximum(copy, 1e-12)
+    return w / w.mean()
 
 
 @dataclass
@@ -75,6 +108,7 @@ class RoboGPTTraining:
     val_windows: int  # fixed validation windows (seeded by seed + 1)
     seed: int
     patience: int | None = None  # early stopping on the validation MSE
+    horizon_weighting: str | None = None  # None: plain MSE | "copy_last": weights from copy_last_weights
     desc: str = "robogpt"
     curves: CurveLog | None = None  # per-epoch train_mse / val_mse as DVC plot files
 
@@ -100,7 +134,13 @@ def train_robogpt(
         "seed": run.seed,
         "n_train_windows": len(train.starts),
         "n_val_windows": len(val.starts),
+        "frame_stride": train.stride,
+        "horizon_weighting": run.horizon_weighting,
     }
+    if run.horizon_weighting not in (None, "copy_last"):
+        raise ValueError(f"unknown horizon_weighting {run.horizon_weighting!r} (null | copy_last)")
+    weights = copy_last_weights(train, run.seed) if run.horizon_weighting == "copy_last" else None
+    train = train.with_weights(weights)
     torch.manual_seed(run.seed)
     model = RoboGPT(cfg)
     opt = torch.optim.AdamW(model.parameters(), lr=run.lr, weight_decay=run.weight_decay)
@@ -147,7 +187,13 @@ def train_robogpt(
         train_epoch,
         validate,
         run_key=run_key,
-        meta={"kind": "robogpt", "config": asdict(cfg), **(extra_meta or {})},
+        meta={
+            "kind": "robogpt",
+            "config": asdict(cfg),
+            "frame_stride": train.stride,
+            "horizon_weights": None if weights is None else [round(float(w), 6) for w in weights],
+            **(extra_meta or {}),
+        },
     )
     if result.start_epoch:
         log.info("%s: resumed after epoch %d", run.desc, result.start_epoch)

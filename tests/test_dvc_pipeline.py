@@ -75,22 +75,18 @@ def test_dvc_repro_smoke_profile(tmp_path):
     peers = min(bench[i]["total_s"] for i in ("pysdtw", "tslearn"))
     assert abs(bench["speedup_vs_fastest_peer"] - peers / bench["efm"]["total_s"]) < 1e-9
     assert (proj / "reports" / "sherlock" / "timelines_human_corpus.png").stat().st_size > 5000
-    bc = json.loads((proj / "reports" / "bc_eval" / "metrics.json").read_text())["bc_success"]
-    for group in ("demos_1", "demos_3"):
-        idm = ("robogpt_idm",) if group == "demos_3" else ()
-        for method in (
-            "scratch",
-            "imagenet_frozen",
-            "imagenet_finetuned",
-            "robogpt_2to1",
-            "robogpt_2to18",
-            "expert",
-            *idm,
-        ):
+    bc_metrics = json.loads((proj / "reports" / "bc_eval" / "metrics.json").read_text())
+    bc = bc_metrics["bc_success"]
+    common = ("scratch", "robogpt_2to18", "proprio_only", "expert")
+    for group, extra in (("demos_1", ()), ("demos_3", ("imagenet_finetuned", "robogpt_2to18_noproprio"))):
+        assert set(bc[group]) == {*common, *extra}, bc[group]
+        for method in (*common, *extra):
             entry = bc[group][method]
             assert entry["ci95_low"] <= entry["mean"] <= entry["ci95_high"] and entry["n_episodes"] == 2, (
                 entry
             )
+    diff = bc_metrics["bc_success_diff"]["demos_3"]["robogpt_2to18_vs_scratch"]
+    assert diff["ci95_low"] <= diff["mean"] <= diff["ci95_high"]
     robogpt = json.loads((proj / "reports" / "robogpt" / "metrics.json").read_text())["robogpt"]
     assert robogpt["robogpt_2to18"]["n_future"] == 18 and robogpt["robogpt_2to1"]["best_val_mse"] > 0
     assert json.loads((proj / "reports" / "eval_bench.json").read_text())["eval_bench"]["ratio"] > 0

@@ -267,16 +267,156 @@ def test_sharded_evaluation_merges_to_the_unsharded_results(tmp_path):
     assert ran == other
 
 
-def test_bootstrap_interval_and_protocol_checks():
+def test_hierarchical_bootstrap_is_paired_and_protocol_checks():
     from pipelines.config import ConfigError
-    from pipelines.stages.bc_eval import bootstrap_ci, eval_placements
+    from pipelines.stages.bc_eval import eval_placements, hierarchical_bootstrap
 
-    assert bootstrap_ci([np.ones(5), np.ones(5)], 200, 0.95, 0) == (1.0, 1.0, 1.0)
-    mean, lo, hi = bootstrap_ci([np.array([1, 0, 1, 0.0]), np.array([1, 1, 1, 0.0])], 500, 0.95, 0)
-    assert mean == pytest.approx(0.625) and lo < mean < hi
+    rng = np.random.default_rng(0)
+    a = (rng.random((3, 4, 20)) < 0.6).astype(float)  # (T, S, P)
+    b = a.copy()
+    b[:, :, :5] = 1.0 - b[:, :, :5]  # b differs from a on a quarter of the episodes
+    boots = hierarchical_bootstrap(np.stack([a, a, b, np.ones_like(a)]), 500, 0)  # (500, 4)
+    assert boots.shape == (500, 4)
+    assert np.array_equal(boots[:, 0], boots[:, 1])  # the same draw for every method: a - a is 0
+    assert np.all(boots[:, 3] == 1.0)
+    # each draw is a weighted mean of the same cells: its mean is the point estimate's, roughly
+    assert boots[:, 0].mean() == pytest.approx(a.mean(), abs=0.02)
+    diff = boots[:, 0] - boots[:, 2]
+    lo, hi = np.quantile(diff, [0.025, 0.975])
+    assert lo < a.mean() - b.mean() < hi
+    # paired: narrower than the difference of two independent draws
+    other = hierarchical_bootstrap(b[None], 500, 1)[:, 0]
+    assert np.std(diff) < np.std(boots[:, 0] - other)
+    # resampling seeds widens the interval when seeds differ systematically
+    c = a.copy()
+    c[:, 0] = 1.0
+    assert np.std(hierarchical_bootstrap(c[None], 500, 0)) > np.std(hierarchical_bootstrap(a[None], 500, 0))
     assert eval_placements({"first_placement": 10, "episodes": 3}, {"t": {0, 1, 2}}) == [10, 11, 12]
     with pytest.raises(ConfigError, match="demonstration placements"):
         eval_placements({"first_placement": 2, "episodes": 3}, {"t": {0, 1, 2}})
+
+
+def test_success_grid_and_paired_differences():
+    from pipelines.stages.bc_eval import aggregate
+
+    bc = {
+        "tasks_1_demo": ["t1"],
+        "tasks_3_demos": ["t1", "t2"],
+        "seeds": [0, 1],
+        "methods": {"a": {}, "b": {}},
+        "demos_methods": {"demos_1": ["a"], "demos_3": None},
+        "idm": {"enabled": False, "demos": [3]},
+    }
+    results = []
+    for task in ("t1", "t2"):
+        for p in (10, 11, 12):
+            results.append(
+                dict(
+                    demos=0, method="expert", seed=0, task=task, placement=p, success=True, **{"return": 1.0}
+                )
+            )
+            for seed in (0, 1):
+                for m, ok in (("a", True), ("b", p == 10)):
+                    results.append(
+                        dict(
+                            demos=3,
+                            method=m,
+                            seed=seed,
+                            task=task,
+                            placement=p,
+                            success=ok,
+                            **{"return": 0.0},
+                        )
+                    )
+                if task == "t1":
+                    results.append(
+                        dict(
+                            demos=1,
+                            method="a",
+                            seed=seed,
+                            task=task,
+                            placement=p,
+                            success=p != 12,
+                            **{"return": 0.0},
+                        )
+                    )
+    cfg = {"bootstrap": 300, "bootstrap_seed": 0, "ci_level": 0.95, "comparisons": {"demos_3": [["a", "b"]]}}
+    out = aggregate(results, bc, cfg)
+    assert out["bc_success"]["demos_3"]["a"] == {
+        "mean": 1.0,
+        "ci95_low": 1.0,
+        "ci95_high": 1.0,
+        "n_tasks": 2,
+        "n_seeds": 2,
+        "n_episodes": 12,
+    }
+    assert out["bc_success"]["demos_3"]["expert"]["n_seeds"] == 1
+    assert out["bc_success"]["demos_1"]["a"]["mean"] == pytest.approx(2 / 3, abs=1e-4)
+    assert set(out["bc_success"]["demos_1"]) == {"a", "expert"}  # b is not cloned from 1 demo
+    d = out["bc_success_diff"]["demos_3"]["a_vs_b"]
+    assert d["mean"] == pytest.approx(2 / 3, abs=1e-4) and d["ci95_low"] > 0
+    assert d["agreement"] == pytest.approx(1 / 3, abs=1e-4)
+
+
+def test_bc_grid_methods_per_demo_count_and_schedule():
+    from models.bc_training import BCTraining, lr_factor
+    from pipelines.data.bc_grid import jobs_of, methods_of
+
+    cfg = {
+        "tasks_1_demo": ["t"],
+        "tasks_3_demos": ["t"],
+        "seeds": [0, 1, 2],
+        "methods": {"a": {}, "b": {}},
+        "demos_methods": {"demos_1": ["b"]},
+        "idm": {"enabled": False},
+    }
+    assert methods_of(cfg, 1) == ["b"] and methods_of(cfg, 3) == ["a", "b"]
+    assert len(jobs_of(cfg)) == 3 * (2 + 1)
+    with pytest.raises(ValueError, match="unknown method"):
+        methods_of({**cfg, "demos_methods": {"demos_1": ["c"]}}, 1)
+    run = BCTraining(100, 8, 1e-3, 0.0, 0, 1, 0, schedule="cosine")
+    assert lr_factor(run, 0) == 1.0 and lr_factor(run, 50) == pytest.approx(0.5)
+    assert lr_factor(BCTraining(100, 8, 1e-3, 0.0, 0, 1, 0), 99) == 1.0
+
+
+def test_policy_with_frozen_stages_equals_the_encoder_and_proprio_only_needs_no_image():
+    from models.bc_policy import BCPolicy, PolicyConfig
+    from models.robogpt import FrameEncoder, RoboGPTConfig
+
+    rcfg = {"image_size": 32, "emb_dim": 16, "width": 8}
+    torch.manual_seed(0)
+    x = torch.rand(3, 3, 32, 32)
+    for k in (0, 2):
+        policy = BCPolicy(PolicyConfig(image_size=32, robogpt=rcfg, frozen_stages=k, head_hidden=8))
+        enc = FrameEncoder(RoboGPTConfig(**rcfg))
+        enc.load_state_dict(policy.cnn.state_dict())
+        assert torch.allclose(policy.body(policy.prefix(x)), enc(x), atol=1e-6)
+        assert policy.has_frozen_prefix == (k > 0)
+        trained = {n for n, p in policy.cnn.named_parameters() if p.requires_grad}
+        assert not any(n.startswith(("convs.0.", "convs.6.")) for n in trained) == (k == 2)
+    only = BCPolicy(PolicyConfig(backbone="none", proprio_dim=4, head_hidden=8))
+    assert not only.needs_images
+    assert only(None, torch.rand(5, 4)).shape == (5, 4)
+    with pytest.raises(ValueError, match="proprio_dim"):
+        BCPolicy(PolicyConfig(backbone="none"))
+
+
+def test_window_stride_and_copy_last_weights():
+    from models.robogpt_training import WindowSampler, copy_last_weights
+
+    eps = [np.arange(20, dtype=np.uint8)[:, None, None, None].repeat(4, 1).repeat(4, 2).repeat(3, 3)]
+    s = WindowSampler(eps, [np.zeros(8, np.float32)], n_past=2, n_future=3, stride=2)
+    assert [t for _, t in s.starts] == list(range(2, 20 - 6))  # (k-1) s <= t <= T-1-h s
+    b = s.batch(np.random.default_rng(0), 1, picks=np.array([0]))
+    assert (b["past"][0, :, 0, 0, 0] * 255).round().tolist() == [0, 2]
+    assert (b["future"][0, :, 0, 0, 0] * 255).round().tolist() == [4, 6, 8]
+    with pytest.raises(ValueError, match="stride"):
+        WindowSampler(eps, [np.zeros(8)], 2, 9, stride=2)
+    # a steadily brightening video: copying errs more at far horizons, so they weigh less
+    w = copy_last_weights(s, 0, n=16)
+    assert w.mean() == pytest.approx(1.0) and w[0] > w[1] > w[2]
+    bw = s.with_weights(w).batch(np.random.default_rng(0), 2, n_targets=2)
+    assert torch.allclose(bw["weight"], torch.from_numpy(w.astype(np.float32))[bw["future_index"]])
 
 
 def test_pretraining_tasks_must_not_be_bc_tasks():

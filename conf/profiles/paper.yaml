@@ -56,6 +56,7 @@ robogpt:                      # the paper pretrains on Something-Something-v2: s
   steps_per_epoch: 200
   batch_size: 64
   max_decoded_frames: null
+  frame_stride: 1          # the inverse-dynamics policy (bc.idm) pairs consecutive frames
   threads: 0
   workers: 1               # one variant after another, each on the whole GPU (or data-parallel under
                            # `accelerate launch`); a process per variant would copy the decoded video
@@ -74,11 +75,17 @@ bc:                           # 1 demo on 31 tasks, 3 demos on 6 tasks, 3 traini
   efficientnet_input: 224
   methods:
     imagenet_finetuned: {backbone: efficientnet, finetune_from_block: 0}
+    robogpt_2to1:       {backbone: robogpt_cnn, init: robogpt_2to1}
+    imagenet_frozen:    {backbone: efficientnet, finetune_from_block: null}
+    scratch_noproprio:  {backbone: robogpt_cnn, init: null, proprio: false}
+  demos_methods: {demos_1: null, demos_3: null}   # every method at both demo counts
+  idm: {enabled: true}
+  cnn_frozen_stages: 0         # every conv stage trained
   steps: 20000
   aug_copies: 1
-bc_eval:                      # 5 evaluation episodes (placements 25-29; the demos use 0-24), 500 steps
+bc_eval:                      # 25 evaluation placements (25-49; the demos use 0-24), 500 steps
   first_placement: 25
-  episodes: 5
+  episodes: 25
   time_limit_factor: null
 video2skill:                  # untested here: ingest Franka Kitchen first (efm ingest d4rl kitchen-partial-v0.hdf5 datasets/kitchen)
   robot: {dataset: kitchen, window: 180, stride: 10, test_fraction: 0.1}

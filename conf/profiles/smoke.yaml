@@ -62,6 +62,7 @@ representation_probe:
 bc:
   tasks_1_demo: [drawer-open-v3]
   tasks_3_demos: [drawer-open-v3]
+  seeds: [0]
   image_size: 32
   efficientnet_input: 32
   head_hidden: 32

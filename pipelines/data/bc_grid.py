@@ -19,13 +19,24 @@ def policy_dir(bc_checkpoints: Path, demos: int, method: str, task: str, seed: i
     return Path(bc_checkpoints) / f"demos_{demos}" / method / task / f"seed_{seed}"
 
 
+def methods_of(cfg: dict[str, Any], demos: int) -> list[str]:
+    """The methods cloned from `demos` demonstrations (conf/bc.yaml `demos_methods`, default all)."""
+    chosen = (cfg.get("demos_methods") or {}).get(f"demos_{demos}")
+    if chosen is None:
+        return list(cfg["methods"])
+    unknown = [m for m in chosen if m not in cfg["methods"]]
+    if unknown:
+        raise ValueError(f"conf/bc.yaml demos_methods.demos_{demos}: unknown method(s) {unknown}")
+    return list(chosen)
+
+
 def jobs_of(cfg: dict[str, Any]) -> list[dict[str, Any]]:
     """Every (demos, method, task, seed) the config asks for, the most expensive first."""
     tasks = {1: cfg["tasks_1_demo"], 3: cfg["tasks_3_demos"]}
     jobs = [
         dict(demos=n, method=m, task=t, seed=s)
         for n in (3, 1)
-        for m in cfg["methods"]
+        for m in methods_of(cfg, n)
         for t in tasks[n]
         for s in cfg["seeds"]
     ]

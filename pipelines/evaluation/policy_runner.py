@@ -62,15 +62,15 @@ class BCRunner:
         self.net.eval().to(memory_format=torch.channels_last)
         self.norm = _Normaliser(meta)
         self.size = meta["policy"]["image_size"]
-
-    needs_frames = True
+        self.needs_frames = self.net.needs_images  # proprioception-only policies are not rendered for
 
     def reset(self) -> None:
         pass
 
     @torch.inference_mode()
-    def act(self, frames: np.ndarray, obs: np.ndarray, ids: np.ndarray | None = None) -> np.ndarray:
-        return self.norm.action(self.net(_images(frames, self.size), self.norm.proprio(obs)))
+    def act(self, frames: np.ndarray | None, obs: np.ndarray, ids: np.ndarray | None = None) -> np.ndarray:
+        images = _images(frames, self.size) if self.needs_frames else None
+        return self.norm.action(self.net(images, self.norm.proprio(obs)))
 
 
 class IDMRunner:

@@ -7,7 +7,16 @@ from pathlib import Path
 
 import numpy as np
 
-ORDER = ["scratch", "imagenet_frozen", "imagenet_finetuned", "robogpt_2to1", "robogpt_2to18", "robogpt_idm"]
+ORDER = [
+    "proprio_only",
+    "scratch",
+    "imagenet_frozen",
+    "imagenet_finetuned",
+    "robogpt_2to1",
+    "robogpt_2to18",
+    "robogpt_2to18_noproprio",
+    "robogpt_idm",
+]
 
 
 def _plt():

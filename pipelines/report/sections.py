@@ -489,11 +489,13 @@ def flatten_numbers(data: Any, prefix: str = "", limit: int = 60) -> list[tuple[
 
 # -- RoboGPT / behaviour cloning --------------------------------------------------------------
 BC_METHODS = [
+    "proprio_only",
     "scratch",
     "imagenet_frozen",
     "imagenet_finetuned",
     "robogpt_2to1",
     "robogpt_2to18",
+    "robogpt_2to18_noproprio",
     "robogpt_idm",
     "expert",
 ]
@@ -541,19 +543,20 @@ def bc_section(
                     for x in (
                         ci(dig(success, g, m)),
                         dig(success, g, m, "n_tasks"),
+                        dig(success, g, m, "n_seeds"),
                         dig(success, g, m, "n_episodes"),
                     )
                 ],
             ]
             for m in methods
         ]
-        head = ["method", *[x for _ in groups for x in ("success % [95% CI]", "tasks", "episodes")]]
+        head = ["method", *[x for _ in groups for x in ("success % [95% CI]", "tasks", "seeds", "episodes")]]
         body += [
             "<h3>Success rate, aggregated over tasks (95% interval)</h3>",
             table(
                 head,
                 rows,
-                groups=[("", 1, ""), *[(g.replace("_", " "), 3, "") for g in groups]],
+                groups=[("", 1, ""), *[(g.replace("_", " "), 4, "") for g in groups]],
                 row_class=["ceiling" if m == "expert" else "" for m in methods],
             ),
             note(
@@ -561,6 +564,24 @@ def bc_section(
                 + str(dig(metrics, "protocol", "ci") or "")
             ),
         ]
+        diffs = mapping(dig(metrics, "bc_success_diff"))
+        diff_rows = [
+            [g.replace("_", " "), name.replace("_vs_", " − "), ci(e), num(dig(e, "agreement"))]
+            for g in sorted(diffs, key=_demos)
+            for name, e in mapping(diffs.get(g)).items()
+        ]
+        if diff_rows:
+            body += [
+                "<h3>Paired differences of success (percentage points, 95% interval)</h3>",
+                table(["demos", "a − b", "difference [95% CI]", "same outcome"], diff_rows),
+                note(
+                    "Paired by training seed and placement; an interval above zero means a beats b. "
+                    "'same outcome': the share of (task, seed, placement) where a and b both succeed or both fail."
+                ),
+            ]
+            md += ["", "Paired differences a − b, success points [95% CI]:", "", md_table(
+                ["demos", "a − b", "difference [95% CI]"], [r[:3] for r in diff_rows]
+            )]
         md += [
             "Behaviour-cloning success % [95% CI] (this run):",
             "",

@@ -33,7 +33,7 @@ from models.bc_training import BCTraining, norm_stats, normalise, train_bc, trai
 from models.checkpoint_io import prefixed, save_checkpoint, unprefixed
 from models.robogpt import InverseDynamics
 from models.train_curves import CurveLog, write_summary
-from pipelines.config import Outputs, as_outputs, load_stage_config, portable_path, stage_output
+from pipelines.config import ConfigError, Outputs, as_outputs, load_stage_config, portable_path, stage_output
 from pipelines.data.bc_grid import IDM_METHOD, jobs_of, policy_dir
 from pipelines.data.demo_subsets import load_subset, subset_name
 from pipelines.data.episode_arrays import load_episodes
@@ -74,7 +74,7 @@ def _init(threads: int) -> None:
 
 
 def _curves(cfg: dict, job: dict, root: Path) -> CurveLog:
-    every = max(1, -(-cfg["steps"] // CURVE_POINTS))  # ceil
+    every = max(1, -(-steps_of(cfg, job["demos"]) // CURVE_POINTS))  # ceil
     return CurveLog(root, f"demos_{job['demos']}/{job['method']}/{job['task']}/seed_{job['seed']}", every)
 
 
@@ -83,15 +83,12 @@ def train_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
     curves = _curves(cfg, job, curves_root)
     t0 = time.time()
     task, demos, method, seed = job["task"], job["demos"], job["method"], job["seed"]
-    size = (
-        cfg["efficientnet_input"]
-        if cfg["methods"].get(method, {}).get("backbone") == "efficientnet"
-        else cfg["image_size"]
-    )
+    spec = cfg["methods"].get(method, {})
+    size = cfg["efficientnet_input"] if spec.get("backbone") == "efficientnet" else cfg["image_size"]
     eps = _demos(cfg, task, demos)[size]
     actions = np.concatenate([e.action for e in eps])
     a_stats = norm_stats(actions, 0.05)
-    proprio = [e.state[:, :PROPRIO_DIMS] for e in eps] if cfg["proprioception"] else None
+    proprio = [e.state[:, :PROPRIO_DIMS] for e in eps] if uses_proprio(cfg, spec) else None
     p_stats = norm_stats(np.concatenate(proprio), 0.01) if proprio else None
     ckpts = stage_output("checkpoints")  # the input: checkpoints/robogpt
     meta = {
@@ -106,7 +103,7 @@ def train_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
         "source_resolution": _video_shape(cfg),
         "action_stats": a_stats,
         "proprio_stats": p_stats,
-        "steps": cfg["steps"],
+        "steps": steps_of(cfg, demos),
         "profile": cfg.get("profile"),
     }
     train_seed = cfg["seed_offset"] + seed
@@ -117,13 +114,12 @@ def train_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
         tensors, meta = _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, train_seed, meta, curves)
         losses = meta["losses"]
     else:
-        spec = cfg["methods"][method]
         policy, init_meta = _build_policy(cfg, spec, ckpts)
         frames = np.concatenate([e.frames for e in eps])
         y = normalise(actions, a_stats).numpy()
         p = normalise(np.concatenate(proprio), p_stats).numpy() if proprio else None
         run = BCTraining(
-            cfg["steps"],
+            steps_of(cfg, demos),
             cfg["batch_size"],
             cfg["lr"],
             cfg["weight_decay"],
@@ -131,6 +127,7 @@ def train_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
             cfg["aug_copies"],
             train_seed,
             backbone_lr=cfg["backbone_lr"],
+            schedule=cfg["lr_schedule"],
             desc=f"{method} {task} {demos} demo(s)",
             curves=curves,
         )
@@ -148,9 +145,24 @@ def train_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
     return {**job, **summary, "seconds": round(time.time() - t0, 1)}
 
 
+def uses_proprio(cfg: dict, spec: dict) -> bool:
+    """Whether a method's policy reads proprioception: its own `proprio`, else the stage default."""
+    return bool(spec.get("proprio", cfg["proprioception"]))
+
+
+def steps_of(cfg: dict, demos: int) -> int:
+    """Gradient steps of a policy cloned from `demos` demonstrations (`steps`: a number, or per
+    demo count {demos_1: n, demos_3: m})."""
+    steps = cfg["steps"]
+    return int(steps[f"demos_{demos}"]) if isinstance(steps, dict) else int(steps)
+
+
 def _build_policy(cfg: dict, spec: dict, ckpts: Path) -> tuple[BCPolicy, dict | None]:
-    proprio_dim = PROPRIO_DIMS if cfg["proprioception"] else 0
+    proprio_dim = PROPRIO_DIMS if uses_proprio(cfg, spec) else 0
     common = dict(proprio_dim=proprio_dim, head_hidden=cfg["head_hidden"], head_layers=cfg["head_layers"])
+    if spec["backbone"] == "none":
+        return BCPolicy(PolicyConfig(backbone="none", image_size=cfg["image_size"], **common)), None
+    frozen = cfg["cnn_frozen_stages"]
     if spec["backbone"] == "efficientnet":
         return BCPolicy(
             PolicyConfig(
@@ -170,6 +182,7 @@ def _build_policy(cfg: dict, spec: dict, ckpts: Path) -> tuple[BCPolicy, dict | 
                 backbone="robogpt_cnn",
                 image_size=rmeta["config"]["image_size"],
                 robogpt=rmeta["config"],
+                frozen_stages=frozen,
                 **common,
             )
         )
@@ -181,7 +194,13 @@ def _build_policy(cfg: dict, spec: dict, ckpts: Path) -> tuple[BCPolicy, dict | 
         }
     model = load_stage_config("robogpt", cfg.get("profile"))["model"]
     return BCPolicy(
-        PolicyConfig(backbone="robogpt_cnn", image_size=model["image_size"], robogpt=model, **common)
+        PolicyConfig(
+            backbone="robogpt_cnn",
+            image_size=model["image_size"],
+            robogpt=model,
+            frozen_stages=frozen,
+            **common,
+        )
     ), None
 
 
@@ -191,6 +210,11 @@ def _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, seed, meta, curves=No
 
     folder = ckpts / "robogpt" / cfg["idm"]["predictor"] / "best"
     predictor, rmeta = load_robogpt(folder)
+    if rmeta.get("frame_stride", 1) != 1:
+        raise ConfigError(
+            f"{folder}: the inverse-dynamics policy pairs consecutive frames, but this predictor was "
+            f"trained at frame_stride {rmeta['frame_stride']} (set conf/robogpt.yaml frame_stride: 1)"
+        )
     if "text" not in _CACHE:
         _CACHE["text"] = TextEncoder(TextEncoderConfig(name=rmeta.get("text_encoder", "minilm")))
     text = _CACHE["text"].encode([eps[0].task])["pooled"][0]
@@ -204,7 +228,7 @@ def _train_idm(cfg, eps, proprio, a_stats, p_stats, ckpts, seed, meta, curves=No
     ys = [normalise(e.action, a_stats).numpy() for e in eps]
     ps = [normalise(q, p_stats).numpy() for q in proprio] if proprio else None
     run = BCTraining(
-        cfg["steps"],
+        steps_of(cfg, meta["demos"]),
         cfg["batch_size"],
         cfg["lr"],
         cfg["weight_decay"],

@@ -2,8 +2,10 @@
 
 Needs: checkpoints/bc (stage bc), datasets/metaworld_demos (for the demos' placements and
 durations), conf/bc_eval.yaml, conf/bc.yaml. Writes reports/bc_eval/:
-    metrics.json   bc_success.demos_<n>.<method> = {mean, ci95_low, ci95_high, n_tasks, n_episodes}
-                   (`expert` = the scripted ceiling on the same placements), per-task success, protocol
+    metrics.json   bc_success.demos_<n>.<method> = {mean, ci95_low, ci95_high, n_tasks, n_seeds,
+                   n_episodes} (`expert` = the scripted ceiling on the same placements),
+                   bc_success_diff.demos_<n>.<a>_vs_<b> = {mean, ci95_low, ci95_high, agreement},
+                   per-task success, protocol
     runs/demos_<n>/<method>/<task>/seed_<s>.json   one metrics file per (task, demos, method, seed)
     per_task.csv, per_episode.csv, success.png (like Fig. 7.5/7.6), per_task.png, videos/*.mp4
     efm stage bc_eval
@@ -11,8 +13,10 @@ durations), conf/bc_eval.yaml, conf/bc.yaml. Writes reports/bc_eval/:
                                       # `efm stage bc_eval` merges the shards and runs what is missing
 
 Evaluation placements (MT1 seed `env_seed`, placements first_placement..+episodes-1) are checked
-disjoint from every demonstration's placement. 95% intervals: stratified bootstrap over episodes
-within tasks (tasks fixed), of the mean over tasks of per-task success.
+disjoint from every demonstration's placement. Every method runs the same training seeds on the same
+placements. 95% intervals: a hierarchical bootstrap (training seeds, then placements within each
+task; tasks fixed) of the mean over tasks of per-task success, with one draw shared by all methods,
+so each configured difference a - b (`comparisons`, bc_success_diff) is paired.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ import numpy as np
 
 from models.atomic_io import atomic_file, write_atomic
 from pipelines.config import ConfigError, Outputs, as_outputs, load_stage_config, stage_output
-from pipelines.data.bc_grid import jobs_of, policy_dir
+from pipelines.data.bc_grid import IDM_METHOD, jobs_of, methods_of, policy_dir
 from pipelines.data.lerobot_writer import read_efm_episodes
 from pipelines.data.shards import Shard
 from pipelines.evaluation.metaworld_eval import EvalJob, MetaworldEvaluator
@@ -64,13 +68,27 @@ def step_limits(cfg: dict, episodes, tasks: list[str]) -> dict[str, int]:
     return limits
 
 
-def bootstrap_ci(per_task: list[np.ndarray], n: int, level: float, seed: int) -> tuple[float, float, float]:
-    """(mean, low, high) of the mean over tasks of per-task success; episodes resampled within tasks."""
+def hierarchical_bootstrap(x: np.ndarray, n: int, seed: int) -> np.ndarray:
+    """x (M, T, S, P) successes of M methods on T tasks, S training seeds and P placements (every seed
+    runs the same placements) -> (n, M) resampled means over tasks: the seeds are drawn with
+    replacement, then the placements within each task, and every method gets the same draw (so a
+    difference of two columns is paired by seed and placement)."""
     rng = np.random.default_rng(seed)
-    mean = float(np.mean([x.mean() for x in per_task]))
-    boots = np.mean([rng.choice(x, (n, len(x))).mean(1) for x in per_task], axis=0)  # (n,)
+    _, t, s, p = x.shape
+    seeds = np.zeros((n, s))
+    np.add.at(seeds, (np.arange(n)[:, None], rng.integers(s, size=(n, s))), 1.0)  # (n, S) counts
+    places = np.zeros((n, t, p))
+    np.add.at(
+        places,
+        (np.arange(n)[:, None, None], np.arange(t)[None, :, None], rng.integers(p, size=(n, t, p))),
+        1.0,
+    )
+    return np.einsum("bs,btp,mtsp->bm", seeds, places, x) / (s * p * t)
+
+
+def interval(boots: np.ndarray, point: float, level: float) -> dict[str, float]:
     lo, hi = np.quantile(boots, [(1 - level) / 2, 1 - (1 - level) / 2])
-    return mean, float(lo), float(hi)
+    return {"mean": round(float(point), 4), "ci95_low": round(float(lo), 4), "ci95_high": round(float(hi), 4)}
 
 
 def shards_dir(output: Path) -> Path:
@@ -161,7 +179,11 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
         "camera": camera,
         "resolution": list(size),
         "episodes_per_policy": len(placements),
-        "ci": f"stratified bootstrap over episodes within tasks, {cfg['bootstrap']} resamples",
+        "seeds": bc["seeds"],
+        "ci": (
+            f"hierarchical bootstrap, {cfg['bootstrap']} resamples: training seeds, then placements within "
+            "each task, the same draw for every method (differences are paired)"
+        ),
     }
     timings = {"seconds": round(time.time() - t0, 1), "workers": evaluator.workers}
     _write_runs(results, output / "runs")
@@ -176,32 +198,57 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
     return {**metrics, "timings": timings}
 
 
+def success_grid(
+    results: list[dict], demos: int, method: str, tasks: list[str], seeds: list[int]
+) -> np.ndarray:
+    """(T, S, P) successes of one method (the expert: the same placements for every seed), placements
+    in sorted order."""
+    seeds = [0] if method == "expert" else seeds
+    cells: dict[tuple, dict[int, float]] = {}
+    for r in results:
+        if r["method"] == method and (method == "expert" or r["demos"] == demos):
+            cells.setdefault((r["task"], r["seed"]), {})[r["placement"]] = float(r["success"])
+    grid = [[[v for _, v in sorted(cells[(t, s)].items())] for s in seeds] for t in tasks]
+    return np.asarray(grid, float)
+
+
 def aggregate(results: list[dict], bc: dict, cfg: dict) -> dict[str, Any]:
-    out: dict[str, Any] = {"bc_success": {}, "per_task": {}}
+    """bc_success (per method: mean over tasks, seeds and placements with its hierarchical-bootstrap
+    interval), bc_success_diff (the configured paired differences), per-task success."""
+    out: dict[str, Any] = {"bc_success": {}, "bc_success_diff": {}, "per_task": {}, "mean_return": {}}
     for n, tasks in ((1, bc["tasks_1_demo"]), (3, bc["tasks_3_demos"])):
         group = f"demos_{n}"
-        methods = sorted({r["method"] for r in results if r["demos"] == n}) + ["expert"]
-        for m in methods:
-            rs = [
-                r
-                for r in results
-                if r["method"] == m and (m == "expert" or r["demos"] == n) and r["task"] in tasks
-            ]
-            per_task = [np.array([r["success"] for r in rs if r["task"] == t], float) for t in tasks]
-            mean, lo, hi = bootstrap_ci(per_task, cfg["bootstrap"], cfg["ci_level"], cfg["bootstrap_seed"])
+        methods = [m for m in methods_of(bc, n) if any(r["method"] == m and r["demos"] == n for r in results)]
+        if bc["idm"]["enabled"] and n in bc["idm"]["demos"]:
+            methods.append(IDM_METHOD)
+        methods.append("expert")
+        grids = {m: success_grid(results, n, m, tasks, bc["seeds"]) for m in methods}
+        s = len(bc["seeds"])
+        x = np.stack([np.repeat(g, s, 1) if g.shape[1] == 1 else g for g in grids.values()])  # (M, T, S, P)
+        boots = hierarchical_bootstrap(x, cfg["bootstrap"], cfg["bootstrap_seed"])  # (B, M)
+        col = {m: i for i, m in enumerate(grids)}
+        for m, g in grids.items():
+            rs = [r for r in results if r["method"] == m and (m == "expert" or r["demos"] == n)]
             out["bc_success"].setdefault(group, {})[m] = {
-                "mean": round(mean, 4),
-                "ci95_low": round(lo, 4),
-                "ci95_high": round(hi, 4),
+                **interval(boots[:, col[m]], x[col[m]].mean(), cfg["ci_level"]),
                 "n_tasks": len(tasks),
-                "n_episodes": len(rs),
+                "n_seeds": g.shape[1],
+                "n_episodes": int(g.size),
             }
             out["per_task"].setdefault(group, {})[m] = {
-                t: round(float(x.mean()), 4) for t, x in zip(tasks, per_task, strict=True)
+                t: round(float(g[i].mean()), 4) for i, t in enumerate(tasks)
             }
-            out.setdefault("mean_return", {}).setdefault(group, {})[m] = round(
-                float(np.mean([r["return"] for r in rs])), 2
-            )
+            out["mean_return"].setdefault(group, {})[m] = round(float(np.mean([r["return"] for r in rs])), 2)
+        for a, b in cfg["comparisons"].get(group) or []:
+            if a not in col or b not in col:
+                raise ConfigError(f"conf/bc_eval.yaml comparisons.{group}: {a} or {b} is not evaluated")
+            diff = boots[:, col[a]] - boots[:, col[b]]
+            point = x[col[a]].mean() - x[col[b]].mean()
+            agree = float((x[col[a]] == x[col[b]]).mean())
+            out["bc_success_diff"].setdefault(group, {})[f"{a}_vs_{b}"] = {
+                **interval(diff, point, cfg["ci_level"]),
+                "agreement": round(agree, 4),  # share of (task, seed, placement) with the same outcome
+            }
     return out
 
 

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from models.encoders import TextEncoder, TextEncoderConfig
-from models.robogpt import RoboGPTConfig
+from models.robogpt import RoboGPT, RoboGPTConfig
 from models.robogpt_training import (
     RoboGPTTraining,
     WindowSampler,
@@ -104,12 +104,14 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             [text_of[episodes[i].task] for i in tr],
             mcfg.n_past,
             mcfg.n_future,
+            cfg["frame_stride"],
         )
         val = WindowSampler(
             [episodes[i].frames for i in va],
             [text_of[episodes[i].task] for i in va],
             mcfg.n_past,
             mcfg.n_future,
+            cfg["frame_stride"],
         )
         samplers[name] = val
         jobs.append((name, mcfg, train, val, str(ckpt_root / name), cfg, str(output / "curves")))
@@ -138,13 +140,14 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             "stopped_early": len(hist) < cfg["epochs"],
             "n_future": mcfg.n_future,
             "target": mcfg.target,
-            **copy_gate(ckpt_root / name / "best", samplers[name], cfg),
+            "frame_stride": cfg["frame_stride"],
+            "horizon_weighting": cfg["horizon_weighting"],
         }
+        best, _ = load_robogpt(ckpt_root / name / "best")
+        metrics[name].update(copy_gate(best, samplers[name], cfg))
         train_seconds[name] = round(sum(h.get("seconds", 0.0) for h in hist), 1)
         if main:
-            sample_figure(
-                ckpt_root / name / "best", samplers[name], output / f"samples_{name}.png", cfg["seed"]
-            )
+            sample_figure(best, samplers[name], output / f"samples_{name}.png", cfg["seed"])
     log.info("robogpt: %d variant(s) trained in %d process(es)", len(jobs), workers)
     timings = {"seconds": round(time.time() - t_start, 1), "train_seconds": train_seconds, "workers": workers}
     if main:
@@ -154,10 +157,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     return {**metrics, "timings": timings}
 
 
-def copy_gate(ckpt: Path, val: WindowSampler, cfg: dict[str, Any]) -> dict[str, Any]:
-    """The best checkpoint's validation pixel MSE per horizon next to copying the last input frame on
-    the same windows, and the gate: below copy-last-frame at every horizon."""
-    model, _ = load_robogpt(ckpt)
+def copy_gate(model: RoboGPT, val: WindowSampler, cfg: dict[str, Any]) -> dict[str, Any]:
+    """The model's validation pixel MSE per horizon next to copying the last input frame on the same
+    windows, and the gate: below copy-last-frame at every horizon."""
     per_h = horizon_mse(model, val, validation_picks(val, cfg["seed"], cfg["val_windows"]), cfg["batch_size"])
     ratio = per_h["model"] / np.maximum(per_h["copy_last_frame"], 1e-12)
     return {
@@ -188,6 +190,7 @@ def _train_variant(job: tuple) -> tuple[str, dict]:
         cfg["val_windows"],
         cfg["seed"],
         patience=cfg.get("patience"),
+        horizon_weighting=cfg["horizon_weighting"],
         desc=name,
         curves=CurveLog(curves_root, name),
     )
@@ -206,14 +209,13 @@ def _train_variant(job: tuple) -> tuple[str, dict]:
     )
 
 
-def sample_figure(ckpt: Path, val: WindowSampler, path: Path, seed: int, n: int = 4) -> None:
+def sample_figure(model: RoboGPT, val: WindowSampler, path: Path, seed: int, n: int = 4) -> None:
     """Rows of validation windows: the K inputs, then predicted | true for up to 6 future frames."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    model, _ = load_robogpt(ckpt)
     rng = np.random.default_rng(seed + 7)
     b = val.batch(rng, n)
     with torch.no_grad():
@@ -222,9 +224,10 @@ def sample_figure(ckpt: Path, val: WindowSampler, path: Path, seed: int, n: int 
     cols = b["past"].shape[1] + 2 * len(shown)
     fig, axes = plt.subplots(n, cols, figsize=(1.3 * cols, 1.4 * n), squeeze=False)
     for r in range(n):
-        images = [(b["past"][r, k], f"in t-{b['past'].shape[1] - 1 - k}") for k in range(b["past"].shape[1])]
+        k_in, s = b["past"].shape[1], val.stride
+        images = [(b["past"][r, k], f"in t-{(k_in - 1 - k) * s}") for k in range(k_in)]
         for j in shown:
-            images += [(pred[r, j], f"pred t+{j + 1}"), (b["future"][r, j], f"true t+{j + 1}")]
+            images += [(pred[r, j], f"pred t+{(j + 1) * s}"), (b["future"][r, j], f"true t+{(j + 1) * s}")]
         for c, (img, title) in enumerate(images):
             axes[r, c].imshow(img.permute(1, 2, 0).clamp(0, 1).numpy())
             axes[r, c].set_axis_off()
