@@ -579,9 +579,6 @@ def bc_section(
                     "'same outcome': the share of (task, seed, placement) where a and b both succeed or both fail."
                 ),
             ]
-            md += ["", "Paired differences a − b, success points [95% CI]:", "", md_table(
-                ["demos", "a − b", "difference [95% CI]"], [r[:3] for r in diff_rows]
-            )]
         md += [
             "Behaviour-cloning success % [95% CI] (this run):",
             "",
@@ -589,6 +586,13 @@ def bc_section(
                 ["method", *groups], [[m, *[ci(dig(success, g, m)) or "—" for g in groups]] for m in methods]
             ),
         ]
+        if diff_rows:
+            md += [
+                "",
+                "Paired differences a − b, success points [95% CI]:",
+                "",
+                md_table(["demos", "a − b", "difference [95% CI]"], [r[:3] for r in diff_rows]),
+            ]
         body.append(per_task_tables(bc_eval / "per_task.csv"))
         body.append(seconds_note(bc_eval))
     rollouts = sorted(
