@@ -19,7 +19,8 @@ methods:                        # name -> backbone; every method sees the same d
                                                                     # the head conv and the MLP trained
   robogpt_2to18_noproprio: {backbone: robogpt_cnn, init: robogpt_2to18, proprio: false}  # images only
   proprio_only:       {backbone: none}                              # no image: hand xyz + gripper only
-  # the paper profile adds robogpt_2to1 and imagenet_frozen (2 cores cannot render their episodes too)
+  # the paper profile adds robogpt_2to1, imagenet_frozen and scratch_noproprio (2 cores cannot render
+  # their episodes too)
 demos_methods:                  # methods per demo count (null = all); 1 demo: the headline backbones
   demos_1: [scratch, robogpt_2to18, proprio_only]
   demos_3: null
