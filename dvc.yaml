@@ -476,6 +476,7 @@ stages:
       - pipelines/inspect/provenance_checks.py
       - pipelines/data/v3_layout.py
       - pipelines/inspect/summary.py
+      - pipelines/report/bc_figures.py
       - pipelines/report/html.py
       - pipelines/report/sections.py
       - pipelines/run_timings.py

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pipelines.report.bc_figures import ORDER as METHOD_ORDER
 from pipelines.report.html import (
     Html,
     MediaBudget,
@@ -488,17 +489,7 @@ def flatten_numbers(data: Any, prefix: str = "", limit: int = 60) -> list[tuple[
 
 
 # -- RoboGPT / behaviour cloning --------------------------------------------------------------
-BC_METHODS = [
-    "proprio_only",
-    "scratch",
-    "imagenet_frozen",
-    "imagenet_finetuned",
-    "robogpt_2to1",
-    "robogpt_2to18",
-    "robogpt_2to18_noproprio",
-    "robogpt_idm",
-    "expert",
-]
+BC_METHODS = [*METHOD_ORDER, "expert"]  # the figures' order, the ceiling last
 
 
 def _demos(name: str) -> int:
