@@ -349,7 +349,8 @@ def video2skill_section(folder: Path, paper: dict, budget: MediaBudget, max_vide
     methods = ordered({m: 1 for h in horizons for m in mapping(rmse.get(h))}, V2S_METHODS)
     ref = mapping(dig(paper, "table_6_1"))
     ours_epochs = {e for h in horizons for m in methods for e in (mapping(dig(rmse, h, m)))}
-    epochs = sorted(ours_epochs | {e for m in ref for e in (mapping(dig(ref, m)))}, key=_epochs)
+    # ties (converged, equal_updates) by name: a set's order changes with the process's hash seed
+    epochs = sorted(ours_epochs | {e for m in ref for e in (mapping(dig(ref, m)))}, key=lambda e: (_epochs(e), e))
     rows, mrows = [], []
     for m in ordered({k: 1 for k in [*methods, *ref]}, V2S_METHODS):
         for e in epochs:
