@@ -293,8 +293,10 @@ def git_state(root: Path) -> dict[str, Any]:
     return {"commit": head.stdout.strip(), "dirty": bool(changed), "changed_files": len(changed)}
 
 
-def dvc_lock_rows(path: Path) -> list[list[Any]]:
-    """Per stage in dvc.lock: deps count with a short md5 each, outs with theirs."""
+def dvc_lock_rows(path: Path, own: str = "report") -> list[list[Any]]:
+    """Per stage in dvc.lock: deps count with a short md5 each, outs with theirs. The `own` stage (the
+    one writing this table) is left out: its lock entry describes the previous run, whose output this
+    run replaces, so listing it would make every rerun's bytes differ."""
     if not path.is_file():
         return []
     try:
@@ -303,6 +305,8 @@ def dvc_lock_rows(path: Path) -> list[list[Any]]:
         return [["(dvc.lock)", f"unreadable: {e}", ""]]
     rows = []
     for stage, entry in mapping(lock.get("stages")).items():
+        if stage == own:
+            continue
 
         def short(items: Any) -> Html:
             parts = [
