@@ -153,6 +153,7 @@ stages:
       - models/atomic_io.py
       - models/checkpoint_io.py
       - models/event_video.py
+      - models/pca.py
       - models/segmentation_baselines.py
       - models/segmentation_metrics.py
       - models/sherlock.py
@@ -165,6 +166,9 @@ stages:
       - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
       - pipelines/data/v3_layout.py
+      - pipelines/evaluation/bootstrap.py
+      - pipelines/evaluation/segmentation_eval.py
+      - pipelines/evaluation/segmentation_jobs.py
       - pipelines/job_pool.py
       - pipelines/report/sherlock_figures.py
       - pipelines/stages/sherlock.py
@@ -180,6 +184,10 @@ stages:
           - sherlock
     outs:
       - ${paths.checkpoints}/sherlock
+      - ${paths.sherlock}/per_video.csv:
+          cache: false
+      - ${paths.sherlock}/runs.json:
+          cache: false
     metrics:
       - ${paths.sherlock}/metrics.json:
           cache: false
@@ -200,6 +208,58 @@ stages:
           cache: false
       - ${paths.sherlock}/tsne_low_events_chess_openings.png:
           cache: false
+
+  sherlock_ablations:
+    cmd: efm stage sherlock_ablations
+    deps:
+      - models/atomic_io.py
+      - models/checkpoint_io.py
+      - models/event_video.py
+      - models/pca.py
+      - models/segmentation_baselines.py
+      - models/segmentation_metrics.py
+      - models/sherlock.py
+      - models/sherlock_training.py
+      - models/soft_dtw.py
+      - models/train_curves.py
+      - models/train_engine.py
+      - pipelines/config.py
+      - pipelines/data/event_data.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/fidelity.py
+      - pipelines/data/v3_layout.py
+      - pipelines/evaluation/bootstrap.py
+      - pipelines/evaluation/segmentation_eval.py
+      - pipelines/evaluation/segmentation_jobs.py
+      - pipelines/job_pool.py
+      - pipelines/stages/sherlock_ablations.py
+      - ${paths.sherlock}/per_video.csv
+      - ${paths.datasets}/human_corpus
+      - ${paths.embeddings}/human_corpus
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/sherlock.yaml:
+      - conf/sherlock_ablations.yaml:
+      - conf/profiles/${profile}.yaml:
+          - sherlock
+          - sherlock_ablations
+    outs:
+      - ${paths.checkpoints}/sherlock_ablations
+      - ${paths.sherlock_ablations}/per_video.csv:
+          cache: false
+      - ${paths.sherlock_ablations}/runs.json:
+          cache: false
+    metrics:
+      - ${paths.sherlock_ablations}/metrics.json:
+          cache: false
+      - ${paths.sherlock_ablations}/curves/metrics.json:
+          cache: false
+    plots:
+      - ${paths.sherlock_ablations}/curves/plots/metrics:
+          cache: false
+          x: step
+          template: linear
 
   metaworld_videos:
     cmd: efm stage metaworld_videos
@@ -388,6 +448,7 @@ stages:
       - pipelines/data/fidelity.py
       - pipelines/data/shards.py
       - pipelines/data/v3_layout.py
+      - pipelines/evaluation/bootstrap.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/evaluation/metaworld_eval.py
       - pipelines/evaluation/policy_runner.py
@@ -488,6 +549,7 @@ stages:
       - ${paths.datasets}/chess_openings
       - ${paths.soft_dtw_bench}
       - ${paths.sherlock}/metrics.json
+      - ${paths.sherlock_ablations}/metrics.json
       - ${paths.sherlock}/timelines_human_corpus.png
       - ${paths.sherlock}/timelines_chess_openings.png
       - ${paths.sherlock}/tsne_low_events_human_corpus.png
@@ -522,6 +584,7 @@ stages:
       - models/checkpoint_io.py
       - models/dynamics_baselines.py
       - models/event_video.py
+      - models/pca.py
       - models/sherlock.py
       - models/sherlock_training.py
       - models/soft_dtw.py

@@ -8,6 +8,7 @@ paths:
   reports: reports                             # benchmark figures
   soft_dtw_bench: reports/soft_dtw_bench.json
   sherlock: reports/sherlock                   # SHERLock metrics and figures
+  sherlock_ablations: reports/sherlock_ablations   # Table 5.2's ablations
   robogpt: reports/robogpt                     # RoboGPT pretraining metrics and curves
   representation_probe: reports/representation_probe   # linear probes of the frozen backbones
   bc: reports/bc                               # behaviour-cloning training summaries

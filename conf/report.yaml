@@ -40,7 +40,7 @@ paper_reference:
       non_hierarchical: {row: "Non-Hierarchical", tw_iou: [14.47, 1.10]}
       non_hierarchical_with_comment: {row: "Non-Hierarchical w/ comment", tw_iou: [14.84, 1.08]}
       gru_change_point: {row: "GRU Change Point Prediction", tw_iou: [22.85, 0.74]}
-      kmeans_k4: {row: "Clustering (ResNet32)", tw_iou: [31.22, 0.05]}
+      kmeans: {row: "Clustering (ResNet32)", tw_iou: [31.22, 0.05]}
       clustering_howto100m: {row: "Clustering (HowTo100M)", tw_iou: [32.17, 0.04]}
       sherlock_gru_without_comment: {row: "SHERLock-GRU w/o comment", tw_iou: [35.99, 1.13]}
       sherlock_without_comment: {row: "SHERLock w/o comment", tw_iou: [39.45, 1.25]}

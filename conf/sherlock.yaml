@@ -1,36 +1,45 @@
-# SHERLock, its baselines and ablations (pipelines/stages/sherlock.py); TW-IoU on the held-out videos.
+# SHERLock and its baselines under three K protocols, with the corpus's data gate
+# (pipelines/stages/sherlock.py; metrics and protocols: pipelines/evaluation/segmentation_eval.py).
 corpora:                      # dataset (conf/paths.yaml) -> which true level to score, and options
   human_corpus:
     level: 0                  # level 0 = recipe steps (YouCook2 `annotations`), the high-level events
-    ablations: true           # Table 5.2's ablations run on this corpus
+    n_high_set: [3, 4, 6]     # SHERLock's high-level event counts (3-6 steps per recipe video)
   chess_openings:
-    level: 1                  # level 1 = variations (level 0 = families)
+    level: 1                  # level 1 = variations (level 0 = families): 2 segments per line
     frame_key: observation.board_planes   # exact piece-plane encoding as the frame embedding
-    ablations: false
-methods:                      # SHERLock variants of Table 5.1 (baselines always run)
-  - sherlock_with_comment
+    n_high_set: [2, 3, 4]
+    batch_size: 64            # short sequences (median 13 plies): larger batches
+methods:                      # SHERLock variants of Table 5.1 (pipelines/evaluation/segmentation_jobs.py);
+  - sherlock_with_comment     # the paper profile adds the GRU and non-hierarchical ones
   - sherlock_without_comment
-  - sherlock_gru_without_comment
-  - non_hierarchical
-  - non_hierarchical_with_comment
+gru_baselines: [gru_supervised_segments, gru_change_point]   # supervised references, early-stopped
 workers: 0                    # processes for the stage's independent jobs (0 = one per core)
-seeds: 3                      # training seeds of the methods and baselines (mean +- std reported)
-ablation_seeds: 1             # training seeds of the ablations (2 cores: 3 would triple the stage's time)
-epochs: 6                     # (2 cores: the stage's jobs run in 2 processes; 6 epochs keep it under 25 min)
+seeds: 5                      # training seeds of every learned method (the test videos are the same)
+# corpora.<corpus>.n_high_set: SHERLock's high-level event counts; protocol (b) picks one per seed on
+# validation TW-IoU, protocol (a) uses 4 (the paper's K), so 4 is always in the set
+ks: [2, 3, 4, 5, 6, 8]        # the baselines' K candidates for protocol (b)
+lows_per_high: 4              # low-level events per high-level event (the public code: 16 / 4)
+epochs: 40                    # at most; training stops when the validation loss has not improved for
+patience: 4                   # `patience` epochs, and the best epoch's weights are kept
 batch_size: 8
 lr: 0.003
 pca_dim: 64                   # frames are PCA-reduced (fitted on training frames) and standardised
-n_events: 4                   # high-level events of SHERLock = K of uniform / k-means (the paper's K = 4)
+centre_frames: false          # remove each video's mean frame embedding first (for every method alike)
 kmeans_time_weight: 1.0
-gru_epochs: 10                # epochs of the supervised GRU baselines (best by validation loss)
-frame_ablation: [64, 32]      # Table 5.2's frame-count ablation (200 is the main run)
-model:                        # SherlockConfig (models/sherlock.py)
-  d_model: 64
-  n_heads: 4
+change_point_min_len: 2       # shortest segment of the least-squares change-point baseline (frames)
+gru_epochs: 60                # at most, for the supervised GRUs (the same patience)
+gru_lr: 0.003
+bootstrap: 2000               # paired bootstrap draws (seeds, then test videos)
+bootstrap_seed: 0
+comparisons:                  # paired differences a - b written to <metric>_diff (protocols a and b)
+  - [sherlock_with_comment, best_unsupervised]
+  - [sherlock_with_comment, sherlock_without_comment]
+  - [sherlock_without_comment, best_unsupervised]
+  - [gru_supervised_segments, best_unsupervised]
+model:                        # SherlockConfig (models/sherlock.py); n_low, n_high and the decoded
+  d_model: 64                 # lengths are set per run (n_low = n_high * lows_per_high, frames per
+  n_heads: 4                  # event ~ T / n_low)
   n_layers: 1
-  n_low: 16
-  n_high: 4
-  frames_per_event: 12
   beta: 1.0
-  gamma: 1.0
-  dropout: 0.1
+  gamma: 0.1                  # soft-DTW smoothing against costs of ~2 between unrelated standardised
+  dropout: 0.1                # frames (squared distance / feature size): a near-hard soft-min

@@ -22,6 +22,7 @@ import torch.nn as nn
 from sklearn.cluster import KMeans
 
 from models.event_video import EventVideo
+from models.pca import pca_basis
 from models.segmentation_metrics import tw_iou
 
 
@@ -113,17 +114,19 @@ class KMeansSegmentation:
         x = frames.astype(np.float64)
         x = (x - x.mean(0)) / np.where(x.std(0) > 1e-8, x.std(0), 1.0)  # (T, D)
         if x.shape[1] > self.pca_dim:
-            vt = np.linalg.svd(x, full_matrices=False)[2]  # (min(T, D), D)
-            x = x @ vt[: self.pca_dim].T  # (T, pca_dim)
+            x = x @ pca_basis(x, self.pca_dim, max_rows=len(x)).T  # (T, pca_dim)
         return x
 
     def predict_ends(self, video: EventVideo) -> list[int]:
         if self.k is None:
             raise ValueError("kmeans_best must be fitted first")
-        T, k = video.length, min(self.k, video.length)
+        return self.segment(self._features(video.frames), self.k)
+
+    def segment(self, x: np.ndarray, k: int) -> list[int]:
+        """The ends of k segments of a video whose `_features` are x (T, d)."""
+        T, k = len(x), min(k, len(x))
         if k <= 1:
             return _finish([], T)
-        x = self._features(video.frames)
         rms = np.sqrt((x**2).sum(1).mean()) or 1.0
         tfeat = self.time_weight * rms * (np.arange(T) + 0.5)[:, None] / T  # (T, 1)
         km = KMeans(n_clusters=k, n_init=self.n_init, random_state=self.seed)
@@ -177,7 +180,8 @@ class _BiGRU(nn.Module):
 class _GRUBaseline:
     """Shared training: frames standardised with the training set's per-dimension mean / std,
     Adam(lr), `epochs` passes over seeded shuffled batches of `batch_size` padded videos, the
-    weights of the epoch with the lowest validation loss kept (training loss without validation).
+    weights of the epoch with the lowest validation loss kept (training loss without validation);
+    with `patience`, training stops once `patience` epochs pass without a better validation loss.
     Deterministic on the CPU for a seed (torch.manual_seed + a seeded shuffling generator).
     Set `curves` (a models.train_curves.CurveLog) before `fit` to log train_loss / val_loss per epoch."""
 
@@ -186,16 +190,23 @@ class _GRUBaseline:
     curves = None
 
     def __init__(
-        self, epochs: int = 30, hidden: int = 64, lr: float = 1e-3, device: str = "cpu", batch_size: int = 8
+        self,
+        epochs: int = 30,
+        hidden: int = 64,
+        lr: float = 1e-3,
+        device: str = "cpu",
+        batch_size: int = 8,
+        patience: int | None = None,
     ):
-        if epochs < 1 or hidden < 1 or lr <= 0 or batch_size < 1:
-            raise ValueError("epochs, hidden, batch_size must be >= 1 and lr > 0")
-        self.epochs, self.hidden, self.lr, self.device, self.batch_size = (
+        if epochs < 1 or hidden < 1 or lr <= 0 or batch_size < 1 or (patience is not None and patience < 1):
+            raise ValueError("epochs, hidden, batch_size (and patience) must be >= 1 and lr > 0")
+        self.epochs, self.hidden, self.lr, self.device, self.batch_size, self.patience = (
             epochs,
             hidden,
             lr,
             device,
             batch_size,
+            patience,
         )
         self.model: _BiGRU | None = None
 
@@ -260,10 +271,13 @@ class _GRUBaseline:
                 )
             if score < best:
                 best, best_state, best_epoch = score, copy.deepcopy(self.model.state_dict()), epoch
+            elif self.patience is not None and val and epoch - best_epoch >= self.patience:
+                break  # early stopping: no better validation loss for `patience` epochs
         self.model.load_state_dict(best_state)
         self.model.eval()
         return {
             **info,
+            "epochs_run": epoch + 1,
             "best_epoch": best_epoch,
             "best_val_loss": best,
             "final_train_loss": train_loss,
@@ -298,8 +312,9 @@ class GRUChangePoint(_GRUBaseline):
         batch_size: int = 8,
         nms: int = 3,
         smooth: float = 0.5,
+        patience: int | None = None,
     ):
-        super().__init__(epochs, hidden, lr, device, batch_size)
+        super().__init__(epochs, hidden, lr, device, batch_size, patience)
         self.nms, self.smooth = nms, smooth
 
     def _setup(self, train, level) -> dict:
@@ -368,3 +383,90 @@ class GRUSupervisedSegments(_GRUBaseline):
                 ends.append(t)
                 k -= 1
         return ends[::-1]
+
+
+def change_point_ends(x: np.ndarray, k: int, min_len: int = 1) -> list[int]:
+    """Optimal partition of x (T, D) into k contiguous segments minimising the total within-segment
+    squared error (exact dynamic programme, O(k T^2)); returns the exclusive ends, the last == T.
+    Fewer segments when T < k * min_len."""
+    return change_point_ends_all(x, [k], min_len)[k]
+
+
+def change_point_ends_all(x: np.ndarray, ks, min_len: int = 1) -> dict[int, list[int]]:
+    """{k: change_point_ends(x, k, min_len)} for every k in ks, from one dynamic programme."""
+    T = len(x)
+    want = {int(k): max(1, min(int(k), T // max(min_len, 1))) for k in ks}
+    k = max(want.values())
+    x = x.astype(np.float64)
+    c1 = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x, 0)])  # (T + 1, D)
+    c2 = np.concatenate([[0.0], np.cumsum((x**2).sum(1))])  # (T + 1,)
+    i, j = np.arange(T + 1)[:, None], np.arange(T + 1)[None, :]  # segment [i, j)
+    n = np.maximum(j - i, 1)
+    sse = c2[None, :] - c2[:, None] - ((c1[None, :, :] - c1[:, None, :]) ** 2).sum(-1) / n  # (T+1, T+1)
+    sse = np.where(j - i >= min_len, sse, np.inf)
+    cost = np.full((k + 1, T + 1), np.inf)  # cost[m, t]: the first t frames in m segments
+    back = np.zeros((k + 1, T + 1), dtype=int)
+    cost[0, 0] = 0.0
+    for m in range(1, k + 1):
+        total = cost[m - 1][:, None] + sse  # (T+1 starts, T+1 ends)
+        back[m] = np.argmin(total, 0)
+        cost[m] = total[back[m], np.arange(T + 1)]
+    out = {}
+    for asked, m_top in want.items():
+        ends, t = [], T
+        for m in range(m_top, 0, -1):
+            ends.append(t)
+            t = back[m, t]
+        out[asked] = _finish(ends[::-1], T)
+    return out
+
+
+def video_features(frames: np.ndarray, centre: bool, pca: np.ndarray | None = None) -> np.ndarray:
+    """A video's frames (T, D) in a baseline's feature space: projected by `pca` ((D, k), fitted on
+    the training frames) when given, and with the video's own mean frame removed when `centre`."""
+    x = frames.astype(np.float64)
+    if pca is not None:
+        x = x @ pca
+    return x - x.mean(0) if centre else x
+
+
+class ChangePointSegmentation:
+    """Unsupervised change points: the exact least-squares partition (change_point_ends) of the
+    frames, standardised with the training frames' statistics and PCA-reduced to `pca_dim` (fitted on
+    the training frames); `centre` removes each video's mean frame first. K per video comes from
+    `k_of` (a callable: video -> K), e.g. the true K (the oracle of the data gate) or the number of
+    commentary sentences; else the fixed `k`, or (k = None) the K in `ks` with the best mean TW-IoU
+    on the VALIDATION videos (name `change_point_best`)."""
+
+    def __init__(self, k: int | None = 4, ks=(2, 3, 4, 5, 6, 8), pca_dim: int = 32, centre: bool = False,
+                 k_of=None, min_len: int = 2, name: str | None = None):
+        self.k, self.ks, self.pca_dim, self.centre, self.k_of, self.min_len = k, tuple(ks), pca_dim, centre, k_of, min_len
+        self.select = k is None and k_of is None
+        self.name = name or ("change_point_best" if self.select else f"change_point_k{k}")
+        self.mu = self.sd = self.pca = None
+
+    def fit(self, train, val, level, seed) -> dict:
+        X = np.concatenate([v.frames for v in train]).astype(np.float64)  # (sum T, D)
+        self.mu, self.sd = X.mean(0), X.std(0) + 1e-6
+        self.pca = pca_basis((X - self.mu) / self.sd, self.pca_dim, seed).T  # (D, k)
+        if not self.select:
+            return {"k": self.k}
+        val = _labelled(val, level)
+        if not val:
+            raise ValueError(f"K selection needs validation videos with level-{level} ground truth")
+        scores = {}
+        for k in self.ks:
+            self.k = k
+            scores[k] = float(np.mean([tw_iou(self.predict_ends(v), v.gt_ends[level]) for v in val]))
+        self.k = max(scores, key=lambda k: (scores[k], -k))  # ties: the smaller K
+        return {"k": self.k, "val_tw_iou": scores}
+
+    def features(self, video: EventVideo) -> np.ndarray:
+        """The video's frames (T, pca_dim) in the space the change points are found in."""
+        if self.pca is None:
+            raise ValueError(f"{self.name} must be fitted first")
+        return video_features((video.frames - self.mu) / self.sd, self.centre, self.pca)
+
+    def predict_ends(self, video: EventVideo) -> list[int]:
+        k = self.k_of(video) if self.k_of is not None else self.k
+        return change_point_ends(self.features(video), int(k), self.min_len)

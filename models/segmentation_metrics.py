@@ -1,4 +1,5 @@
-"""Temporal segmentation metrics: TW-IoU (SHERLock's eq. 5.12), MoF and boundary F1.
+"""Temporal segmentation metrics: TW-IoU (SHERLock's eq. 5.12), MoF, boundary F1, segmental F1@tau
+and the edit score.
 
 A segmentation of one video is given by its event END times (seconds or frames), increasing;
 every segment starts where the previous one ends and the first starts at 0 (x_0 = t_0 = 0).
@@ -111,3 +112,59 @@ def boundary_f1(pred_ends, gt_ends, tolerance: float) -> dict[str, float]:
     hits = int((dist[rows, cols] <= tolerance).sum())
     prec, rec = hits / len(p), hits / len(g)
     return {"precision": prec, "recall": rec, "f1": 0.0 if hits == 0 else 2 * prec * rec / (prec + rec)}
+
+
+def _segments(ends) -> np.ndarray:
+    """(N, 2) [start, end) of the segments tiling [0, last end]."""
+    e = _ends(ends)
+    return np.stack([np.concatenate([[0.0], e[:-1]]), e], 1)
+
+
+def segment_iou(pred_ends, gt_ends) -> np.ndarray:
+    """(M, N) temporal IoU of every predicted segment with every true segment."""
+    p, g = _segments(pred_ends), _segments(gt_ends)
+    inter = np.clip(np.minimum(p[:, None, 1], g[None, :, 1]) - np.maximum(p[:, None, 0], g[None, :, 0]), 0, None)
+    union = np.maximum(p[:, None, 1], g[None, :, 1]) - np.minimum(p[:, None, 0], g[None, :, 0])
+    return inter / np.where(union > 0, union, 1.0)
+
+
+def segmental_f1(pred_ends, gt_ends, overlap: float) -> float:
+    """Segmental F1@overlap (Lea et al.'s F1@k, class-agnostic as the segments here have no labels):
+    predicted segments in temporal order each claim the unclaimed true segment of highest IoU; a claim
+    with IoU >= overlap is a true positive; F1 of precision TP / M and recall TP / N."""
+    iou = segment_iou(pred_ends, gt_ends)  # (M, N)
+    used, tp = np.zeros(iou.shape[1], bool), 0
+    for row in iou:
+        cand = np.where(used, -1.0, row)
+        j = int(np.argmax(cand))
+        if cand[j] >= overlap:
+            used[j], tp = True, tp + 1
+    if tp == 0:
+        return 0.0
+    prec, rec = tp / iou.shape[0], tp / iou.shape[1]
+    return 2 * prec * rec / (prec + rec)
+
+
+def _levenshtein(a: list[int], b: list[int]) -> int:
+    d = list(range(len(b) + 1))
+    for i, x in enumerate(a, 1):
+        prev, d[0] = d[0], i
+        for j, y in enumerate(b, 1):
+            prev, d[j] = d[j], min(d[j] + 1, d[j - 1] + 1, prev + (x != y))
+    return d[-1]
+
+
+def edit_score(pred_ends, gt_ends) -> float:
+    """Segmental edit score in [0, 1]: 1 - Levenshtein(P, G) / max(M, N), where G = (0..N-1) names the
+    true segments in order and P names each predicted segment by the true segment it is matched to
+    one-to-one by the Hungarian assignment on overlap (the matching of MoF; unmatched predicted
+    segments get a name of their own), consecutive repeats merged."""
+    p, g = _segments(pred_ends), _segments(gt_ends)
+    inter = np.clip(np.minimum(p[:, None, 1], g[None, :, 1]) - np.maximum(p[:, None, 0], g[None, :, 0]), 0, None)
+    rows, cols = linear_sum_assignment(-inter)
+    names = list(range(len(g), len(g) + len(p)))  # unmatched: a name no true segment has
+    for r, c in zip(rows, cols, strict=True):
+        if inter[r, c] > 0:
+            names[r] = int(c)
+    seq = [x for k, x in enumerate(names) if k == 0 or x != names[k - 1]]
+    return 1.0 - _levenshtein(seq, list(range(len(g)))) / max(len(seq), len(g))

@@ -1,16 +1,23 @@
 """SHERLock (chapter 5): hierarchical multimodal event model trained with soft-DTW losses.
 
-Per modality (video frames S, commentary words W): an encoder to a frame/word sequence, low-level
-events z^L (n_low learned event slots attending to the sequence) and high-level events z^H
-(n_high slots attending to z^L); a 3-level variant adds a middle level. Cross-modal decoding:
-the other modality's high-level events regenerate this modality's low-level events z'^L, and
-each z'^L event decodes `frames_per_event` steps of the sequence (x').
+Per modality (video frames S, commentary words W): an encoder with no absolute positions
+(RelativeEncoder: temporal convolutions and content-only attention), low-level events z^L read from
+it one after another (AutoregressiveEvents: event k's query depends on the events before it), and
+high-level events z^H read the same way from z^L; a 3-level variant adds a middle level. Decoding is
+grouped as in the public code's autoregressive event decoders: each high-level event unrolls its own
+n_low / n_high low-level events z'^L, and each z'^L unrolls `frames_per_event` frames (the stage sets
+it to ~ T / n_low, so the decoded sequence is as long as the input) or `words_per_event` words.
+Cross-modal decoding: the other modality's high-level events regenerate this modality's z'^L and x'.
     L_dyn    = sdtw(Z^L_w, Z'^L_w) + sdtw(Z^L_s, Z'^L_s) + sdtw(S, S') + sdtw(W, W') + sdtw(Z^H_s, Z^H_w)
     L_static = L2(Z^H_s, Z^H_w) + L2(Z'^L_s, Z'^L_w),        L = L_dyn + beta * L_static
-All sdtw terms are soft-DTW divergences (the public code's normalised form) on costs divided by
-the feature size. Without commentary only the frame branch exists (decoding from its own events).
+All sdtw terms are soft-DTW divergences (the public code's normalised form) on squared distances
+divided by the feature size: two unrelated standardised frames cost about 2, so gamma is read against
+that scale (gamma = 1 is half of it: a soft alignment; 0.1 is near-hard). Without commentary only the
+frame branch exists (decoding from its own events).
 Inference: the decoded frame sequence is aligned to the input frames by hard DTW; every time the
 decoded index crosses an event's last frame, the matched input frame is an event boundary.
+The older blocks (SequenceEncoder with sinusoidal positions, EventPooler with learned slots) are
+kept for Video2Skill's backbone (models/video2skill.py).
 """
 
 from __future__ import annotations
@@ -35,7 +42,8 @@ class SherlockConfig:
     n_high: int = 4  # high-level event slots
     n_mid: int = 0  # > 0: a three-level hierarchy (e.g. 16 / 8 / 4)
     n_levels: int = 2  # 1: non-hierarchical (n_high events straight from the sequence)
-    frames_per_event: int = 12  # frames each decoded low-level event generates
+    frames_per_event: int = 12  # frames each decoded low-level event generates (SHERLock: ~ T / n_low)
+    words_per_event: int = 3  # word embeddings each decoded low-level text event generates (~ L / n_low)
     backbone: str = "transformer"  # transformer | gru
     with_comment: bool = True  # use the commentary modality
     cross_decoding: bool = True  # decode each modality from the OTHER modality's events
@@ -43,7 +51,7 @@ class SherlockConfig:
     use_l2: bool = True  # the L_static alignment terms
     use_low_align: bool = True  # the sdtw(Z^L, Z'^L) terms
     beta: float = 1.0
-    gamma: float = 1.0
+    gamma: float = 1.0  # soft-DTW smoothing; costs are squared distances / feature size (see Sherlock._div)
     dropout: float = 0.1
 
 
@@ -118,42 +126,123 @@ class SequenceDecoder(nn.Module):
         return self.out(h).reshape(B, K * self.F, -1)  # (B, K*F, out_dim)
 
 
-class ModalityBranch(nn.Module):
-    """Encoder side (sequence -> z^L [-> z^M] -> z^H) and decoder side (z^H -> z'^L -> x')."""
+class RelativeEncoder(nn.Module):
+    """(B, T, in_dim) + mask -> (B, T, d) with no absolute position in it: a projection, two residual
+    temporal convolutions (kernel 5: local order only) and content-only self-attention (or a BiGRU)."""
 
     def __init__(self, in_dim: int, cfg: SherlockConfig):
         super().__init__()
+        d = cfg.d_model
+        self.proj = nn.Sequential(nn.Linear(in_dim, d), nn.GELU(), nn.Linear(d, d))
+        self.convs = nn.ModuleList(nn.Conv1d(d, d, 5, padding=2) for _ in range(2))
+        self.kind = cfg.backbone
+        if cfg.backbone == "gru":
+            self.rnn = nn.GRU(d, d // 2, num_layers=cfg.n_layers, batch_first=True, bidirectional=True)
+        else:
+            layer = nn.TransformerEncoderLayer(d, cfg.n_heads, 2 * d, cfg.dropout, batch_first=True)
+            self.net = nn.TransformerEncoder(layer, cfg.n_layers, enable_nested_tensor=False)
+
+    def forward(self, x: torch.Tensor, pad: torch.Tensor) -> torch.Tensor:  # pad (B, T) True = padding
+        keep = (~pad).unsqueeze(-1).to(x.dtype)  # (B, T, 1)
+        h = self.proj(x) * keep
+        for conv in self.convs:
+            h = (h + torch.nn.functional.gelu(conv(h.transpose(1, 2)).transpose(1, 2))) * keep
+        if self.kind == "gru":
+            return self.rnn(h)[0]
+        return self.net(h, src_key_padding_mask=pad)
+
+
+class AutoregressiveEvents(nn.Module):
+    """K ordered events read from a sequence one after another: (B, T, d) -> (B, K, d). Event k's query
+    is a GRU state fed the previous event (a learned start event before the first), so what an
+    event reads depends on the content read before it; the sequence carries no absolute position,
+    so "event k = time bin k" is not available for free. Multi-head attention with the keys and
+    values projected once per sequence."""
+
+    def __init__(self, n_events: int, cfg: SherlockConfig):
+        super().__init__()
+        d = cfg.d_model
+        self.K, self.heads = n_events, cfg.n_heads
+        self.start = nn.Parameter(torch.randn(d) * 0.02)
+        self.cell = nn.GRUCell(d, d)
+        self.q, self.kv, self.o = nn.Linear(d, d), nn.Linear(d, 2 * d), nn.Linear(d, d)
+        self.drop = nn.Dropout(cfg.dropout)
+        self.ff = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, 2 * d), nn.GELU(), nn.Linear(2 * d, d))
+        self.norm = nn.LayerNorm(d)
+
+    def forward(self, memory: torch.Tensor, pad: torch.Tensor | None = None) -> torch.Tensor:
+        B, T, d = memory.shape
+        H = self.heads
+        k, v = self.kv(memory).view(B, T, 2, H, d // H).permute(2, 0, 3, 1, 4)  # each (B, H, T, d/H)
+        bias = None if pad is None else torch.zeros(B, 1, T, dtype=memory.dtype, device=memory.device).masked_fill(
+            pad[:, None], float("-inf")
+        )  # (B, 1, T)
+        prev = self.start.expand(B, d)
+        h = torch.zeros(B, d, device=memory.device, dtype=memory.dtype)
+        events = []
+        for _ in range(self.K):
+            h = self.cell(prev, h)  # (B, d)
+            q = self.q(h).view(B, H, 1, d // H)
+            w = (q @ k.transpose(-1, -2)) / math.sqrt(d // H)  # (B, H, 1, T)
+            if bias is not None:
+                w = w + bias[:, None]
+            read = (self.drop(w.softmax(-1)) @ v).reshape(B, d)  # (B, d)
+            z = self.norm(h + self.o(read))
+            z = z + self.ff(z)  # (B, d)
+            events.append(z)
+            prev = z
+        return torch.stack(events, 1)  # (B, K, d)
+
+
+class ModalityBranch(nn.Module):
+    """Encoder side (sequence -> z^L [-> z^M] -> z^H, each level read autoregressively from the one
+    below) and decoder side (each z^H unrolls its own n_low / n_high low-level events z'^L, each
+    z'^L unrolls `steps` sequence items x')."""
+
+    def __init__(self, in_dim: int, steps: int, cfg: SherlockConfig):
+        super().__init__()
         self.cfg = cfg
-        self.encoder = SequenceEncoder(in_dim, cfg)
-        self.low = EventPooler(cfg.n_low, cfg)
-        self.mid = EventPooler(cfg.n_mid, cfg) if cfg.n_mid else None
-        self.high = EventPooler(cfg.n_high, cfg)
-        self.dec_low = EventPooler(cfg.n_low, cfg)
-        direct = cfg.single_level_decoding or cfg.n_levels == 1
-        frames = cfg.frames_per_event * (cfg.n_low // cfg.n_high if direct else 1)
-        self.dec_seq = SequenceDecoder(in_dim, frames, cfg)
+        one_level = cfg.n_levels == 1
+        if cfg.n_low % cfg.n_high or (cfg.n_mid and (cfg.n_low % cfg.n_mid or cfg.n_mid % cfg.n_high)):
+            raise ValueError(f"n_low {cfg.n_low}, n_mid {cfg.n_mid}, n_high {cfg.n_high}: each level must divide the one below")
+        self.encoder = RelativeEncoder(in_dim, cfg)
+        self.low = None if one_level else AutoregressiveEvents(cfg.n_low, cfg)
+        self.mid = AutoregressiveEvents(cfg.n_mid, cfg) if cfg.n_mid and not one_level else None
+        self.high = AutoregressiveEvents(cfg.n_high, cfg)
+        direct = cfg.single_level_decoding or one_level
+        if direct:
+            self.dec_levels = nn.ModuleList()
+        else:
+            counts = [cfg.n_high] + ([cfg.n_mid] if self.mid is not None else []) + [cfg.n_low]
+            self.dec_levels = nn.ModuleList(
+                SequenceDecoder(cfg.d_model, lo // hi, cfg) for hi, lo in zip(counts, counts[1:], strict=False)
+            )
+        self.dec_seq = SequenceDecoder(in_dim, steps * (cfg.n_low // cfg.n_high if direct else 1), cfg)
 
     def encode(self, x: torch.Tensor, pad: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        if self.cfg.n_levels == 1:
-            z = self.high(self.encoder(x, pad), pad)  # (B, n_high, d): one level of events
+        h = self.encoder(x, pad)  # (B, T, d)
+        if self.low is None:
+            z = self.high(h, pad)  # (B, n_high, d): one level of events
             return z, z
-        z_low = self.low(self.encoder(x, pad), pad)  # (B, n_low, d)
+        z_low = self.low(h, pad)  # (B, n_low, d)
         upper = self.mid(z_low) if self.mid is not None else z_low
         return z_low, self.high(upper)  # (B, n_high, d)
 
     def decode(self, z_high: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
-        if self.cfg.single_level_decoding or self.cfg.n_levels == 1:
+        z = z_high
+        for level in self.dec_levels:
+            z = level(z)  # (B, K_next, d): each event unrolls its own children
+        if not len(self.dec_levels):
             return None, self.dec_seq(z_high)
-        z_low = self.dec_low(z_high)
-        return z_low, self.dec_seq(z_low)
+        return z, self.dec_seq(z)
 
 
 class Sherlock(nn.Module):
     def __init__(self, cfg: SherlockConfig):
         super().__init__()
         self.cfg = cfg
-        self.video = ModalityBranch(cfg.frame_dim, cfg)
-        self.text = ModalityBranch(cfg.word_dim, cfg) if cfg.with_comment else None
+        self.video = ModalityBranch(cfg.frame_dim, cfg.frames_per_event, cfg)
+        self.text = ModalityBranch(cfg.word_dim, cfg.words_per_event, cfg) if cfg.with_comment else None
 
     def _div(self, a, b, la=None, lb=None):
         """Soft-DTW divergence on costs scaled by 1/dim, mean over the batch. The self-term of a

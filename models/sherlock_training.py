@@ -17,6 +17,7 @@ import torch
 
 from models.checkpoint_io import load_checkpoint
 from models.event_video import EventVideo
+from models.pca import pca_basis
 from models.sherlock import Sherlock, SherlockConfig
 from models.train_curves import CurveLog
 from models.train_engine import TrainConfig, fit
@@ -31,10 +32,7 @@ class FrameSpace:
         X = np.concatenate([v.frames for v in videos]).astype(np.float64)
         self.mean = X.mean(0)
         k = min(dim, X.shape[1], len(X))
-        rng = np.random.default_rng(seed)
-        sample = X[rng.choice(len(X), size=min(len(X), 20000), replace=False)] - self.mean
-        _, _, vt = np.linalg.svd(sample, full_matrices=False)
-        self.components = vt[:k]  # (k, D)
+        self.components = pca_basis(X, k, seed)  # (k, D)
         Z = (X - self.mean) @ self.components.T
         self.std = Z.std(0) + 1e-6
         self.word_mean = np.concatenate([v.words for v in videos]).mean(0)

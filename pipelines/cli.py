@@ -30,6 +30,7 @@ STAGES = {
     "embeddings": "pipelines.stages.embeddings",
     "soft_dtw_bench": "pipelines.stages.soft_dtw_bench",
     "sherlock": "pipelines.stages.sherlock",
+    "sherlock_ablations": "pipelines.stages.sherlock_ablations",
     "metaworld_videos": "pipelines.stages.metaworld_videos",
     "robogpt": "pipelines.stages.robogpt",
     "representation_probe": "pipelines.stages.representation_probe",

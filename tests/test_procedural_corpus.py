@@ -20,6 +20,8 @@ CFG = dict(
     image_size=[48, 64],
     validation_fraction=0.2,
     crf=23,
+    close_up_zoom=[1.6, 2.2],
+    reframe_inside_step=0.3,
     profile="smoke",
 )
 

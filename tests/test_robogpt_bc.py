@@ -269,7 +269,8 @@ def test_sharded_evaluation_merges_to_the_unsharded_results(tmp_path):
 
 def test_hierarchical_bootstrap_is_paired_and_protocol_checks():
     from pipelines.config import ConfigError
-    from pipelines.stages.bc_eval import eval_placements, hierarchical_bootstrap
+    from pipelines.evaluation.bootstrap import hierarchical_bootstrap
+    from pipelines.stages.bc_eval import eval_placements
 
     rng = np.random.default_rng(0)
     a = (rng.random((3, 4, 20)) < 0.6).astype(float)  # (T, S, P)

@@ -6,6 +6,8 @@ import pytest
 from models.segmentation_metrics import (
     boundary_f1,
     dtw_alignment,
+    edit_score,
+    segmental_f1,
     labels_from_ends,
     mean_over_frames,
     tw_iou,
@@ -59,3 +61,21 @@ def test_mof_and_labels():
 def test_boundary_f1():
     r = boundary_f1([3, 6, 10], [2.5, 8, 10], tolerance=1.0)
     assert r == {"precision": 0.5, "recall": 0.5, "f1": 0.5}
+
+
+def test_segmental_f1_by_hand():
+    # truth [0,4) [4,10); prediction [0,5) [5,6) [6,10): IoUs 0.8 and 4/6 with the true segments
+    assert segmental_f1([5, 6, 10], [4, 10], 0.5) == pytest.approx(2 * (2 / 3) * 1.0 / (2 / 3 + 1.0))
+    assert segmental_f1([5, 6, 10], [4, 10], 0.7) == pytest.approx(2 * (1 / 3) * 0.5 / (1 / 3 + 0.5))
+    assert segmental_f1([4, 10], [4, 10], 0.9) == 1.0
+    # [0,1) vs [0,9): IoU 1/9; [1,10) claims [0,9) first (IoU 0.8): one hit of two each
+    assert segmental_f1([1, 10], [9, 10], 0.5) == pytest.approx(0.5)
+    assert segmental_f1([1, 10], [9, 10], 0.85) == 0.0
+
+
+def test_edit_score_by_hand():
+    assert edit_score([4, 10], [4, 10]) == 1.0
+    # an extra predicted segment: P = (0, 2, 1) after matching, G = (0, 1): one insertion of 3
+    assert edit_score([5, 6, 10], [4, 10]) == pytest.approx(1 - 1 / 3)
+    # one predicted segment for two true ones: P = (0 or 1), G = (0, 1): one deletion of 2
+    assert edit_score([10], [4, 10]) == pytest.approx(0.5)

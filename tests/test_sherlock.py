@@ -54,7 +54,7 @@ CFG = dict(
         {},
         {"with_comment": False},
         {"n_levels": 1},
-        {"n_mid": 6, "n_levels": 3},
+        {"n_low": 16, "n_mid": 8},
         {"single_level_decoding": True},
         {"backbone": "gru"},
         {"cross_decoding": False, "use_l2": False, "use_low_align": False},
@@ -129,3 +129,43 @@ def test_no_nan_at_small_gamma():
     assert torch.isfinite(loss) and all(
         torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None
     )
+
+
+def test_events_read_content_not_positions():
+    """The event slots get no absolute position: permuting the memory leaves the events unchanged,
+    and an event depends on what the events before it read (a different first half changes them)."""
+    from models.sherlock import AutoregressiveEvents
+
+    torch.manual_seed(0)
+    pool = AutoregressiveEvents(5, SherlockConfig(**{**CFG, "dropout": 0.0})).eval()
+    mem = torch.randn(2, 30, 32)
+    perm = torch.randperm(30)
+    with torch.no_grad():
+        a, b = pool(mem), pool(mem[:, perm])
+    assert a.shape == (2, 5, 32)
+    torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
+    assert not torch.allclose(a[:, 1], a[:, 2])  # the slots are not one repeated read
+
+
+def test_each_high_event_decodes_its_own_group():
+    """Decoding is grouped: changing high-level event j changes only the low-level events and frames
+    it unrolls (n_low / n_high events of frames_per_event frames each)."""
+    torch.manual_seed(0)
+    cfg = SherlockConfig(**{**CFG, "dropout": 0.0})
+    branch = Sherlock(cfg).video.eval()
+    z = torch.randn(1, cfg.n_high, cfg.d_model)
+    z2 = z.clone()
+    z2[0, 2] += 1.0
+    with torch.no_grad():
+        (low, x), (low2, x2) = branch.decode(z), branch.decode(z2)
+    per = cfg.n_low // cfg.n_high
+    changed = (low - low2).abs().amax(-1)[0] > 1e-6  # (n_low,)
+    assert changed.tolist() == [k // per == 2 for k in range(cfg.n_low)]
+    span = per * cfg.frames_per_event
+    frames_changed = (x - x2).abs().amax(-1)[0] > 1e-6
+    assert frames_changed.tolist() == [t // span == 2 for t in range(x.shape[1])]
+
+
+def test_levels_must_nest():
+    with pytest.raises(ValueError, match="divide"):
+        Sherlock(SherlockConfig(**{**CFG, "n_low": 10, "n_high": 4}))

@@ -8,6 +8,7 @@ chess_openings: {}
 embeddings: {}
 soft_dtw_bench: {}
 sherlock: {}
+sherlock_ablations: {}
 metaworld_videos: {}
 robogpt: {}
 representation_probe: {}

@@ -28,7 +28,12 @@ chess_openings:
   max_lines: null          # the full table: 3,535 lichess-named lines
   image_size: 224
 sherlock:
+  methods: [sherlock_with_comment, sherlock_without_comment, sherlock_gru_without_comment,
+            non_hierarchical, non_hierarchical_with_comment]   # every Table 5.1 variant
+  corpora:
+    human_corpus: {n_high_set: [3, 4, 5, 6]}
   epochs: 100
+  patience: 10
   batch_size: 200
   lr: 0.00001             # the public code: Adam 1e-5, batch 200, 100 epochs
   pca_dim: 512
@@ -36,7 +41,8 @@ sherlock:
     d_model: 768
     n_heads: 8
     n_layers: 3
-    frames_per_event: 25
+sherlock_ablations:
+  seeds: 5
 metaworld_videos:             # RoboGPT pretraining video: the 19 tasks that are not BC tasks
   tasks: [button-press-topdown-wall-v3, button-press-wall-v3, disassemble-v3, hand-insert-v3,
           handle-pull-side-v3, peg-insert-side-v3, peg-unplug-side-v3, pick-out-of-hole-v3,

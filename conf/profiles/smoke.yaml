@@ -25,15 +25,20 @@ chess_openings:
   max_lines: 20
   image_size: 32
 sherlock:
-  seeds: 1
+  seeds: 2
   epochs: 2
   gru_epochs: 2
+  corpora:
+    human_corpus: {n_high_set: [2, 4]}
+    chess_openings: {n_high_set: [2, 4]}
+  lows_per_high: 2
+  ks: [2, 4]
+  bootstrap: 50
   methods: [sherlock_with_comment, sherlock_without_comment]
-  frame_ablation: [32]
-  model:
-    n_low: 8
-    n_high: 4
-    frames_per_event: 4
+sherlock_ablations:
+  seeds: 1
+  ablations: [sherlock_without_l2, sherlock_three_levels]
+  frame_ablation: [16]
 soft_dtw_bench:
   cases: [[4, 50, 40, 8]]
   threads: [1]

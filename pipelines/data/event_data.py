@@ -8,6 +8,7 @@ metadata, segment table) with its embedding stage output into `EventVideo`s:
   gt_ends     {level: [end frame (exclusive), ...]} the true events' end frames per level,
               sorted and unique (a segment starts where the previous ends, as TW-IoU assumes)
   subset      "training" / "validation" (YouCook2 subsets) or None
+  meta        the episode's metadata row, plus n_sentences (the commentary sentences read into words)
 """
 
 from __future__ import annotations
@@ -71,6 +72,7 @@ def load_event_videos(
             else np.zeros((1, text["tokens"].shape[-1]), np.float32)
         )
         row = meta.loc[e].to_dict() if meta is not None and e in meta.index else {}
+        row["n_sentences"] = len(words)  # commentary sentences (top level), in temporal order
         label = str(row.get("recipe_type", row.get("family", row.get("task", ""))))
         videos.append(
             EventVideo(

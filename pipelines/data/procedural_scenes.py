@@ -189,15 +189,34 @@ def make_scene(rng: np.random.Generator, height: int, width: int, kinds: list[st
     )
 
 
-def camera(scene: dict, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """(A, b): world -> pixel affine map at time t (base viewpoint plus a slow hand-held drift)."""
+def camera(scene: dict, t: float, shot: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(A, b): world -> pixel affine map at time t (base viewpoint plus a slow hand-held drift);
+    `shot` (focus, zoom, th: see `shot_track`) frames a close-up: the world point `focus` at the
+    image centre, magnified by `zoom` and turned by `th` radians."""
     c, h, w = scene["cam"], scene["height"], scene["width"]
     osc = np.sin(2 * np.pi * t / c["period"] + c["phase"])
-    th = c["th"] + c["th_amp"] * osc[0]
-    s = c["s"] * (1 + c["s_amp"] * osc[1]) * min(h, w)
+    focus, zoom, dth = (shot["focus"], shot["zoom"], shot["th"]) if shot else (np.array([0.5, 0.5]), 1.0, 0.0)
+    th = c["th"] + dth + c["th_amp"] * osc[0]
+    s = c["s"] * zoom * (1 + c["s_amp"] * osc[1]) * min(h, w)
     A = s * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
     shift = (c["shift"] + c["sh_amp"] * osc[[2, 0]]) * min(h, w)
-    return A, np.array([w / 2, h / 2]) + shift - A @ np.array([0.5, 0.5])
+    return A, np.array([w / 2, h / 2]) + shift - A @ focus
+
+
+def shot_track(shots: list[dict], n_frames: int, fps: float, blend_s: float = 0.3) -> list[dict]:
+    """Per frame, the camera shot: each shot (f0 = its first frame, focus (2,), zoom, th) holds until
+    the next begins; the camera moves to a new shot within `blend_s` seconds (a quick pan), and
+    frames before the first shot use the first."""
+    out, k = [], 0
+    keys = ("focus", "zoom", "th")
+    for f in range(n_frames):
+        while k + 1 < len(shots) and shots[k + 1]["f0"] <= f:
+            k += 1
+        cur = shots[k]
+        u = _smooth((f - cur["f0"] + 1) / max(blend_s * fps, 1.0)) if k > 0 else 1.0
+        prev = shots[k - 1] if k > 0 else cur
+        out.append({key: np.asarray(prev[key]) + (np.asarray(cur[key]) - np.asarray(prev[key])) * u for key in keys})
+    return out
 
 
 def _path(prim: str, tau: float, dur: float, speed: float, r: float) -> tuple[float, float, float]:
@@ -438,19 +457,43 @@ def _draw_distractor(cv: Canvas, d: dict, t: float) -> None:
         cv.poly(ellipse_pts(c, d["size"] * 1.4, d["size"] * 0.5, t * 2 + d["phase"][0]), d["col"])
 
 
+def draw_ingredient(cv: Canvas, obj: dict, colour, style: int) -> None:
+    """The step's ingredient beside its work object: a jar, a heap or a cup of the food's colour."""
+    c = obj["c"] + obj["r"] * np.array([1.25, 0.85])
+    if style == 0:  # jar with a lid
+        cv.poly(rect_pts(c, 0.035, 0.05), colour)
+        cv.poly(rect_pts(c - [0, 0.055], 0.038, 0.012), np.asarray(colour) * 0.55)
+    elif style == 1:  # heap on a small dish
+        cv.poly(ellipse_pts(c, 0.06, 0.045), (235, 235, 230))
+        cv.poly(ellipse_pts(c, 0.045, 0.03), colour)
+    else:  # cup
+        cv.poly(ellipse_pts(c, 0.045, 0.045), np.asarray(colour) * 0.6 + 60)
+        cv.poly(ellipse_pts(c, 0.034, 0.034), colour)
+
+
 def render(
-    scene: dict, plan: list[dict], n_frames: int, fps: float, foods: dict, rng: np.random.Generator
+    scene: dict,
+    plan: list[dict],
+    n_frames: int,
+    fps: float,
+    foods: dict,
+    rng: np.random.Generator,
+    shots: list[dict] | None = None,
+    ingredients: list[dict] | None = None,
 ) -> Iterator[np.ndarray]:
     """Yield n_frames (H, W, 3) uint8 RGB frames; `plan` holds the primitives, each a dict with f0, f1
-    (frame range), prim, obj (a kind in the scene) and food (a key of `foods`, RGB colours)."""
+    (frame range), prim, obj (a kind in the scene) and food (a key of `foods`, RGB colours).
+    `shots` (see `shot_track`) frame close-ups over time (None: the whole counter throughout);
+    `ingredients` (f0, f1, obj, food, style) are drawn beside their object while f0 <= frame < f1."""
     h, w = scene["height"], scene["width"]
     tips, aux, idx, held = trajectory(scene, plan, n_frames, fps, rng)
+    track = shot_track(shots, n_frames, fps) if shots else [None] * n_frames
     R = max(h, w)
     segs = {kind: [s for s in plan if s["obj"] == kind] for kind in scene["objects"]}
     lt = scene["light"]
     for f in range(n_frames):
         t = f / fps
-        A, b = camera(scene, t)
+        A, b = camera(scene, t, track[f])
         M = np.hstack([A / R, (b - A @ np.array([0.5, 0.5]))[:, None]])  # background raster -> pixels
         img = cv2.warpAffine(scene["bg"], M, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
         cv = Canvas(img, A, b)
@@ -461,6 +504,9 @@ def render(
             flipping = cur is not None and cur["prim"] == "flip" and cur["obj"] == kind
             item = st["item"] if flipping else item
             draw_object(cv, obj, st, flipping)
+        for ing in ingredients or ():
+            if ing["f0"] <= f < ing["f1"]:
+                draw_ingredient(cv, scene["objects"][ing["obj"]], foods[ing["food"]], ing["style"])
         for d in scene["distractors"]:
             if not d["above"]:
                 _draw_distractor(cv, d, t)

@@ -47,15 +47,17 @@ def timelines(videos, preds: dict[int, dict], level: int, path: Path, title: str
 
 @torch.no_grad()
 def tsne_low_events(model, space, videos, path: Path, title: str, max_videos: int = 60) -> None:
-    """t-SNE of the low-level events z^L of up to `max_videos` videos, coloured by the high-level
-    event they belong to (low-level slot k belongs to high-level event k // (n_low / n_high))."""
+    """t-SNE of the decoded low-level events z'^L of up to `max_videos` videos, coloured by the
+    high-level event that unrolled them (z'^L k belongs to high-level event k // (n_low / n_high))."""
     from sklearn.manifold import TSNE
 
     plt = _plt()
     vids = videos[:max_videos]
     batch = make_batch(vids, space)
     pad = torch.arange(batch["frames"].shape[1])[None] >= batch["frame_len"][:, None]
-    z_low, _ = model.video.encode(batch["frames"], pad)  # (V, n_low, d)
+    z_low, z_high = model.video.encode(batch["frames"], pad)  # (V, n_low, d), (V, n_high, d)
+    decoded = model.video.decode(z_high)[0]
+    z_low = decoded if decoded is not None else z_low  # (V, n_low, d): grouped by high-level event
     n_low, n_high = z_low.shape[1], model.cfg.n_high
     X = z_low.reshape(-1, z_low.shape[-1]).numpy()
     group = np.tile(np.arange(n_low) // max(1, n_low // n_high), len(vids))
@@ -65,7 +67,7 @@ def tsne_low_events(model, space, videos, path: Path, title: str, max_videos: in
     fig, ax = plt.subplots(figsize=(6, 5))
     sc = ax.scatter(emb[:, 0], emb[:, 1], c=group, cmap="tab10", s=8)
     ax.legend(*sc.legend_elements(), title="high-level event", fontsize=7, title_fontsize=7)
-    ax.set_title(f"{title}: t-SNE of low-level events", fontsize=9)
+    ax.set_title(f"{title}: t-SNE of decoded low-level events", fontsize=9)
     ax.set_xticks([]), ax.set_yticks([])
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

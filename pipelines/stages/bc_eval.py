@@ -37,6 +37,7 @@ from pipelines.config import ConfigError, Outputs, as_outputs, load_stage_config
 from pipelines.data.bc_grid import IDM_METHOD, jobs_of, methods_of, policy_dir
 from pipelines.data.lerobot_writer import read_efm_episodes
 from pipelines.data.shards import Shard
+from pipelines.evaluation.bootstrap import hierarchical_bootstrap, interval
 from pipelines.evaluation.metaworld_eval import EvalJob, MetaworldEvaluator
 
 log = logging.getLogger(__name__)
@@ -66,29 +67,6 @@ def step_limits(cfg: dict, episodes, tasks: list[str]) -> dict[str, int]:
         longest = int(ok["first_success_step"].max()) + 1 if len(ok) else cfg["max_steps"]
         limits[t] = min(cfg["max_steps"], math.ceil(cfg["time_limit_factor"] * longest))
     return limits
-
-
-def hierarchical_bootstrap(x: np.ndarray, n: int, seed: int) -> np.ndarray:
-    """x (M, T, S, P) successes of M methods on T tasks, S training seeds and P placements (every seed
-    runs the same placements) -> (n, M) resampled means over tasks: the seeds are drawn with
-    replacement, then the placements within each task, and every method gets the same draw (so a
-    difference of two columns is paired by seed and placement)."""
-    rng = np.random.default_rng(seed)
-    _, t, s, p = x.shape
-    seeds = np.zeros((n, s))
-    np.add.at(seeds, (np.arange(n)[:, None], rng.integers(s, size=(n, s))), 1.0)  # (n, S) counts
-    places = np.zeros((n, t, p))
-    np.add.at(
-        places,
-        (np.arange(n)[:, None, None], np.arange(t)[None, :, None], rng.integers(p, size=(n, t, p))),
-        1.0,
-    )
-    return np.einsum("bs,btp,mtsp->bm", seeds, places, x) / (s * p * t)
-
-
-def interval(boots: np.ndarray, point: float, level: float) -> dict[str, float]:
-    lo, hi = np.quantile(boots, [(1 - level) / 2, 1 - (1 - level) / 2])
-    return {"mean": round(float(point), 4), "ci95_low": round(float(lo), 4), "ci95_high": round(float(hi), 4)}
 
 
 def shards_dir(output: Path) -> Path:

@@ -8,7 +8,8 @@ datasets/procedural_corpus (videos/<id>.mp4, annotations.json in the YouCook2 fo
 Nothing here is human video: every frame is drawn by code (pipelines/procedural_scenes.py) from the
 seed. A video follows one recipe's steps (an optional step is sometimes left out) with random step
 durations and short idle gaps; each step is 1-3 motion primitives (stir, whisk, spread, chop, pour,
-flip, shake, scoop) done by a drawn hand and utensil on an object. `annotations` are the steps,
+flip, shake, scoop) done by a drawn hand and utensil on an object, filmed as a close-up of that object
+with the step's ingredient beside it (camera_plan). `annotations` are the steps,
 `low_level_annotations` the primitives, which tile their step exactly. Video i depends only on the
 seed, its index and its recipe (i mod n_recipes), never on n_videos or the number of workers.
 """
@@ -194,6 +195,8 @@ CONFIG_KEYS = (
     "image_size",
     "validation_fraction",
     "crf",
+    "close_up_zoom",
+    "reframe_inside_step",
 )
 
 
@@ -256,6 +259,13 @@ def check_config(cfg: dict) -> dict:
         crf=_int(cfg, "crf", 0, 51),
         workers=_int({"workers": cfg.get("workers", 0)}, "workers", 0),
     )
+    z = cfg["close_up_zoom"]
+    if not isinstance(z, list | tuple) or len(z) != 2 or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in z) or not 0.5 <= z[0] <= z[1] <= 4:
+        raise ConfigError(f"conf/procedural_corpus.yaml: close_up_zoom: expected [min, max] with 0.5 <= min <= max <= 4, got {z!r}")
+    p = cfg["reframe_inside_step"]
+    if isinstance(p, bool) or not isinstance(p, int | float) or not 0 <= p <= 1:
+        raise ConfigError(f"conf/procedural_corpus.yaml: reframe_inside_step: expected a probability in [0, 1], got {p!r}")
+    c["close_up_zoom"], c["reframe_inside_step"] = (float(z[0]), float(z[1])), float(p)
     if c["frames"][0] > c["frames"][1]:
         raise ConfigError(
             f"conf/procedural_corpus.yaml: frames_per_video: [min, max] with min <= max, got {list(c['frames'])}"
@@ -337,10 +347,33 @@ def encode_video(frames, path: str | Path, fps: int, crf: int, width: int, heigh
     return n
 
 
-def render_video(job: dict) -> dict:
-    """Generate video job['index'] into job['path']; returns its id, YouCook2 entry, frame count and bytes."""
-    c, i = job["cfg"], job["index"]
-    name, steps = job["recipe"]
+def camera_plan(plan: list[dict], scene: dict, c: dict, rng: np.random.Generator) -> tuple[list, list]:
+    """(shots, ingredients) of a video: each step is filmed as its own close-up of its work object
+    (a new focus, zoom and angle, as tutorials cut to a new shot per step; the cut comes where the
+    previous step ends, so the idle gap before a step is filmed with it), a step is reframed once
+    more at one of its primitive changes with probability `reframe_inside_step`, and the step's
+    ingredient stands beside its object while the step lasts."""
+    lo, hi = c["close_up_zoom"]
+    shots, ingredients = [], []
+
+    def shot(f0: int, obj: str) -> dict:
+        centre = scene["objects"][obj]["c"]
+        return dict(f0=f0, focus=centre + rng.uniform(-0.05, 0.05, 2), zoom=rng.uniform(lo, hi), th=rng.uniform(-0.35, 0.35))
+
+    for k, s in enumerate(plan):
+        shots.append(shot(plan[k - 1]["f1"] if k else 0, s["obj"]))  # the cut at the previous step's end
+        inner = [p["f0"] for p in s["prims"][1:]]
+        if inner and rng.random() < c["reframe_inside_step"]:
+            shots.append(shot(int(rng.choice(inner)), s["obj"]))
+        ingredients.append(dict(f0=s["f0"], f1=s["f1"], obj=s["obj"], food=s["food"], style=int(rng.integers(3))))
+    return shots, ingredients
+
+
+def compose_video(c: dict, i: int, recipe: tuple[str, list[dict]]) -> dict:
+    """Everything about video i that rendering needs, drawn from the seed: its frame count, plan
+    (steps with their primitives), YouCook2 entry (without its subset), scene, food colours, shots
+    and ingredients. render_video draws it; the same c, i and recipe give the same dict."""
+    name, steps = recipe
     rng = np.random.default_rng([c["seed"], i])
     n_frames, fps, (h, w) = int(rng.integers(c["frames"][0], c["frames"][1] + 1)), c["fps"], c["size"]
     plan = plan_video(steps, n_frames, fps, rng)
@@ -360,20 +393,35 @@ def render_video(job: dict) -> dict:
             )
     foods = {s["food"]: food_colour(s["food"]) + rng.uniform(-15, 15, 3) for s in steps}
     scene = scenes.make_scene(rng, h, w, list(dict.fromkeys(s["obj"] for s in steps)))
-    prims = [p for s in plan for p in s["prims"]]
-    written = encode_video(
-        scenes.render(scene, prims, n_frames, fps, foods, rng), job["path"], fps, c["crf"], w, h
-    )
-    vid = video_id(i)
+    shots, ingredients = camera_plan(plan, scene, c, np.random.default_rng([c["seed"], i, 2]))
     entry = {
         "duration": n_frames / fps,
         "subset": "training",
         "recipe_type": name,
-        "video_url": f"generated://{vid}",
+        "video_url": f"generated://{video_id(i)}",
         "annotations": high,
         "low_level_annotations": low,
     }
-    return dict(id=vid, entry=entry, n_frames=written, bytes=os.path.getsize(job["path"]))
+    return dict(n_frames=n_frames, fps=fps, plan=plan, entry=entry, scene=scene, foods=foods, shots=shots,
+                ingredients=ingredients, rng=rng)
+
+
+def frames_of(v: dict):
+    """The RGB frames (H, W, 3) uint8 of a composed video (compose_video), in order; call once per
+    composed video (drawing consumes its generator)."""
+    prims = [p for s in v["plan"] for p in s["prims"]]
+    return scenes.render(
+        v["scene"], prims, v["n_frames"], v["fps"], v["foods"], v["rng"], v["shots"], v["ingredients"]
+    )
+
+
+def render_video(job: dict) -> dict:
+    """Generate video job['index'] into job['path']; returns its id, YouCook2 entry, frame count and bytes."""
+    c, i = job["cfg"], job["index"]
+    v = compose_video(c, i, job["recipe"])
+    h, w = c["size"]
+    written = encode_video(frames_of(v), job["path"], c["fps"], c["crf"], w, h)
+    return dict(id=video_id(i), entry=v["entry"], n_frames=written, bytes=os.path.getsize(job["path"]))
 
 
 def assign_subsets(recipe_of: list[int], fraction: float, seed: int) -> list[str]:
@@ -423,6 +471,14 @@ def dataset_card(settings: dict, book: list, db: dict, n_frames: int, n_bytes: i
         "the same settings give the same annotations and the same decoded frames.",
         "A drawn hand and utensil perform motion primitives (stir, whisk, spread, chop, pour, flip, shake, scoop)",
         "on drawn objects, with random viewpoint, colours, textures, speeds, durations, distractors and noise.",
+        "Each recipe step is filmed as its own close-up of its work object (a new focus, zoom and angle: a cut",
+        "where the previous step ends) with the step's ingredient beside the object; inside a step the motion",
+        "and the utensil change at each primitive, and a step is sometimes reframed at one of them, so visual",
+        "change points alone are ambiguous. The commentary is one sentence per step, as YouCook2's.",
+        "",
+        "The generator's settings were fixed from the data gate alone (`corpus_gate` in the `sherlock` stage's",
+        "metrics: a change-point segmentation given the true number of steps, and a supervised GRU, each against",
+        "uniform), before any SHERLock result on this corpus was looked at.",
         "",
         f"- settings: `{json.dumps(settings)}` (generator: `pipelines/procedural_corpus.py`)",
         f"- videos: {len(db)} ({sum(e['subset'] == 'training' for e in db.values())} training, "

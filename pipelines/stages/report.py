@@ -55,6 +55,7 @@ class ReportInputs:
     root: Path  # project root: dvc.lock, conf/profile.yaml, the git checkout
     datasets: dict[str, Path]  # dataset name -> LeRobot dataset folder
     sherlock: Path
+    sherlock_ablations: Path
     soft_dtw_bench: Path
     video2skill: Path
     bc_eval: Path
@@ -69,6 +70,7 @@ class ReportInputs:
             k: stage_output(k, conf_dir, root)
             for k in (
                 "sherlock",
+                "sherlock_ablations",
                 "soft_dtw_bench",
                 "video2skill",
                 "bc_eval",
@@ -95,7 +97,9 @@ def build_report(cfg: dict, output: Path, inputs: ReportInputs) -> dict[str, Any
     n_vid = int(media.get("max_videos_per_section", 4))
     sections = [
         datasets_section(inputs.datasets, cfg.get("contact_sheet") or {}),
-        sherlock_section(inputs.sherlock, inputs.soft_dtw_bench, paper.get("sherlock") or {}),
+        sherlock_section(
+            inputs.sherlock, inputs.soft_dtw_bench, paper.get("sherlock") or {}, inputs.sherlock_ablations
+        ),
         video2skill_section(inputs.video2skill, paper.get("video2skill") or {}, budget, n_vid),
         bc_section(
             inputs.bc_eval,

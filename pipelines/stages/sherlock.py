@@ -1,24 +1,31 @@
-"""DVC stage `sherlock`: train SHERLock, its baselines and ablations; TW-IoU on held-out videos.
+"""DVC stage `sherlock`: SHERLock and its baselines under three K protocols, with the data gate.
 
-Needs: datasets human_corpus and chess_openings with their embeddings; conf/sherlock.yaml.
-Writes reports/sherlock/: metrics.json (DVC metrics: tw_iou.<corpus>.<method> = {mean, std,
-n_seeds}, plus mof / boundary_f1), per_video.csv, tsne_low_events.png,
-timelines_<corpus>.png, curves/ (DVC plots: plots/metrics/<corpus>/<method>/seed_<k>/{train_loss,
-val_loss}.tsv per SHERLock run, and the GRU baselines'; curves/metrics.json the last epochs), and
-checkpoints/sherlock/<corpus>/<method>/seed_<k>/.
+Needs: datasets human_corpus and chess_openings with their embeddings; conf/sherlock.yaml. Writes
+reports/sherlock/: metrics.json (DVC metrics, below), per_video.csv (every method, protocol, seed and
+test video), runs.json (epochs and seconds of each trained run), timelines_<corpus>.png,
+tsne_low_events_<corpus>.png, curves/ (DVC plots per trained run), and checkpoints/sherlock/.
     efm stage sherlock
-Splits: the YouCook2 "validation" subset (or a seeded 20%) is the test split; a seeded share of
-the training videos is the validation split used for checkpoint selection and for choosing the
-best K of k-means. Nothing is tuned on the test split.
+metrics.json, per corpus (x100; intervals: paired bootstrap over seeds, then test videos):
+  corpus_gate.<corpus>        oracle change point at the true K - uniform at the true K, and the
+                              supervised GRU - uniform (K chosen on validation)
+  <metric>.<corpus>.<method>  protocol (b), K chosen on validation: {mean, std, ci95_low, ci95_high,
+                              n_seeds, k_protocol}; <metric>_k4 protocol (a); <metric>_ksent (c)
+  <metric>[_k4]_diff.<corpus>.<a>_vs_<b>  paired differences, e.g.
+                              sherlock_with_comment_vs_best_unsupervised (the best of uniform, k-means,
+                              change point and uniform-K-sentences, chosen on VALIDATION TW-IoU)
+  boundary_spread.<corpus>    input dependence: how far boundaries move between test videos
+Metrics and protocols: pipelines/evaluation/segmentation_eval.py. Nothing is chosen on the test split.
 """
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import logging
+import re
 import shutil
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -27,263 +34,269 @@ import torch
 from tqdm import tqdm
 
 from models.atomic_io import write_atomic
-from models.segmentation_metrics import boundary_f1, labels_from_ends, mean_over_frames, tw_iou
-from models.sherlock import SherlockConfig
-from models.sherlock_training import FrameSpace, SherlockTraining, predict_ends, train_sherlock
 from models.train_curves import CurveLog, write_summary
 from pipelines.config import Outputs, as_outputs
-from pipelines.data.event_data import load_event_videos, split_videos
+from pipelines.data.event_data import split_videos
+from pipelines.evaluation import segmentation_eval as se
+from pipelines.evaluation import segmentation_jobs as sj
 
 log = logging.getLogger(__name__)
 
-# Method name (as in the paper's tables, snake_case) -> SherlockConfig overrides.
-SHERLOCK_METHODS: dict[str, dict[str, Any]] = {
-    "sherlock_with_comment": {},
-    "sherlock_without_comment": {"with_comment": False},
-    "sherlock_gru_without_comment": {"with_comment": False, "backbone": "gru"},
-    "non_hierarchical": {"with_comment": False, "n_levels": 1},
-    "non_hierarchical_with_comment": {"n_levels": 1},
-}
-# Table 5.2's ablations (on the with-comment model here; the paper ablates w/o comment for some).
-ABLATIONS: dict[str, dict[str, Any]] = {
-    "sherlock_without_l2": {"use_l2": False},
-    "sherlock_without_cross_decoding": {"cross_decoding": False},
-    "sherlock_single_level_decoding": {"single_level_decoding": True},
-    "sherlock_without_low_align_loss": {"use_low_align": False},
-    "sherlock_three_levels": {"n_mid": 8, "n_levels": 3},
-}
-
-
-def _score(pred: list[int], gt: list[int], length: int) -> dict[str, float]:
-    tol = max(1.0, 0.05 * length)
-    return {
-        "tw_iou": tw_iou(pred, gt),
-        "boundary_f1": boundary_f1(pred, gt, tol)["f1"],
-        "mof": mean_over_frames(labels_from_ends(pred, length), labels_from_ends(gt, length)),
-    }
-
-
-def _aggregate(per_seed: list[dict[str, float]]) -> dict[str, dict[str, float]]:
-    out = {}
-    for metric in per_seed[0]:
-        vals = np.array([s[metric] for s in per_seed]) * 100.0
-        out[metric] = {
-            "mean": round(float(vals.mean()), 2),
-            "std": round(float(vals.std()), 2),
-            "n_seeds": len(vals),
-        }
-    return out
-
-
-def evaluate_sherlock(
-    cfg: dict,
-    corpus: str,
-    videos,
-    seed: int,
-    name: str,
-    overrides: dict,
-    ckpt_root: Path,
-    n_frames: int | None,
-    level: int,
-    curves: CurveLog | None = None,
-):
-    train, val, test = split_videos(videos, seed)
-    space = FrameSpace(train, cfg["pca_dim"], seed)
-    mcfg = replace(
-        SherlockConfig(**cfg["model"]),
-        frame_dim=space.components.shape[0],
-        word_dim=videos[0].words.shape[1],
-        **overrides,
-    )
-    model, hist = train_sherlock(
-        mcfg,
-        train,
-        val,
-        space,
-        ckpt_root / corpus / name / f"seed_{seed}",
-        SherlockTraining(
-            cfg["epochs"],
-            cfg["batch_size"],
-            cfg["lr"],
-            seed,
-            n_frames,
-            desc=f"{corpus}/{name}/{seed}",
-            curves=curves,
-        ),
-    )
-    scores, preds = [], {}
-    for v in test:
-        ends = predict_ends(model, v, space, n_frames)
-        preds[v.episode_index] = ends
-        scores.append(_score(ends["high"], v.gt_ends[level], v.length))
-    mean = {k: float(np.mean([s[k] for s in scores])) for k in scores[0]}
-    return mean, preds, model, space, hist
-
-
-def evaluate_baseline(baseline, videos, seed: int, level: int):
-    """A baseline's test scores; a trained baseline with a `curves` attribute (the GRUs) logs there."""
-    train, val, test = split_videos(videos, seed)
-    info = baseline.fit(train, val, level, seed)
-    scores = [_score(baseline.predict_ends(v), v.gt_ends[level], v.length) for v in test]
-    return {k: float(np.mean([s[k] for s in scores])) for k in scores[0]}, info
-
-
-def baselines_for(cfg: dict) -> dict[str, Any]:
-    from models import segmentation_baselines as sb
-
-    k = cfg["n_events"]
-    return {
-        "uniform": lambda: sb.UniformSegmentation(k),
-        f"kmeans_k{k}": lambda: sb.KMeansSegmentation(k, cfg["kmeans_time_weight"]),
-        "gru_change_point": lambda: sb.GRUChangePoint(epochs=cfg["gru_epochs"]),
-        "gru_supervised_segments": lambda: sb.GRUSupervisedSegments(epochs=cfg["gru_epochs"]),
-    }
-
-
-_VIDEOS: dict[str, list] = {}  # corpus -> loaded videos, per process
-
-
-def _videos(cfg: dict, corpus: str) -> tuple[list, list]:
-    """(all loaded videos, those with the scored level) of a corpus, loaded once per process."""
-    from pipelines.config import stage_output
-
-    if corpus not in _VIDEOS:
-        ccfg = cfg["corpora"][corpus]
-        _VIDEOS[corpus] = load_event_videos(
-            stage_output(corpus), stage_output("embeddings") / corpus, frame_key=ccfg.get("frame_key")
-        )
-    level = cfg["corpora"][corpus]["level"]
-    return _VIDEOS[corpus], [v for v in _VIDEOS[corpus] if level in v.gt_ends and v.length >= 8]
-
 
 def jobs_of(cfg: dict) -> list[dict[str, Any]]:
-    """Every training/evaluation run of the stage: (corpus, method, seed, overrides, n_frames)."""
+    """Every fit of the stage: baselines per (corpus, seed), supervised GRUs and SHERLock runs per
+    (corpus, method, seed[, n_high]); the longest (SHERLock on the tutorial corpus) first."""
     jobs = []
-    for corpus, ccfg in cfg["corpora"].items():
-        methods = dict(SHERLOCK_METHODS)
-        ablations = list(ABLATIONS) if ccfg.get("ablations") else []
-        methods.update(ABLATIONS if ablations else {})
-        for name in cfg["methods"] + ablations:
-            for seed in range(cfg["ablation_seeds"] if name in ablations else cfg["seeds"]):
-                jobs.append(dict(corpus=corpus, name=name, seed=seed, overrides=methods[name], n_frames=None))
-        if ccfg.get("ablations"):
-            for n_frames in cfg["frame_ablation"]:
-                for seed in range(cfg["ablation_seeds"]):
-                    jobs.append(
-                        dict(
-                            corpus=corpus,
-                            name=f"sherlock_with_comment_{n_frames}_frames",
-                            seed=seed,
-                            overrides={},
-                            n_frames=n_frames,
-                        )
-                    )
-        for name in baselines_for(cfg):
+    for corpus in cfg["corpora"]:
+        for method in cfg["methods"]:
+            for n_high in cfg["corpora"][corpus]["n_high_set"]:
+                for seed in range(cfg["seeds"]):
+                    jobs.append(dict(kind="sherlock", corpus=corpus, name=method, seed=seed, n_high=n_high))
+        for name in cfg["gru_baselines"]:
             for seed in range(cfg["seeds"]):
-                jobs.append(dict(corpus=corpus, name=name, seed=seed, baseline=True))
+                jobs.append(dict(kind="gru", corpus=corpus, name=name, seed=seed))
         for seed in range(cfg["seeds"]):
-            jobs.append(dict(corpus=corpus, name="kmeans_best", seed=seed, baseline=True))
-    return jobs
+            jobs.append(dict(kind="baselines", corpus=corpus, name="unsupervised", seed=seed))
+    order = {"sherlock": 0, "gru": 1, "baselines": 2}
+    return sorted(jobs, key=lambda j: (order[j["kind"]], list(cfg["corpora"]).index(j["corpus"])))
 
 
 def run_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
-    """One job's test-split scores (and, for the figure model, its predictions); SHERLock jobs write
-    their checkpoints under `ckpt_root` (the stage's checkpoint folder), trained jobs their curves
-    under `curves_root`."""
-    from models import segmentation_baselines as sb
-
     cfg, job, ckpt_root, curves_root = args
     t0 = time.time()
     corpus, name, seed = job["corpus"], job["name"], job["seed"]
-    level = cfg["corpora"][corpus]["level"]
-    _, videos = _videos(cfg, corpus)
-    out: dict[str, Any] = {**{k: job[k] for k in ("corpus", "name", "seed")}}
-    curves = CurveLog(curves_root, f"{corpus}/{name}/seed_{seed}")
-    if name == "kmeans_best":
-        train, val, test = split_videos(videos, seed)
-        best, k = sb.best_k_kmeans(val, level=level)
-        scores = [_score(best.predict_ends(v), v.gt_ends[level], v.length) for v in test]
-        out.update(mean={m: float(np.mean([s[m] for s in scores])) for m in scores[0]}, k=int(k))
-    elif job.get("baseline"):
-        baseline = baselines_for(cfg)[name]()
-        if hasattr(baseline, "curves"):
-            baseline.curves = curves
-        out["mean"] = evaluate_baseline(baseline, videos, seed, level)[0]
+    if job["kind"] == "baselines":
+        out = sj.baseline_job(cfg, corpus, seed)
+    elif job["kind"] == "gru":
+        out = sj.gru_job(cfg, corpus, name, seed, CurveLog(curves_root, f"{corpus}/{name}/seed_{seed}"))
     else:
-        mean, preds, *_ = evaluate_sherlock(
-            cfg, corpus, videos, seed, name, job["overrides"], ckpt_root, job["n_frames"], level, curves
+        tag = f"n_high{job['n_high']}"
+        out = sj.sherlock_job(
+            cfg,
+            corpus,
+            name,
+            seed,
+            job["n_high"],
+            sj.SHERLOCK_METHODS[name],
+            ckpt_root / corpus / name / tag / f"seed_{seed}",
+            CurveLog(curves_root, f"{corpus}/{name}/{tag}/seed_{seed}"),
         )
-        out["mean"] = mean
-        if seed == 0 and name == "sherlock_with_comment":
-            out["preds"] = preds
-    out["seconds"] = round(time.time() - t0, 1)
-    return out
+    return {**job, **out, "seconds": round(time.time() - t0, 1)}
 
 
 def _init_worker(threads: int) -> None:
     torch.set_num_threads(threads)
     import numba
+    import threadpoolctl
 
+    threadpoolctl.threadpool_limits(threads)  # numpy's BLAS too: no oversubscribed cores
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
 
 
-def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
-    """Every job over `workers` processes (one thread each when several), then metrics and figures.
+def run_jobs(jobs: list[dict], cfg: dict, ckpt_root: Path, curves_root: Path, desc: str) -> list[dict]:
+    """run_job over `cfg["workers"]` processes (one thread each when several); results in job order.
     Results do not depend on the number of workers: each job is seeded on its own."""
-    outputs = as_outputs(outputs)
-    output = outputs.main
-
-    from models.sherlock_training import load_sherlock
     from pipelines.job_pool import n_workers, spawn_pool
 
+    workers = min(n_workers(cfg["workers"]), len(jobs))
+    log.info("%s: %d jobs over %d worker(s)", desc, len(jobs), workers)
+    args = [(cfg, j, ckpt_root, curves_root) for j in jobs]
+    if workers == 1:
+        return [run_job(a) for a in tqdm(args, desc=desc, unit="job")]
+    with spawn_pool(workers, initializer=_init_worker, initargs=(1,)) as pool:
+        return list(tqdm(pool.imap(run_job, args), total=len(args), desc=desc, unit="job"))
+
+
+class CorpusResults:
+    """The predictions of every job on one corpus, scored on its validation and test videos."""
+
+    def __init__(self, cfg: dict, corpus: str, results: list[dict]):
+        ccfg = cfg["corpora"][corpus]
+        self.level, self.n_high_set = ccfg["level"], ccfg["n_high_set"]
+        _, videos = sj.corpus_videos(ccfg, corpus, cfg["centre_frames"])
+        self.seeds = list(range(cfg["seeds"]))
+        self.val = {s: split_videos(videos, s)[1] for s in self.seeds}
+        self.test = split_videos(videos, 0)[2]  # the same videos for every seed
+        self.preds: dict[str, dict[str, dict[int, dict]]] = {}  # method -> option -> seed -> split -> ends
+        for r in results:
+            if r["corpus"] != corpus:
+                continue
+            for method, opts in r["preds"].items():
+                for opt, by_split in opts.items():
+                    self.preds.setdefault(method, {}).setdefault(opt, {})[r["seed"]] = by_split
+        self._cache: dict[tuple, dict] = {}
+
+    def scores(self, method: str, opt: str, seed: int, split: str) -> dict[str, np.ndarray]:
+        key = (method, opt, seed, split)
+        if key not in self._cache:
+            by_seed = self.preds[method][opt]
+            p = by_seed[seed] if seed in by_seed else next(iter(by_seed.values()))
+            vids = self.test if split == "test" else self.val[seed]
+            self._cache[key] = se.score_all(p[split], vids, self.level)
+        return self._cache[key]
+
+    def val_tw(self, method: str, opt: str, seed: int) -> float:
+        return float(self.scores(method, opt, seed, "val")["tw_iou"].mean())
+
+    def choose(self, method: str, options: list[str], seed: int) -> str:
+        """The option with the best validation TW-IoU (ties: the first, i.e. the smaller K)."""
+        vals = [self.val_tw(method, o, seed) for o in options]
+        return options[int(np.argmax(vals))]
+
+    def test_matrix(self, method: str, opts: list[str]) -> dict[str, np.ndarray]:
+        """{metric: (S, V)} test scores with option opts[s] for seed s."""
+        per = [self.scores(method, o, s, "test") for s, o in zip(self.seeds, opts, strict=True)]
+        return {m: np.stack([p[m] for p in per]) for m in se.METRICS}
+
+
+def protocol_rows(cfg: dict, cr: CorpusResults) -> tuple[dict, dict, dict]:
+    """({protocol: {method: option per seed}}, {protocol: best unsupervised row}, chosen K per method)."""
+    fixed = [f"k{k}" for k in cfg["ks"]]
+    nh = [f"n_high{n}" for n in cr.n_high_set]
+    rows: dict[str, dict[str, list[str]]] = {"k4": {}, "val": {}, "sentences": {}}
+    for m in se.UNSUPERVISED:
+        rows["k4"][m] = ["k4"] * len(cr.seeds)
+        rows["val"][m] = [cr.choose(m, fixed, s) for s in cr.seeds]
+        rows["sentences"][m] = ["sentences"] * len(cr.seeds)
+    for m in cfg["gru_baselines"]:
+        for p in ("k4", "val"):
+            rows[p][m] = ["own"] * len(cr.seeds)
+    for m in cfg["methods"]:
+        if "n_high4" in nh:
+            rows["k4"][m] = ["n_high4"] * len(cr.seeds)
+        rows["val"][m] = [cr.choose(m, nh, s) for s in cr.seeds]
+    best = {}
+    for p in ("k4", "val"):
+        cands = [(m, rows[p][m]) for m in se.UNSUPERVISED] + [("uniform", rows["sentences"]["uniform"])]
+        val_of = [np.mean([cr.val_tw(m, o, s) for s, o in zip(cr.seeds, opts, strict=True)]) for m, opts in cands]
+        k = int(np.argmax(val_of))
+        best[p] = {"method": cands[k][0], "opts": cands[k][1], "label": f"{cands[k][0]} ({'sentences' if k == 3 else p})"}
+    chosen = {m: [int(re.sub(r"\D", "", o)) for o in opts] for m, opts in rows["val"].items() if opts[0] != "own"}
+    return rows, best, chosen
+
+
+def summarise(cfg: dict, corpus: str, results: list[dict]) -> tuple[dict, list[dict]]:
+    """The corpus's metrics (the stage's metrics.json entries) and per-video rows."""
+    cr = CorpusResults(cfg, corpus, results)
+    rows, best, chosen = protocol_rows(cfg, cr)
+    out: dict[str, Any] = {}
+    per_video: list[dict] = []
+    suffix = {"val": "", "k4": "_k4", "sentences": "_ksent"}
+    for p, methods in rows.items():
+        mats = {m: cr.test_matrix(m, opts) for m, opts in methods.items()}
+        if p in best:
+            mats["best_unsupervised"] = cr.test_matrix(best[p]["method"], best[p]["opts"])
+        for metric in se.METRICS:
+            scores = {m: mats[m][metric] for m in mats}
+            table, boots, names = se.panel(scores, cfg["bootstrap"], cfg["bootstrap_seed"])
+            for m, entry in table.items():
+                entry.update(n_seeds=len(cr.seeds), k_protocol=p)
+                if m == "best_unsupervised":
+                    entry["method"] = best[p]["label"]
+            out.setdefault(f"{metric}{suffix[p]}", {})[corpus] = table
+            if p in best:
+                diffs = {}
+                for a, b in cfg["comparisons"]:
+                    if a in scores and b in scores:
+                        diffs[f"{a}_vs_{b}"] = se.paired_difference(boots, names, scores, a, b)
+                out.setdefault(f"{metric}{suffix[p]}_diff", {})[corpus] = diffs
+        for m, mat in mats.items():
+            for s in cr.seeds:
+                for vi, v in enumerate(cr.test):
+                    per_video.append(
+                        dict(corpus=corpus, method=m, protocol=p, seed=s, episode_index=v.episode_index,
+                             **{k: round(float(mat[k][s, vi]), 6) for k in se.METRICS})
+                    )
+    if "gru_supervised_segments" in cfg["gru_baselines"]:
+        u_val = cr.test_matrix("uniform", rows["val"]["uniform"])["tw_iou"]
+        out["corpus_gate"] = {
+            corpus: se.gate(
+                cr.test_matrix("change_point", ["true"] * len(cr.seeds))["tw_iou"],
+                cr.test_matrix("uniform", ["true"] * len(cr.seeds))["tw_iou"],
+                cr.test_matrix("gru_supervised_segments", ["own"] * len(cr.seeds))["tw_iou"],
+                u_val,
+            )
+        }
+    spread = {"truth": round(se.boundary_spread([v.gt_ends[cr.level] for v in cr.test], [v.length for v in cr.test]), 4)}
+    for m, opts in rows["val"].items():
+        vals = []
+        for s, o in zip(cr.seeds, opts, strict=True):
+            by_seed = cr.preds[m][o]
+            p = by_seed[s] if s in by_seed else next(iter(by_seed.values()))
+            vals.append(se.boundary_spread(p["test"], [v.length for v in cr.test]))
+        spread[m] = round(float(np.mean(vals)), 4)
+    out["boundary_spread"] = {corpus: spread}
+    out["chosen_k"] = {corpus: chosen}
+    out["best_unsupervised"] = {corpus: {p: b["label"] for p, b in best.items()}}
+    return out, per_video
+
+
+def _merge(into: dict, part: dict) -> None:
+    for key, by_corpus in part.items():
+        into.setdefault(key, {}).update(by_corpus)
+
+
+def _per_video_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def _figures(cfg: dict, results: list[dict], outputs: Outputs, out: Path) -> None:
+    """Timelines and the t-SNE of the with-comment model's seed-0 run, at the n_high protocol (b)
+    chose on validation for it."""
+    from models.sherlock_training import FrameSpace, load_sherlock
+    from pipelines.report.sherlock_figures import timelines, tsne_low_events
+
+    method = "sherlock_with_comment" if "sherlock_with_comment" in cfg["methods"] else cfg["methods"][0]
+    for corpus, ccfg in cfg["corpora"].items():
+        cr = CorpusResults(cfg, corpus, results)
+        nh = [f"n_high{n}" for n in ccfg["n_high_set"]]
+        tag = cr.choose(method, nh, 0)
+        loaded, videos = sj.corpus_videos(ccfg, corpus, cfg["centre_frames"])
+        preds = {v.episode_index: {"high": e} for v, e in zip(cr.test, cr.preds[method][tag][0]["test"], strict=True)}
+        timelines(loaded, preds, ccfg["level"], out / f"timelines_{corpus}.png", f"{corpus} ({method}, {tag})")
+        train = split_videos(videos, 0)[0]
+        space = FrameSpace(train, cfg["pca_dim"], 0)
+        model = load_sherlock(outputs.checkpoints / corpus / method / tag / "seed_0" / "best")
+        tsne_low_events(model, space, cr.test, out / f"tsne_low_events_{corpus}.png", corpus)
+
+
+def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
+    """Every job, then the metrics, per-video scores, run summaries and figures."""
+    outputs = as_outputs(outputs)
     t_start = time.time()
-    out = Path(output)
+    out = Path(outputs.main)
     out.mkdir(parents=True, exist_ok=True)
     curves_root = out / "curves"
     shutil.rmtree(curves_root, ignore_errors=True)  # no curve of a run this configuration no longer has
-    jobs = jobs_of(cfg)
-    workers = min(n_workers(cfg["workers"]), len(jobs))
-    # the longest jobs first, so that the pool ends together
-    order = sorted(
-        range(len(jobs)), key=lambda i: (jobs[i].get("baseline", False), jobs[i]["corpus"] != "human_corpus")
-    )
-    log.info("sherlock: %d jobs over %d worker(s)", len(jobs), workers)
-    args = [(cfg, jobs[i], outputs.checkpoints, curves_root) for i in order]
-    if workers == 1:
-        results = [run_job(a) for a in tqdm(args, desc="sherlock jobs", unit="job")]
-    else:
-        with spawn_pool(workers, initializer=_init_worker, initargs=(1,)) as pool:
-            results = list(
-                tqdm(pool.imap_unordered(run_job, args), total=len(args), desc="sherlock jobs", unit="job")
-            )
-    results.sort(key=lambda r: (list(cfg["corpora"]).index(r["corpus"]), r["name"], r["seed"]))
-    metrics: dict[str, Any] = {"tw_iou": {}, "mof": {}, "boundary_f1": {}}
-    timings: dict[str, float] = {}
-    for corpus in cfg["corpora"]:
-        rs = [r for r in results if r["corpus"] == corpus]
-        names = list(dict.fromkeys(r["name"] for r in rs))
-        for name in names:
-            agg = _aggregate([r["mean"] for r in rs if r["name"] == name])
-            for metric in ("tw_iou", "mof", "boundary_f1"):
-                metrics[metric].setdefault(corpus, {})[name] = agg[metric]
-        metrics.setdefault("kmeans_best_k", {})[corpus] = [r["k"] for r in rs if r["name"] == "kmeans_best"]
-        timings[corpus] = round(sum(r["seconds"] for r in rs), 1)
-    timings = {"job_seconds": timings, "seconds": round(time.time() - t_start, 1), "workers": workers}
-    from pipelines.report.sherlock_figures import timelines, tsne_low_events
+    from pipelines.job_pool import n_workers
 
-    for r in results:
-        if "preds" not in r:
-            continue
-        corpus = r["corpus"]
-        loaded, videos = _videos(cfg, corpus)
-        train, _, _ = split_videos(videos, 0)
-        space = FrameSpace(train, cfg["pca_dim"], 0)
-        model = load_sherlock(outputs.checkpoints / corpus / r["name"] / "seed_0" / "best")
-        timelines(
-            loaded, r["preds"], cfg["corpora"][corpus]["level"], out / f"timelines_{corpus}.png", corpus
-        )
-        tsne_low_events(model, space, loaded, out / f"tsne_low_events_{corpus}.png", corpus)
+    jobs = jobs_of(cfg)
+    results = run_jobs(jobs, cfg, outputs.checkpoints, curves_root, "sherlock jobs")
+    metrics: dict[str, Any] = {}
+    per_video: list[dict] = []
+    for corpus in cfg["corpora"]:
+        part, rows = summarise(cfg, corpus, results)
+        _merge(metrics, part)
+        per_video += rows
+    runs = [{k: r[k] for k in ("corpus", "name", "seed", "n_high", "info") if k in r} for r in results]
+    for r in runs:
+        r.get("info", {}).pop("train_seconds", None)  # run times vary: they go to reports/timings
+    _figures(cfg, results, outputs, out)
     write_summary(curves_root)
+    write_atomic(out / "per_video.csv", _per_video_csv(per_video))
+    write_atomic(out / "runs.json", json.dumps(runs, indent=1))
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
-    log.info("sherlock: %s (%s)", json.dumps(metrics["tw_iou"]), timings)
+    timings = {
+        "job_seconds": {c: round(sum(r["seconds"] for r in results if r["corpus"] == c), 1) for c in cfg["corpora"]},
+        "run_seconds": {
+            f"{r['corpus']}/{r['name']}/{r.get('n_high', '')}/{r['seed']}": r["seconds"] for r in results
+        },
+        "seconds": round(time.time() - t_start, 1),
+        "workers": min(n_workers(cfg["workers"]), len(jobs)),
+    }
+    log.info("sherlock: gate %s; tw_iou diffs %s (%s)", metrics.get("corpus_gate"), metrics.get("tw_iou_diff"), timings)
     return {**metrics, "timings": timings}

@@ -1,0 +1,191 @@
+"""The training and prediction jobs of the SHERLock stages (sherlock, sherlock_ablations).
+
+A job trains (or fits) one method for one seed on one corpus and returns its PREDICTIONS (end frames)
+on the validation and test videos under each K it can be asked for; scoring and every choice of K
+happen afterwards (pipelines/evaluation/segmentation_eval.py), on the validation videos only.
+Splits: pipelines.data.event_data.split_videos (the YouCook2 "validation" subset is the test split,
+the same for every seed; a seeded share of the training subset is the validation split).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from models.event_video import EventVideo
+from models.sherlock import SherlockConfig
+from models.sherlock_training import FrameSpace, SherlockTraining, predict_ends, train_sherlock
+from models.train_curves import CurveLog
+from pipelines.data.event_data import load_event_videos, split_videos
+
+# Method name (as in the paper's tables, snake_case) -> SherlockConfig overrides.
+SHERLOCK_METHODS: dict[str, dict[str, Any]] = {
+    "sherlock_with_comment": {},
+    "sherlock_without_comment": {"with_comment": False},
+    "sherlock_gru_without_comment": {"with_comment": False, "backbone": "gru"},
+    "non_hierarchical": {"with_comment": False, "n_levels": 1},
+    "non_hierarchical_with_comment": {"n_levels": 1},
+}
+# Table 5.2's ablations of the with-comment model (the frame-count ablation is `n_frames`).
+ABLATIONS: dict[str, dict[str, Any]] = {
+    "sherlock_without_l2": {"use_l2": False},
+    "sherlock_without_cross_decoding": {"cross_decoding": False},
+    "sherlock_single_level_decoding": {"single_level_decoding": True},
+    "sherlock_without_low_align_loss": {"use_low_align": False},
+    "sherlock_three_levels": {"n_levels": 3},
+}
+
+_VIDEOS: dict[tuple, list] = {}  # (dataset, frame_key, centre) -> loaded videos, per process
+
+
+def corpus_videos(ccfg: dict, corpus: str, centre: bool) -> tuple[list[EventVideo], list[EventVideo]]:
+    """(all loaded videos, those with the scored level and >= 8 frames) of a corpus, loaded once per
+    process; `centre` removes each video's mean frame embedding (for every method alike)."""
+    from pipelines.config import stage_output
+
+    key = (corpus, ccfg.get("frame_key"), centre)
+    if key not in _VIDEOS:
+        videos = load_event_videos(
+            stage_output(corpus), stage_output("embeddings") / corpus, frame_key=ccfg.get("frame_key")
+        )
+        if centre:
+            for v in videos:
+                v.frames = v.frames - v.frames.mean(0, keepdims=True)
+        _VIDEOS[key] = videos
+    level = ccfg["level"]
+    return _VIDEOS[key], [v for v in _VIDEOS[key] if level in v.gt_ends and v.length >= 8]
+
+
+def k_options(video: EventVideo, level: int, ks) -> dict[str, int]:
+    """The K a baseline is run with on a video: each fixed K in ks ("k3" ...), the number of commentary
+    sentences ("sentences") and the true K ("true", for the data gate's oracle)."""
+    return {
+        **{f"k{k}": int(k) for k in ks},
+        "sentences": max(1, int(video.meta.get("n_sentences", 1))),
+        "true": len(video.gt_ends[level]),
+    }
+
+
+def baseline_job(cfg: dict, corpus: str, seed: int) -> dict[str, Any]:
+    """uniform, kmeans and change_point on the validation and test videos under every K option:
+    {"preds": {method: {option: {"val": [...], "test": [...]}}}}."""
+    from models import segmentation_baselines as sb
+
+    ccfg = cfg["corpora"][corpus]
+    level = ccfg["level"]
+    _, videos = corpus_videos(ccfg, corpus, cfg["centre_frames"])
+    train, val, test = split_videos(videos, seed)
+    cp = sb.ChangePointSegmentation(4, pca_dim=cfg["pca_dim"], min_len=cfg["change_point_min_len"])
+    cp.fit(train, val, level, seed)
+    km = sb.KMeansSegmentation(4, cfg["kmeans_time_weight"])
+    km.seed = seed
+    preds: dict[str, dict] = {"uniform": {}, "kmeans": {}, "change_point": {}}
+    for split, vids in (("val", val), ("test", test)):
+        for v in vids:
+            opts = {o: k for o, k in k_options(v, level, cfg["ks"]).items() if not (o == "true" and split == "val")}
+            cps = sb.change_point_ends_all(cp.features(v), opts.values(), cp.min_len)  # one programme, every K
+            x = km._features(v.frames)  # once per video
+            for opt, k in opts.items():
+                for name, ends in (
+                    ("uniform", sb.UniformSegmentation(k).predict_ends(v)),
+                    ("kmeans", km.segment(x, k)),
+                    ("change_point", cps[k]),
+                ):
+                    preds[name].setdefault(opt, {"val": [], "test": []})[split].append(ends)
+    return {"preds": preds}
+
+
+def gru_job(cfg: dict, corpus: str, name: str, seed: int, curves: CurveLog | None) -> dict[str, Any]:
+    """A supervised GRU baseline trained to convergence (early stopping on the validation loss):
+    {"preds": {name: {"own": {"val": [...], "test": [...]}}}, "info": ...}."""
+    from models import segmentation_baselines as sb
+
+    ccfg = cfg["corpora"][corpus]
+    level = ccfg["level"]
+    _, videos = corpus_videos(ccfg, corpus, cfg["centre_frames"])
+    train, val, test = split_videos(videos, seed)
+    cls = {"gru_change_point": sb.GRUChangePoint, "gru_supervised_segments": sb.GRUSupervisedSegments}[name]
+    model = cls(epochs=cfg["gru_epochs"], lr=cfg["gru_lr"], patience=cfg["patience"])
+    model.curves = curves
+    info = model.fit(train, val, level, seed)
+    preds = {split: [model.predict_ends(v) for v in vids] for split, vids in (("val", val), ("test", test))}
+    return {"preds": {name: {"own": preds}}, "info": {k: info[k] for k in ("epochs_run", "best_epoch")}}
+
+
+def sherlock_config(cfg: dict, videos: list[EventVideo], space: FrameSpace, n_high: int, overrides: dict, n_frames: int | None) -> SherlockConfig:
+    """The model config of one run: n_low = n_high * lows_per_high (three levels: lows_per_high
+    mid-level events per high, 2 low per mid... as 16 / 8 / 4), and the decoded lengths matched to
+    the inputs: frames_per_event ~ median T / n_low, words_per_event ~ median L / n_low."""
+    three = overrides.get("n_levels") == 3
+    lows = cfg["lows_per_high"]
+    n_low = n_high * lows
+    T = float(np.median([min(v.length, n_frames or v.length) for v in videos]))
+    L = float(np.median([len(v.words) for v in videos]))
+    base = SherlockConfig(**cfg["model"])
+    return replace(
+        base,
+        frame_dim=space.components.shape[0],
+        word_dim=videos[0].words.shape[1],
+        n_high=n_high,
+        n_low=n_low,
+        n_mid=n_high * 2 if three else 0,
+        frames_per_event=max(1, int(round(T / n_low))),
+        words_per_event=max(1, int(round(L / n_low))),
+        **{k: v for k, v in overrides.items() if k != "n_levels" or v != 3},
+    )
+
+
+def sherlock_job(
+    cfg: dict,
+    corpus: str,
+    name: str,
+    seed: int,
+    n_high: int,
+    overrides: dict,
+    ckpt_dir: Path,
+    curves: CurveLog | None,
+    n_frames: int | None = None,
+) -> dict[str, Any]:
+    """Train one SHERLock run (early stopping on the validation loss) and predict its high-level
+    events: {"preds": {name: {f"n_high{n}": {"val": [...], "test": [...]}}}, "info": ...}."""
+    ccfg = cfg["corpora"][corpus]
+    _, videos = corpus_videos(ccfg, corpus, cfg["centre_frames"])
+    train, val, test = split_videos(videos, seed)
+    space = FrameSpace(train, cfg["pca_dim"], seed)
+    mcfg = sherlock_config(cfg, train, space, n_high, overrides, n_frames)
+    t0 = time.time()
+    model, hist = train_sherlock(
+        mcfg,
+        train,
+        val,
+        space,
+        ckpt_dir,
+        SherlockTraining(
+            cfg["epochs"],
+            ccfg.get("batch_size", cfg["batch_size"]),
+            cfg["lr"],
+            seed,
+            n_frames,
+            patience=cfg["patience"],
+            desc=f"{corpus}/{name}/n_high{n_high}/{seed}",
+            curves=curves,
+        ),
+    )
+    preds = {
+        split: [predict_ends(model, v, space, n_frames)["high"] for v in vids]
+        for split, vids in (("val", val), ("test", test))
+    }
+    best = int(np.argmin(hist["val_loss"]))
+    info = {
+        "epochs_run": len(hist["val_loss"]),
+        "best_epoch": best + 1,
+        "best_val_loss": round(float(hist["val_loss"][best]), 4),
+        "frames_per_event": mcfg.frames_per_event,
+        "words_per_event": mcfg.words_per_event,
+        "train_seconds": round(time.time() - t0, 1),
+    }
+    return {"preds": {name: {f"n_high{n_high}": preds}}, "info": info}
