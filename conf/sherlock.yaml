@@ -19,15 +19,16 @@ seeds: 5                      # training seeds of every learned method (the test
 # validation TW-IoU, protocol (a) uses 4 (the paper's K), so 4 is always in the set
 ks: [2, 3, 4, 5, 6, 8]        # the baselines' K candidates for protocol (b)
 lows_per_high: 4              # low-level events per high-level event (the public code: 16 / 4)
-epochs: 40                    # at most; training stops when the validation loss has not improved for
-patience: 4                   # `patience` epochs, and the best epoch's weights are kept
+epochs: 30                    # at most; training stops when the validation loss has not improved for
+patience: 3                   # `patience` epochs, and the best epoch's weights are kept
 batch_size: 8
 lr: 0.003
 pca_dim: 64                   # frames are PCA-reduced (fitted on training frames) and standardised
 centre_frames: false          # remove each video's mean frame embedding first (for every method alike)
 kmeans_time_weight: 1.0
 change_point_min_len: 2       # shortest segment of the least-squares change-point baseline (frames)
-gru_epochs: 60                # at most, for the supervised GRUs (the same patience)
+gru_epochs: 60                # at most, for the supervised GRUs (PCA-reduced frames and their change)
+gru_patience: 6               # early stopping on the validation loss
 gru_lr: 0.003
 bootstrap: 2000               # paired bootstrap draws (seeds, then test videos)
 bootstrap_seed: 0

@@ -183,7 +183,9 @@ class _GRUBaseline:
     weights of the epoch with the lowest validation loss kept (training loss without validation);
     with `patience`, training stops once `patience` epochs pass without a better validation loss.
     Deterministic on the CPU for a seed (torch.manual_seed + a seeded shuffling generator).
-    Set `curves` (a models.train_curves.CurveLog) before `fit` to log train_loss / val_loss per epoch."""
+    Set `curves` (a models.train_curves.CurveLog) before `fit` to log train_loss / val_loss per epoch.
+    `pca_dim` projects the standardised frames on the training frames' top principal directions, and
+    `diff_features` adds each frame's change from the previous one to the input."""
 
     name = ""
     out_dim = 1
@@ -197,6 +199,8 @@ class _GRUBaseline:
         device: str = "cpu",
         batch_size: int = 8,
         patience: int | None = None,
+        pca_dim: int | None = None,
+        diff_features: bool = False,
     ):
         if epochs < 1 or hidden < 1 or lr <= 0 or batch_size < 1 or (patience is not None and patience < 1):
             raise ValueError("epochs, hidden, batch_size (and patience) must be >= 1 and lr > 0")
@@ -208,7 +212,18 @@ class _GRUBaseline:
             batch_size,
             patience,
         )
+        self.pca_dim, self.diff_features, self.pca = pca_dim, diff_features, None
         self.model: _BiGRU | None = None
+
+    def _inputs(self, frames: np.ndarray) -> np.ndarray:
+        """A video's network input (T, D'): standardised frames, PCA-projected when pca_dim is set,
+        with the frame-to-frame change beside them when diff_features (cuts stand out)."""
+        x = (frames - self.mu) / self.sd
+        if self.pca is not None:
+            x = x @ self.pca.T
+        if self.diff_features:
+            x = np.concatenate([x, np.diff(x, axis=0, prepend=x[:1])], 1)
+        return x.astype(np.float32)
 
     def _setup(self, train: list[EventVideo], level: int) -> dict: ...
 
@@ -220,10 +235,11 @@ class _GRUBaseline:
 
     def _batch(self, videos: list[EventVideo], level: int | None):
         T = max(v.length for v in videos)
-        x = np.zeros((len(videos), T, videos[0].frames.shape[1]), np.float32)  # (B, T, D)
+        feats = [self._inputs(v.frames) for v in videos]
+        x = np.zeros((len(videos), T, feats[0].shape[1]), np.float32)  # (B, T, D')
         y = np.zeros((len(videos), T), np.float32)  # (B, T)
         for b, v in enumerate(videos):
-            x[b, : v.length] = (v.frames - self.mu) / self.sd
+            x[b, : v.length] = feats[b]
             if level is not None:
                 y[b, : v.length] = self._targets(v, level)
         lengths = torch.tensor([v.length for v in videos])
@@ -253,9 +269,11 @@ class _GRUBaseline:
         info = self._setup(train, level)
         allf = np.concatenate([v.frames for v in train]).astype(np.float64)  # (sum T, D)
         self.mu, self.sd = allf.mean(0).astype(np.float32), (allf.std(0) + 1e-6).astype(np.float32)
+        if self.pca_dim is not None and self.pca_dim < allf.shape[1]:
+            self.pca = pca_basis((allf - self.mu) / self.sd, self.pca_dim, seed)  # (pca_dim, D)
         torch.manual_seed(seed)
         gen = torch.Generator().manual_seed(seed)
-        self.model = _BiGRU(train[0].frames.shape[1], self.hidden, self.out_dim).to(self.device)
+        self.model = _BiGRU(self._inputs(train[0].frames).shape[1], self.hidden, self.out_dim).to(self.device)
         opt = torch.optim.Adam(self.model.parameters(), lr=self.lr)
         best, best_state, best_epoch, train_loss = float("inf"), None, 0, float("nan")
         if self.curves is not None:
@@ -313,8 +331,10 @@ class GRUChangePoint(_GRUBaseline):
         nms: int = 3,
         smooth: float = 0.5,
         patience: int | None = None,
+        pca_dim: int | None = None,
+        diff_features: bool = False,
     ):
-        super().__init__(epochs, hidden, lr, device, batch_size, patience)
+        super().__init__(epochs, hidden, lr, device, batch_size, patience, pca_dim, diff_features)
         self.nms, self.smooth = nms, smooth
 
     def _setup(self, train, level) -> dict:

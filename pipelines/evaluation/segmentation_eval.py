@@ -75,8 +75,9 @@ def boundary_spread(ends: list[list[int]], lengths: list[int]) -> float:
 
 def gate(oracle: np.ndarray, uniform_true_k: np.ndarray, supervised: np.ndarray, uniform_val: np.ndarray) -> dict:
     """The corpus's data gate (TW-IoU x100, means over test videos and seeds): a change-point
-    segmentation given the true K against uniform at the true K, and the supervised GRU against
-    uniform with K chosen on validation (protocol b)."""
+    segmentation given the true K against uniform at the true K, and a supervised GRU (the stage
+    takes the one with the better validation TW-IoU) against uniform, both with K chosen on
+    validation (protocol b)."""
     o, u, s, uv = (100 * float(np.mean(x)) for x in (oracle, uniform_true_k, supervised, uniform_val))
     return {
         "oracle_change_point": round(o, 2),

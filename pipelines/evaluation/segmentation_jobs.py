@@ -100,8 +100,9 @@ def baseline_job(cfg: dict, corpus: str, seed: int) -> dict[str, Any]:
 
 
 def gru_job(cfg: dict, corpus: str, name: str, seed: int, curves: CurveLog | None) -> dict[str, Any]:
-    """A supervised GRU baseline trained to convergence (early stopping on the validation loss):
-    {"preds": {name: {"own": {"val": [...], "test": [...]}}}, "info": ...}."""
+    """A supervised GRU baseline trained to convergence (early stopping on the validation loss), on
+    PCA-reduced frames with their frame-to-frame change: {"preds": {name: {"own": {"val": [...],
+    "test": [...]}, "k4": ...}}, "info": ...} ("own": its own K; gru_change_point also at every K)."""
     from models import segmentation_baselines as sb
 
     ccfg = cfg["corpora"][corpus]
@@ -109,11 +110,15 @@ def gru_job(cfg: dict, corpus: str, name: str, seed: int, curves: CurveLog | Non
     _, videos = corpus_videos(ccfg, corpus, cfg["centre_frames"])
     train, val, test = split_videos(videos, seed)
     cls = {"gru_change_point": sb.GRUChangePoint, "gru_supervised_segments": sb.GRUSupervisedSegments}[name]
-    model = cls(epochs=cfg["gru_epochs"], lr=cfg["gru_lr"], patience=cfg["patience"])
+    model = cls(epochs=cfg["gru_epochs"], lr=cfg["gru_lr"], patience=cfg["gru_patience"], pca_dim=cfg["pca_dim"], diff_features=True)
     model.curves = curves
     info = model.fit(train, val, level, seed)
-    preds = {split: [model.predict_ends(v) for v in vids] for split, vids in (("val", val), ("test", test))}
-    return {"preds": {name: {"own": preds}}, "info": {k: info[k] for k in ("epochs_run", "best_epoch")}}
+    out = {"own": {split: [model.predict_ends(v) for v in vids] for split, vids in (("val", val), ("test", test))}}
+    if name == "gru_change_point":  # its peaks can be cut at any K: every K of the protocols
+        for k in sorted({4, *cfg["ks"]}):
+            model.k = k
+            out[f"k{k}"] = {split: [model.predict_ends(v) for v in vids] for split, vids in (("val", val), ("test", test))}
+    return {"preds": {name: out}, "info": {k: info[k] for k in ("epochs_run", "best_epoch")}}
 
 
 def sherlock_config(cfg: dict, videos: list[EventVideo], space: FrameSpace, n_high: int, overrides: dict, n_frames: int | None) -> SherlockConfig:

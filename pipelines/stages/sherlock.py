@@ -159,8 +159,12 @@ def protocol_rows(cfg: dict, cr: CorpusResults) -> tuple[dict, dict, dict]:
         rows["val"][m] = [cr.choose(m, fixed, s) for s in cr.seeds]
         rows["sentences"][m] = ["sentences"] * len(cr.seeds)
     for m in cfg["gru_baselines"]:
-        for p in ("k4", "val"):
-            rows[p][m] = ["own"] * len(cr.seeds)
+        if m == "gru_change_point":  # boundary scores cut at any K: the protocols apply to it
+            rows["k4"][m] = ["k4"] * len(cr.seeds)
+            rows["val"][m] = [cr.choose(m, fixed, s) for s in cr.seeds]
+        else:  # the segment-index GRU decodes its own number of segments
+            for p in ("k4", "val"):
+                rows[p][m] = ["own"] * len(cr.seeds)
     for m in cfg["methods"]:
         if "n_high4" in nh:
             rows["k4"][m] = ["n_high4"] * len(cr.seeds)
@@ -207,15 +211,24 @@ def summarise(cfg: dict, corpus: str, results: list[dict]) -> tuple[dict, list[d
                         dict(corpus=corpus, method=m, protocol=p, seed=s, episode_index=v.episode_index,
                              **{k: round(float(mat[k][s, vi]), 6) for k in se.METRICS})
                     )
-    if "gru_supervised_segments" in cfg["gru_baselines"]:
-        u_val = cr.test_matrix("uniform", rows["val"]["uniform"])["tw_iou"]
+    if cfg["gru_baselines"]:
+        # the supervised reference: of the supervised GRUs (protocol b), the one with the better
+        # validation TW-IoU
+        sup_val = {
+            m: np.mean([cr.val_tw(m, o, s) for s, o in zip(cr.seeds, rows["val"][m], strict=True)])
+            for m in cfg["gru_baselines"]
+        }
+        sup = max(sup_val, key=sup_val.get)
         out["corpus_gate"] = {
-            corpus: se.gate(
-                cr.test_matrix("change_point", ["true"] * len(cr.seeds))["tw_iou"],
-                cr.test_matrix("uniform", ["true"] * len(cr.seeds))["tw_iou"],
-                cr.test_matrix("gru_supervised_segments", ["own"] * len(cr.seeds))["tw_iou"],
-                u_val,
-            )
+            corpus: {
+                **se.gate(
+                    cr.test_matrix("change_point", ["true"] * len(cr.seeds))["tw_iou"],
+                    cr.test_matrix("uniform", ["true"] * len(cr.seeds))["tw_iou"],
+                    cr.test_matrix(sup, rows["val"][sup])["tw_iou"],
+                    cr.test_matrix("uniform", rows["val"]["uniform"])["tw_iou"],
+                ),
+                "supervised_method": sup,
+            }
         }
     spread = {"truth": round(se.boundary_spread([v.gt_ends[cr.level] for v in cr.test], [v.length for v in cr.test]), 4)}
     for m, opts in rows["val"].items():
