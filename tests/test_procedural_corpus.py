@@ -140,6 +140,9 @@ def test_replaces_output_whole_and_refuses_foreign_folders(tmp_path):
         ({"n_recipes": 0}, "n_recipes"),
         ({"validation_fraction": 1.5}, "validation_fraction"),
         ({"fps": "10"}, "fps"),
+        ({"close_up_zoom": [2.0, 1.5]}, "close_up_zoom"),
+        ({"close_up_zoom": 2.0}, "close_up_zoom"),
+        ({"reframe_inside_step": 1.5}, "reframe_inside_step"),
     ],
 )
 def test_bad_config_names_the_key(change, key):
@@ -190,3 +193,24 @@ def test_primitives_have_distinct_dynamics():
     assert motion["spread"][0] > 3 * motion["spread"][1]
     assert 0.33 < motion["stir"][1] / motion["stir"][0] < 3
     assert change["pour"] < 0.5 * change["whisk"] and change["pour"] < 0.5 * change["chop"]
+
+
+def test_each_step_is_a_new_shot_cut_where_the_previous_step_ends():
+    """camera_plan: one shot per step starting at the previous step's end (0 for the first), at most one
+    more inside a step at a primitive change; the frames around a cut differ far more than frames
+    inside a shot."""
+    from pipelines.stages.procedural_corpus import compose_video, frames_of
+
+    c = check_config(CFG | {"frames_per_video": [120, 140], "reframe_inside_step": 0.0, "image_size": [64, 64]})
+    v = compose_video(c, 1, recipe_book(2)[1])
+    plan, shots = v["plan"], v["shots"]
+    assert [s["f0"] for s in shots] == [0] + [s["f1"] for s in plan[:-1]]
+    assert [i["food"] for i in v["ingredients"]] == [s["food"] for s in plan]
+    frames = np.stack(list(frames_of(v))).astype(np.float32)
+    step = np.abs(np.diff(frames, axis=0)).mean((1, 2, 3))  # (T - 1,) change from frame t to t + 1
+    cuts = [s["f0"] for s in shots[1:]]
+    around = [step[f - 1 : f + 3].max() for f in cuts]  # the cut and the short pan after it
+    assert min(around) > 2 * np.median(step)
+    inside = check_config(CFG | {"reframe_inside_step": 1.0})
+    v2 = compose_video(inside, 1, recipe_book(2)[1])
+    assert len(v2["shots"]) == len(v2["plan"]) + sum(len(s["prims"]) > 1 for s in v2["plan"])

@@ -154,22 +154,52 @@ def write_fixtures(root: Path) -> None:
     """TEST FIXTURES: every upstream output the report reads, with made-up values."""
     write_tiny_dataset(root / "datasets" / "metaworld_demos")
     rep = root / "reports"
-    entry = {"mean": 12.34, "std": 0.56, "n_seeds": 3}
+    entry = {"mean": 12.34, "std": 0.56, "ci95_low": 11.0, "ci95_high": 13.5, "n_seeds": 3}
     sherlock = {
         "fixture": "test",
+        "corpus_gate": {
+            "human_corpus": {
+                "oracle_change_point": 67.3,
+                "uniform_true_k": 57.58,
+                "oracle_minus_uniform": 9.72,
+                "supervised": 79.1,
+                "uniform": 60.54,
+                "supervised_minus_uniform": 18.56,
+            }
+        },
         "tw_iou": {
             "human_corpus": {
                 "sherlock_with_comment": entry,
-                "uniform": {"mean": 50.0, "std": 0.0, "n_seeds": 3},
-                "sherlock_without_l2": {"mean": 7.77, "std": 0.0, "n_seeds": 1},
+                "uniform": {"mean": 50.0, "std": 0.0, "ci95_low": 48.0, "ci95_high": 52.0, "n_seeds": 3},
             },
-            "chess_openings": {"sherlock_with_comment": {"mean": 45.67, "std": 1.0, "n_seeds": 3}},
+            "chess_openings": {
+                "sherlock_with_comment": {"mean": 45.67, "std": 1.0, "ci95_low": 44.0, "ci95_high": 47.0, "n_seeds": 3}
+            },
         },
-        "mof": {"human_corpus": {"uniform": {"mean": 61.5, "std": 0.1, "n_seeds": 3}}},
-        "kmeans_best_k": {"human_corpus": [8, 8, 6]},
+        "tw_iou_diff": {
+            "human_corpus": {
+                "sherlock_with_comment_vs_best_unsupervised": {"mean": -3.21, "ci95_low": -4.5, "ci95_high": -1.9}
+            }
+        },
+        "best_unsupervised": {"human_corpus": {"val": "change_point (val)", "k4": "kmeans (k4)"}},
+        "mof": {"human_corpus": {"uniform": {"mean": 61.5, "ci95_low": 60.0, "ci95_high": 63.0, "n_seeds": 3}}},
+        "chosen_k": {"human_corpus": {"uniform": [8, 8, 6]}},
     }
     (rep / "sherlock").mkdir(parents=True)
     (rep / "sherlock" / "metrics.json").write_text(json.dumps(sherlock))
+    (rep / "sherlock_ablations").mkdir(parents=True)
+    (rep / "sherlock_ablations" / "metrics.json").write_text(
+        json.dumps(
+            {
+                "tw_iou": {"human_corpus": {"sherlock_without_l2": {"mean": 7.77, "ci95_low": 7.0, "ci95_high": 8.5, "n_seeds": 2}}},
+                "tw_iou_diff": {
+                    "human_corpus": {
+                        "sherlock_without_l2_vs_sherlock_with_comment": {"mean": -4.57, "ci95_low": -6.0, "ci95_high": -3.1}
+                    }
+                },
+            }
+        )
+    )
     _png(rep / "sherlock" / "timelines_human_corpus.png")
     _png(rep / "sherlock" / "tsne_low_events_human_corpus.png", (30, 30, 200))
     (rep / "soft_dtw_bench.json").write_text(
@@ -313,12 +343,14 @@ def test_everything_missing_says_not_run(cfg, tmp_path):
 def test_fixture_values_appear_in_tables(fixture_report):
     root, text, page = fixture_report
     s = page.section_text
-    assert "12.34 ± 0.56" in s["sherlock"] and "45.67 ± 1.00" in s["sherlock"]
-    assert "7.77" in s["sherlock"] and "7.77 ±" not in s["sherlock"]  # one seed: no spread shown
+    assert "12.34 [11.00, 13.50]" in s["sherlock"] and "45.67 [44.00, 47.00]" in s["sherlock"]
+    assert "7.77 [7.00, 8.50]" in s["sherlock"] and "-4.57 [-6.00, -3.10]" in s["sherlock"]  # ablations
+    assert "9.72" in s["sherlock"] and "18.56" in s["sherlock"] and "holds" in s["sherlock"]  # the gate
+    assert "-3.21 [-4.50, -1.90]" in s["sherlock"] and "change_point (val)" in s["sherlock"]  # paired diff
     assert (
         "47.44 ± 1.64" in s["sherlock"] and "paper, reported (not this run)" in s["sherlock"]
     )  # conf paper_reference
-    assert "61.50" in s["sherlock"] and "2.00×" in s["sherlock"] and "3.00×" in s["sherlock"]
+    assert "61.50 [60.00, 63.00]" in s["sherlock"] and "2.00×" in s["sherlock"] and "3.00×" in s["sherlock"]
     assert "0.3750" in s["sherlock"] and "12.5" in s["sherlock"] and "exact DTW only" in s["sherlock"]
     assert (
         "0.1234 ± 0.0012" in s["video2skill"]
@@ -333,7 +365,7 @@ def test_fixture_values_appear_in_tables(fixture_report):
     assert "-0.0123 [-0.0200, -0.0046]" in s["video2skill"]  # the paired difference table
     assert "not run" not in s["sherlock"] + s["video2skill"]
     md = (root / "reports" / "report" / "summary.md").read_text()
-    assert "12.34 ± 0.56" in md and "0.1234 ± 0.0012" in md
+    assert "12.34 [11.00, 13.50]" in md and "0.1234 ± 0.0012" in md
 
 
 def test_dataset_card_and_contact_sheet(fixture_report):
