@@ -201,7 +201,9 @@ def test_each_step_is_a_new_shot_cut_where_the_previous_step_ends():
     inside a shot."""
     from pipelines.stages.procedural_corpus import compose_video, frames_of
 
-    c = check_config(CFG | {"frames_per_video": [120, 140], "reframe_inside_step": 0.0, "image_size": [64, 64]})
+    c = check_config(
+        CFG | {"frames_per_video": [120, 140], "reframe_inside_step": 0.0, "image_size": [64, 64]}
+    )
     v = compose_video(c, 1, recipe_book(2)[1])
     plan, shots = v["plan"], v["shots"]
     assert [s["f0"] for s in shots] == [0] + [s["f1"] for s in plan[:-1]]

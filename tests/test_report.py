@@ -173,16 +173,28 @@ def write_fixtures(root: Path) -> None:
                 "uniform": {"mean": 50.0, "std": 0.0, "ci95_low": 48.0, "ci95_high": 52.0, "n_seeds": 3},
             },
             "chess_openings": {
-                "sherlock_with_comment": {"mean": 45.67, "std": 1.0, "ci95_low": 44.0, "ci95_high": 47.0, "n_seeds": 3}
+                "sherlock_with_comment": {
+                    "mean": 45.67,
+                    "std": 1.0,
+                    "ci95_low": 44.0,
+                    "ci95_high": 47.0,
+                    "n_seeds": 3,
+                }
             },
         },
         "tw_iou_diff": {
             "human_corpus": {
-                "sherlock_with_comment_vs_best_unsupervised": {"mean": -3.21, "ci95_low": -4.5, "ci95_high": -1.9}
+                "sherlock_with_comment_vs_best_unsupervised": {
+                    "mean": -3.21,
+                    "ci95_low": -4.5,
+                    "ci95_high": -1.9,
+                }
             }
         },
         "best_unsupervised": {"human_corpus": {"val": "change_point (val)", "k4": "kmeans (k4)"}},
-        "mof": {"human_corpus": {"uniform": {"mean": 61.5, "ci95_low": 60.0, "ci95_high": 63.0, "n_seeds": 3}}},
+        "mof": {
+            "human_corpus": {"uniform": {"mean": 61.5, "ci95_low": 60.0, "ci95_high": 63.0, "n_seeds": 3}}
+        },
         "chosen_k": {"human_corpus": {"uniform": [8, 8, 6]}},
     }
     (rep / "sherlock").mkdir(parents=True)
@@ -191,10 +203,18 @@ def write_fixtures(root: Path) -> None:
     (rep / "sherlock_ablations" / "metrics.json").write_text(
         json.dumps(
             {
-                "tw_iou": {"human_corpus": {"sherlock_without_l2": {"mean": 7.77, "ci95_low": 7.0, "ci95_high": 8.5, "n_seeds": 2}}},
+                "tw_iou": {
+                    "human_corpus": {
+                        "sherlock_without_l2": {"mean": 7.77, "ci95_low": 7.0, "ci95_high": 8.5, "n_seeds": 2}
+                    }
+                },
                 "tw_iou_diff": {
                     "human_corpus": {
-                        "sherlock_without_l2_vs_sherlock_with_comment": {"mean": -4.57, "ci95_low": -6.0, "ci95_high": -3.1}
+                        "sherlock_without_l2_vs_sherlock_with_comment": {
+                            "mean": -4.57,
+                            "ci95_low": -6.0,
+                            "ci95_high": -3.1,
+                        }
                     }
                 },
             }
@@ -231,9 +251,14 @@ def write_fixtures(root: Path) -> None:
         "analogy_score": {"video2skill": 0.321, "shuffled_baseline": 0.01, "measures": "fixture measure"},
         "zero_shot_dtw": {"video2skill": {"mean": 0.4}, "measures": "fixture dtw"},
         "backbone_probe": {
-            "pretrained": {t: {"mean": 0.6543, "ci95_low": 0.61, "ci95_high": 0.7} for t in ("step", "primitive")},
-            "diff": {"pretrained_vs_random": {t: {"mean": 0.0777, "ci95_low": 0.01, "ci95_high": 0.14}
-                                              for t in ("step", "primitive")}},
+            "pretrained": {
+                t: {"mean": 0.6543, "ci95_low": 0.61, "ci95_high": 0.7} for t in ("step", "primitive")
+            },
+            "diff": {
+                "pretrained_vs_random": {
+                    t: {"mean": 0.0777, "ci95_low": 0.01, "ci95_high": 0.14} for t in ("step", "primitive")
+                }
+            },
             "n_test_videos": 30,
         },
         "backbone_gate_holds": True,

@@ -57,7 +57,9 @@ def test_boundary_spread_is_zero_for_time_locked_boundaries():
 
 def test_gate_and_paired_differences():
     g = se.gate(np.full((2, 3), 0.7), np.full((2, 3), 0.6), np.full((2, 3), 0.8), np.full((2, 3), 0.55))
-    assert g["oracle_minus_uniform"] == pytest.approx(10.0) and g["supervised_minus_uniform"] == pytest.approx(25.0)
+    assert g["oracle_minus_uniform"] == pytest.approx(10.0) and g[
+        "supervised_minus_uniform"
+    ] == pytest.approx(25.0)
     rng = np.random.default_rng(0)
     base = rng.uniform(0.3, 0.7, (3, 40))  # (seeds, videos)
     better = np.clip(base + 0.05 + rng.normal(0, 0.01, base.shape), 0, 1)

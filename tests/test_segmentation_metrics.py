@@ -7,9 +7,9 @@ from models.segmentation_metrics import (
     boundary_f1,
     dtw_alignment,
     edit_score,
-    segmental_f1,
     labels_from_ends,
     mean_over_frames,
+    segmental_f1,
     tw_iou,
     tw_iou_public_code,
 )

@@ -168,7 +168,11 @@ def _gate_block(metrics: dict, md: list[str]) -> list[str | Html]:
         ok = all(num(g.get(k)) is not None and g[k] >= v for k, v in GATE_MIN.items())
         rows.append([CORPUS_LABELS.get(c, c), *cells, "holds" if ok else "fails"])
         mrows.append([c, *cells, "holds" if ok else "fails"])
-    md += ["Data gate (TW-IoU ×100, test videos, mean over seeds):", "", md_table(["corpus", *[t for _, t in cols], "gate"], mrows)]
+    md += [
+        "Data gate (TW-IoU ×100, test videos, mean over seeds):",
+        "",
+        md_table(["corpus", *[t for _, t in cols], "gate"], mrows),
+    ]
     return [
         "<h3>Data gate: can the corpus's steps be found at all? (TW-IoU ×100, no SHERLock involved)</h3>",
         table(["corpus", *[t for _, t in cols], "gate"], rows),
@@ -187,13 +191,27 @@ def _diff_block(metrics: dict, corpora: list[str], md: list[str]) -> list[str | 
         for c in corpora:
             best = dig(metrics, "best_unsupervised", c, "val" if suffix == "" else "k4")
             for name, e in mapping(block.get(c)).items():
-                label = name.replace("_vs_", " − ").replace("best_unsupervised", f"best unsupervised [{best}]")
+                label = name.replace("_vs_", " − ").replace(
+                    "best_unsupervised", f"best unsupervised [{best}]"
+                )
                 text = ci_text(e, 2)
-                rows.append([PROTOCOL_TEXT[suffix][:3], CORPUS_LABELS.get(c, c), label, text, fmt(num(dig(e, "a_better")), 2)])
+                rows.append(
+                    [
+                        PROTOCOL_TEXT[suffix][:3],
+                        CORPUS_LABELS.get(c, c),
+                        label,
+                        text,
+                        fmt(num(dig(e, "a_better")), 2),
+                    ]
+                )
                 mrows.append([PROTOCOL_TEXT[suffix][:3], c, label, text])
     if not rows:
         return []
-    md += ["Paired differences, TW-IoU points [95% CI]:", "", md_table(["K", "corpus", "a − b", "difference"], mrows)]
+    md += [
+        "Paired differences, TW-IoU points [95% CI]:",
+        "",
+        md_table(["K", "corpus", "a − b", "difference"], mrows),
+    ]
     return [
         "<h3>Paired differences, TW-IoU points [95% interval: bootstrap over seeds, then test videos]</h3>",
         table(["K protocol", "corpus", "a − b", "difference", "share of videos a > b"], rows),
@@ -204,7 +222,9 @@ def _diff_block(metrics: dict, corpora: list[str], md: list[str]) -> list[str | 
     ]
 
 
-def sherlock_section(sherlock_dir: Path, bench_path: Path, paper: dict, ablations_dir: Path | None = None) -> Section:
+def sherlock_section(
+    sherlock_dir: Path, bench_path: Path, paper: dict, ablations_dir: Path | None = None
+) -> Section:
     metrics, why = load_json(sherlock_dir / "metrics.json")
     body, md = [], ["## SHERLock"]
     if metrics is None:
@@ -222,9 +242,17 @@ def sherlock_section(sherlock_dir: Path, bench_path: Path, paper: dict, ablation
                 continue
             rows, mrows = [], []
             for m in methods:
-                label = m if m != "best_unsupervised" else f"best unsupervised ({dig(block, corpora[0], m, 'method')})"
+                label = (
+                    m
+                    if m != "best_unsupervised"
+                    else f"best unsupervised ({dig(block, corpora[0], m, 'method')})"
+                )
                 cells = [ci_html(dig(block, c, m)) for c in corpora]
-                paper_cells = [dig(ref, m, "row"), paper_pm(dig(ref, m, "tw_iou")), paper_pm(dig(vqa, m, "tw_iou"))] if suffix == "" else []
+                paper_cells = (
+                    [dig(ref, m, "row"), paper_pm(dig(ref, m, "tw_iou")), paper_pm(dig(vqa, m, "tw_iou"))]
+                    if suffix == ""
+                    else []
+                )
                 rows.append([Html(f"<code>{esc(label)}</code>"), *cells, *paper_cells])
                 mrows.append([label, *[ci_text(dig(block, c, m), 2) for c in corpora]])
             n = len(corpora)
@@ -235,7 +263,11 @@ def sherlock_section(sherlock_dir: Path, bench_path: Path, paper: dict, ablation
                     table(
                         [*head, "paper's row", "YouCook2", "TutorialVQA"],
                         rows,
-                        groups=[("", 1, ""), ("this run", n, ""), ("paper, reported (not this run)", 3, "paper")],
+                        groups=[
+                            ("", 1, ""),
+                            ("this run", n, ""),
+                            ("paper, reported (not this run)", 3, "paper"),
+                        ],
                         col_class=[""] * (n + 1) + ["paper l", "paper", "paper"],
                     ),
                     note(dig(paper, "note") or ""),
@@ -244,7 +276,13 @@ def sherlock_section(sherlock_dir: Path, bench_path: Path, paper: dict, ablation
                 body += [f"<h3>TW-IoU ×100 under {esc(PROTOCOL_TEXT[suffix])}</h3>", table(head, rows)]
             md += [f"TW-IoU ×100, {PROTOCOL_TEXT[suffix]}:", "", md_table(["method", *corpora], mrows)]
         body += _diff_block(metrics, corpora, md)
-        others = [("mof", "MoF (per video)"), ("f1_boundary", "boundary F1 (±5%)"), ("f1_at_50", "F1@50"), ("edit", "edit"), ("tw_iou_public", "TW-IoU, public code")]
+        others = [
+            ("mof", "MoF (per video)"),
+            ("f1_boundary", "boundary F1 (±5%)"),
+            ("f1_at_50", "F1@50"),
+            ("edit", "edit"),
+            ("tw_iou_public", "TW-IoU, public code"),
+        ]
         other = []
         methods = ordered({m: 1 for c in corpora for m in mapping(tw.get(c))}, SHERLOCK_ROWS)
         for m in methods:
@@ -278,7 +316,11 @@ def sherlock_section(sherlock_dir: Path, bench_path: Path, paper: dict, ablation
             body.append(
                 note(
                     "K (SHERLock: n_high) chosen on validation, per seed: "
-                    + "; ".join(f"{c}: " + ", ".join(f"{m} {v}" for m, v in mapping(k[c]).items()) for c in corpora if c in k)
+                    + "; ".join(
+                        f"{c}: " + ", ".join(f"{m} {v}" for m, v in mapping(k[c]).items())
+                        for c in corpora
+                        if c in k
+                    )
                 )
             )
         body.append(seconds_note(sherlock_dir))
@@ -303,10 +345,20 @@ def _ablation_block(folder: Path, ref: dict, md: list[str]) -> list[str | Html]:
         for m in ordered(mapping(tw[c]), ABLATION_ROWS):
             d = dig(diff, c, f"{m}_vs_sherlock_with_comment")
             rows.append(
-                [Html(f"<code>{esc(m)}</code>"), ci_html(dig(tw, c, m)), ci_text(d, 2) if d else "—", dig(ref, m, "row"), paper_pm(dig(ref, m, "tw_iou"))]
+                [
+                    Html(f"<code>{esc(m)}</code>"),
+                    ci_html(dig(tw, c, m)),
+                    ci_text(d, 2) if d else "—",
+                    dig(ref, m, "row"),
+                    paper_pm(dig(ref, m, "tw_iou")),
+                ]
             )
             mrows.append([m, ci_text(dig(tw, c, m), 2), ci_text(d, 2) if d else "—"])
-    md += ["Table 5.2 ablations (K = 4), TW-IoU ×100:", "", md_table(["variant", "TW-IoU", "− full model"], mrows)]
+    md += [
+        "Table 5.2 ablations (K = 4), TW-IoU ×100:",
+        "",
+        md_table(["variant", "TW-IoU", "− full model"], mrows),
+    ]
     return [
         "<h3>Table 5.2 shape: ablations of SHERLock with comment at K = 4, TW-IoU ×100 [95% interval]</h3>",
         table(
@@ -315,7 +367,9 @@ def _ablation_block(folder: Path, ref: dict, md: list[str]) -> list[str | Html]:
             groups=[("", 1, ""), ("this run", 2, ""), ("paper, reported (not this run)", 2, "paper")],
             col_class=["", "", "", "paper l", "paper"],
         ),
-        note("The paper's rows name the variant it ablated (w/o comment for most); this run ablates the with-comment model."),
+        note(
+            "The paper's rows name the variant it ablated (w/o comment for most); this run ablates the with-comment model."
+        ),
         seconds_note(folder),
     ]
 
@@ -393,7 +447,16 @@ def soft_dtw_table(path: Path, md: list[str]) -> Html:
 
 
 # -- Video2Skill ------------------------------------------------------------------------------
-V2S_METHODS = ["pnn", "dnn", "de", "pe", "video2skill", "video2skill_random_backbone", "no_backbone", "causal"]
+V2S_METHODS = [
+    "pnn",
+    "dnn",
+    "de",
+    "pe",
+    "video2skill",
+    "video2skill_random_backbone",
+    "no_backbone",
+    "causal",
+]
 HORIZONS = ["step_2", "step_5", "full"]
 
 
@@ -420,7 +483,9 @@ def video2skill_section(folder: Path, paper: dict, budget: MediaBudget, max_vide
     ref = mapping(dig(paper, "table_6_1"))
     ours_epochs = {e for h in horizons for m in methods for e in (mapping(dig(rmse, h, m)))}
     # ties (converged, equal_updates) by name: a set's order changes with the process's hash seed
-    epochs = sorted(ours_epochs | {e for m in ref for e in (mapping(dig(ref, m)))}, key=lambda e: (_epochs(e), e))
+    epochs = sorted(
+        ours_epochs | {e for m in ref for e in (mapping(dig(ref, m)))}, key=lambda e: (_epochs(e), e)
+    )
     rows, mrows = [], []
     for m in ordered({k: 1 for k in [*methods, *ref]}, V2S_METHODS):
         for e in epochs:
@@ -486,7 +551,9 @@ def ci_text(e: Any, digits: int = 3) -> str:
     m, lo, hi = (num(dig(e, k)) for k in ("mean", "ci95_low", "ci95_high"))
     if m is None:
         return "—"
-    return fmt(m, digits) + (f" [{fmt(lo, digits)}, {fmt(hi, digits)}]" if lo is not None and hi is not None else "")
+    return fmt(m, digits) + (
+        f" [{fmt(lo, digits)}, {fmt(hi, digits)}]" if lo is not None and hi is not None else ""
+    )
 
 
 def v2s_gate_block(metrics: dict, md: list[str]) -> Html:
@@ -494,7 +561,11 @@ def v2s_gate_block(metrics: dict, md: list[str]) -> Html:
     probe = dig(metrics, "backbone_probe")
     if not isinstance(probe, dict):
         return not_run("backbone probe", "no backbone_probe in metrics.json")
-    sets = [k for k in ("pretrained", "random", "position", "frames", "majority") if isinstance(probe.get(k), dict)]
+    sets = [
+        k
+        for k in ("pretrained", "random", "position", "frames", "majority")
+        if isinstance(probe.get(k), dict)
+    ]
     rows = [[k, *[ci_text(dig(probe, k, t)) for t in ("step", "primitive")]] for k in sets]
     rows += [
         [f"Δ {k.replace('_vs_', ' − ')}", *[ci_text(dig(probe, "diff", k, t)) for t in ("step", "primitive")]]
@@ -502,8 +573,12 @@ def v2s_gate_block(metrics: dict, md: list[str]) -> Html:
     ]
     holds = dig(metrics, "backbone_gate_holds")
     g = mapping(dig(metrics, "backbone_gamma"))
-    md += ["", f"Backbone probe gate (holds: {holds}); accuracy [95% CI] on held-out human videos:", "",
-           md_table(["features", "step", "primitive"], rows)]
+    md += [
+        "",
+        f"Backbone probe gate (holds: {holds}); accuracy [95% CI] on held-out human videos:",
+        "",
+        md_table(["features", "step", "primitive"], rows),
+    ]
     return Html(
         f"<h3>Backbone gate: probe accuracy on held-out human videos (holds: {esc(holds)})</h3>"
         + table(["features", "step accuracy", "primitive accuracy"], rows)
@@ -528,15 +603,23 @@ def v2s_diff_block(metrics: dict, horizons: list[str], md: list[str]) -> Html:
             continue
         pairs = list(mapping(block.get(horizons[-1] if horizons else "full")))
         rows = [[p.replace("_vs_", " − "), *[ci_text(dig(block, h, p), 4) for h in horizons]] for p in pairs]
-        out += [f"<h3>RMSE difference, Video2Skill − control ({esc(label)}); &lt; 0: Video2Skill better</h3>",
-                table(["pair", *horizons], rows)]
+        out += [
+            f"<h3>RMSE difference, Video2Skill − control ({esc(label)}); &lt; 0: Video2Skill better</h3>",
+            table(["pair", *horizons], rows),
+        ]
         mrows += [[label, *r] for r in rows]
     if not out:
         return Html("")
     best = dig(metrics, "best_pets")
     ratio = dig(metrics, "best_pets_full_rmse_ratio")
-    md += ["", "Paired RMSE differences (mean [95% CI] over seeds):", "", md_table(["budget", "pair", *horizons], mrows),
-           "", f"Best PETS model (chosen on validation): {best}; its full-horizon RMSE / Video2Skill's: {ratio}"]
+    md += [
+        "",
+        "Paired RMSE differences (mean [95% CI] over seeds):",
+        "",
+        md_table(["budget", "pair", *horizons], mrows),
+        "",
+        f"Best PETS model (chosen on validation): {best}; its full-horizon RMSE / Video2Skill's: {ratio}",
+    ]
     return Html(
         "\n".join(out)
         + note(
@@ -728,7 +811,9 @@ def probe_block(folder: Path, md: list[str]) -> Html:
 
     targets = ["hand_pos", "action"]
     rows = [[b, *[ci_text(dig(r2, b, t)) for t in targets]] for b in r2]
-    rows += [[f"Δ {k.replace('_vs_', ' − ')}", *[ci_text(dig(diff, k, t)) for t in targets]] for k in (diff or {})]
+    rows += [
+        [f"Δ {k.replace('_vs_', ' − ')}", *[ci_text(dig(diff, k, t)) for t in targets]] for k in (diff or {})
+    ]
     p = dig(metrics, "protocol") or {}
     md += [
         "",
