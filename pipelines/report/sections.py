@@ -149,6 +149,18 @@ def ci_html(e: Any, digits: int = 2) -> Html | None:
     return Html(esc(ci_text(e, digits)) + (f' <span class="n">n={esc(n)}</span>' if n is not None else ""))
 
 
+def _best_text(e: Any, m: str) -> str:
+    """An entry's 'mean [low, high]', with the method the best-unsupervised row stands for."""
+    which = dig(e, "method") if m == "best_unsupervised" else None
+    return ci_text(e, 2) + (f" ({which})" if which else "")
+
+
+def _best_html(e: Any, m: str) -> Html | None:
+    cell = ci_html(e)
+    which = dig(e, "method") if m == "best_unsupervised" else None
+    return Html(f"{cell} ({esc(which)})") if cell is not None and which else cell
+
+
 def _gate_block(metrics: dict, md: list[str]) -> list[str | Html]:
     gate = mapping(dig(metrics, "corpus_gate"))
     if not gate:
@@ -242,19 +254,15 @@ def sherlock_section(
                 continue
             rows, mrows = [], []
             for m in methods:
-                label = (
-                    m
-                    if m != "best_unsupervised"
-                    else f"best unsupervised ({dig(block, corpora[0], m, 'method')})"
-                )
-                cells = [ci_html(dig(block, c, m)) for c in corpora]
+                label = m if m != "best_unsupervised" else "best unsupervised (chosen on validation)"
+                cells = [_best_html(dig(block, c, m), m) for c in corpora]
                 paper_cells = (
                     [dig(ref, m, "row"), paper_pm(dig(ref, m, "tw_iou")), paper_pm(dig(vqa, m, "tw_iou"))]
                     if suffix == ""
                     else []
                 )
                 rows.append([Html(f"<code>{esc(label)}</code>"), *cells, *paper_cells])
-                mrows.append([label, *[ci_text(dig(block, c, m), 2) for c in corpora]])
+                mrows.append([label, *[_best_text(dig(block, c, m), m) for c in corpora]])
             n = len(corpora)
             head = ["method", *[CORPUS_LABELS.get(c, c) for c in corpora]]
             if suffix == "":
