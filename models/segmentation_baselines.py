@@ -52,6 +52,20 @@ def _ends_from_labels(labels: np.ndarray) -> list[int]:
     return _finish(change.tolist(), len(labels))
 
 
+def select_k(model, val: list[EventVideo], level: int) -> dict:
+    """Set model.k to the K in model.ks with the best mean TW-IoU on the VALIDATION videos (ties: the
+    smaller K); returns {"k", "val_tw_iou": {K: score}}."""
+    val = _labelled(val, level)
+    if not val:
+        raise ValueError(f"K selection needs validation videos with level-{level} ground truth")
+    scores = {}
+    for k in model.ks:
+        model.k = k
+        scores[k] = float(np.mean([tw_iou(model.predict_ends(v), v.gt_ends[level]) for v in val]))
+    model.k = max(scores, key=lambda k: (scores[k], -k))
+    return {"k": model.k, "val_tw_iou": scores}
+
+
 class UniformSegmentation:
     """K equal parts: ends floor(i * T / K) for i = 1..K (fewer parts when T < K)."""
 
@@ -100,15 +114,7 @@ class KMeansSegmentation:
         self.seed = seed
         if not self.select:
             return {"k": self.k}
-        val = _labelled(val, level)
-        if not val:
-            raise ValueError(f"K selection needs validation videos with level-{level} ground truth")
-        scores = {}
-        for k in self.ks:
-            self.k = k
-            scores[k] = float(np.mean([tw_iou(self.predict_ends(v), v.gt_ends[level]) for v in val]))
-        self.k = max(scores, key=lambda k: (scores[k], -k))  # ties: the smaller K
-        return {"k": self.k, "val_tw_iou": scores}
+        return select_k(self, val, level)
 
     def _features(self, frames: np.ndarray) -> np.ndarray:
         x = frames.astype(np.float64)
@@ -471,15 +477,7 @@ class ChangePointSegmentation:
         self.pca = pca_basis((X - self.mu) / self.sd, self.pca_dim, seed).T  # (D, k)
         if not self.select:
             return {"k": self.k}
-        val = _labelled(val, level)
-        if not val:
-            raise ValueError(f"K selection needs validation videos with level-{level} ground truth")
-        scores = {}
-        for k in self.ks:
-            self.k = k
-            scores[k] = float(np.mean([tw_iou(self.predict_ends(v), v.gt_ends[level]) for v in val]))
-        self.k = max(scores, key=lambda k: (scores[k], -k))  # ties: the smaller K
-        return {"k": self.k, "val_tw_iou": scores}
+        return select_k(self, val, level)
 
     def features(self, video: EventVideo) -> np.ndarray:
         """The video's frames (T, pca_dim) in the space the change points are found in."""

@@ -42,6 +42,18 @@ ABLATIONS: dict[str, dict[str, Any]] = {
 _VIDEOS: dict[tuple, list] = {}  # (dataset, frame_key, centre) -> loaded videos, per process
 
 
+def init_worker(threads: int) -> None:
+    """A job process of the SHERLock stages: `threads` threads for torch, numba and numpy's BLAS alike
+    (no oversubscribed cores)."""
+    import numba
+    import threadpoolctl
+    import torch
+
+    torch.set_num_threads(threads)
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    threadpoolctl.threadpool_limits(threads)
+
+
 def corpus_videos(ccfg: dict, corpus: str, centre: bool) -> tuple[list[EventVideo], list[EventVideo]]:
     """(all loaded videos, those with the scored level and >= 8 frames) of a corpus, loaded once per
     process; `centre` removes each video's mean frame embedding (for every method alike)."""

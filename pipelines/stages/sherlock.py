@@ -30,7 +30,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
 from models.atomic_io import write_atomic
@@ -84,15 +83,6 @@ def run_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
     return {**job, **out, "seconds": round(time.time() - t0, 1)}
 
 
-def _init_worker(threads: int) -> None:
-    torch.set_num_threads(threads)
-    import numba
-    import threadpoolctl
-
-    threadpoolctl.threadpool_limits(threads)  # numpy's BLAS too: no oversubscribed cores
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-
-
 def run_jobs(jobs: list[dict], cfg: dict, ckpt_root: Path, curves_root: Path, desc: str) -> list[dict]:
     """run_job over `cfg["workers"]` processes (one thread each when several); results in job order.
     Results do not depend on the number of workers: each job is seeded on its own."""
@@ -103,7 +93,7 @@ def run_jobs(jobs: list[dict], cfg: dict, ckpt_root: Path, curves_root: Path, de
     args = [(cfg, j, ckpt_root, curves_root) for j in jobs]
     if workers == 1:
         return [run_job(a) for a in tqdm(args, desc=desc, unit="job")]
-    with spawn_pool(workers, initializer=_init_worker, initargs=(1,)) as pool:
+    with spawn_pool(workers, initializer=sj.init_worker, initargs=(1,)) as pool:
         return list(tqdm(pool.imap(run_job, args), total=len(args), desc=desc, unit="job"))
 
 

@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import torch
 from tqdm import tqdm
 
 from models.atomic_io import write_atomic
@@ -58,15 +57,6 @@ def run_job(args: tuple[dict, dict, dict, Path, Path]) -> dict[str, Any]:
         job["n_frames"],
     )
     return {**job, **out, "seconds": round(time.time() - t0, 1)}
-
-
-def _init_worker(threads: int) -> None:
-    torch.set_num_threads(threads)
-    import numba
-    import threadpoolctl
-
-    threadpoolctl.threadpool_limits(threads)  # numpy's BLAS too: no oversubscribed cores
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
 
 
 def full_model_scores(per_video: Path, corpus: str, seeds: int, episodes: list[int]) -> dict[str, np.ndarray]:
@@ -115,7 +105,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     if workers == 1:
         results = [run_job(a) for a in tqdm(args, desc="ablation runs", unit="run")]
     else:
-        with spawn_pool(workers, initializer=_init_worker, initargs=(1,)) as pool:
+        with spawn_pool(workers, initializer=sj.init_worker, initargs=(1,)) as pool:
             results = list(tqdm(pool.imap(run_job, args), total=len(args), desc="ablation runs", unit="run"))
     ccfg = scfg["corpora"][corpus]
     _, videos = sj.corpus_videos(ccfg, corpus, scfg["centre_frames"])
