@@ -152,6 +152,7 @@ stages:
     deps:
       - models/atomic_io.py
       - models/checkpoint_io.py
+      - models/event_alignment.py
       - models/event_video.py
       - models/pca.py
       - models/segmentation_baselines.py
@@ -214,6 +215,7 @@ stages:
     deps:
       - models/atomic_io.py
       - models/checkpoint_io.py
+      - models/event_alignment.py
       - models/event_video.py
       - models/pca.py
       - models/segmentation_baselines.py
@@ -583,8 +585,10 @@ stages:
       - models/atomic_io.py
       - models/checkpoint_io.py
       - models/dynamics_baselines.py
+      - models/event_alignment.py
       - models/event_video.py
       - models/pca.py
+      - models/segmentation_metrics.py
       - models/sherlock.py
       - models/sherlock_training.py
       - models/soft_dtw.py

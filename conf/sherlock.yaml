@@ -3,11 +3,9 @@
 corpora:                      # dataset (conf/paths.yaml) -> which true level to score, and options
   human_corpus:
     level: 0                  # level 0 = recipe steps (YouCook2 `annotations`), the high-level events
-    n_high_set: [3, 4, 6]     # SHERLock's high-level event counts (3-6 steps per recipe video)
   chess_openings:
     level: 1                  # level 1 = variations (level 0 = families): 2 segments per line
     frame_key: observation.board_planes   # exact piece-plane encoding as the frame embedding
-    n_high_set: [2, 3, 4]
     batch_size: 64            # short sequences (median 13 plies): larger batches
 methods:                      # SHERLock variants of Table 5.1 (pipelines/evaluation/segmentation_jobs.py);
   - sherlock_with_comment     # the paper profile adds the GRU and non-hierarchical ones
@@ -15,14 +13,14 @@ methods:                      # SHERLock variants of Table 5.1 (pipelines/evalua
 gru_baselines: [gru_supervised_segments, gru_change_point]   # supervised references, early-stopped
 workers: 0                    # processes for the stage's independent jobs (0 = one per core)
 seeds: 5                      # training seeds of every learned method (the test videos are the same)
-# corpora.<corpus>.n_high_set: SHERLock's high-level event counts; protocol (b) picks one per seed on
-# validation TW-IoU, protocol (a) uses 4 (the paper's K), so 4 is always in the set
-ks: [2, 3, 4, 5, 6, 8]        # the baselines' K candidates for protocol (b)
+# ks: the K candidates of protocol (b) for every method alike: the baselines' K and SHERLock's
+# high-level event counts (one model per count; protocol (a) uses 4, the paper's K, so 4 is in it)
+ks: [2, 3, 4, 5, 6, 8]
 lows_per_high: 4              # low-level events per high-level event (the public code: 16 / 4)
-epochs: 30                    # at most; training stops when the validation loss has not improved for
-patience: 3                   # `patience` epochs, and the best epoch's weights are kept
+epochs: 40                    # at most; training stops when the validation frame loss has not improved
+patience: 4                   # for `patience` epochs, and the best epoch's weights are kept
 batch_size: 8
-lr: 0.003
+lr: 0.01                      # Adam
 pca_dim: 64                   # frames are PCA-reduced (fitted on training frames) and standardised
 centre_frames: false          # remove each video's mean frame embedding first (for every method alike)
 kmeans_time_weight: 1.0
@@ -37,10 +35,11 @@ comparisons:                  # paired differences a - b written to <metric>_dif
   - [sherlock_with_comment, sherlock_without_comment]
   - [sherlock_without_comment, best_unsupervised]
   - [gru_supervised_segments, best_unsupervised]
-model:                        # SherlockConfig (models/sherlock.py); n_low, n_high and the decoded
-  d_model: 64                 # lengths are set per run (n_low = n_high * lows_per_high, frames per
-  n_heads: 4                  # event ~ T / n_low)
+model:                        # SherlockConfig (models/sherlock.py); n_low and n_high are set per run
+  d_model: 64                 # (n_low = n_high * lows_per_high); these equal SherlockConfig's and
+  n_heads: 4                  # SherlockSegmentation's defaults (tests/test_sherlock_defaults.py)
   n_layers: 1
   beta: 1.0
   gamma: 0.1                  # soft-DTW smoothing against costs of ~2 between unrelated standardised
-  dropout: 0.1                # frames (squared distance / feature size): a near-hard soft-min
+  dropout: 0.0                # frames (squared distance / feature size): a near-hard soft-min
+  position_scale: 64.0        # relative places of frames, words and event slots in the sinusoids

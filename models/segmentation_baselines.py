@@ -21,6 +21,8 @@ import torch
 import torch.nn as nn
 from sklearn.cluster import KMeans
 
+from models.event_alignment import change_point_ends
+from models.event_alignment import finish_ends as _finish
 from models.event_video import EventVideo
 from models.pca import pca_basis
 from models.segmentation_metrics import tw_iou
@@ -36,14 +38,6 @@ class SegmentationBaseline(Protocol):
 
 def _labelled(videos: list[EventVideo], level: int) -> list[EventVideo]:
     return [v for v in videos if v.gt_ends.get(level) and v.length > 0]
-
-
-def _finish(ends, T: int) -> list[int]:
-    """Sorted unique ends clipped to 1..T with the last == T."""
-    if T < 1:
-        raise ValueError("a video needs at least one frame")
-    e = sorted({int(x) for x in ends if 0 < int(x) < T})
-    return e + [T]
 
 
 def _ends_from_labels(labels: np.ndarray) -> list[int]:
@@ -411,42 +405,6 @@ class GRUSupervisedSegments(_GRUBaseline):
         return ends[::-1]
 
 
-def change_point_ends(x: np.ndarray, k: int, min_len: int = 1) -> list[int]:
-    """Optimal partition of x (T, D) into k contiguous segments minimising the total within-segment
-    squared error (exact dynamic programme, O(k T^2)); returns the exclusive ends, the last == T.
-    Fewer segments when T < k * min_len."""
-    return change_point_ends_all(x, [k], min_len)[k]
-
-
-def change_point_ends_all(x: np.ndarray, ks, min_len: int = 1) -> dict[int, list[int]]:
-    """{k: change_point_ends(x, k, min_len)} for every k in ks, from one dynamic programme."""
-    T = len(x)
-    want = {int(k): max(1, min(int(k), T // max(min_len, 1))) for k in ks}
-    k = max(want.values())
-    x = x.astype(np.float64)
-    c1 = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x, 0)])  # (T + 1, D)
-    c2 = np.concatenate([[0.0], np.cumsum((x**2).sum(1))])  # (T + 1,)
-    i, j = np.arange(T + 1)[:, None], np.arange(T + 1)[None, :]  # segment [i, j)
-    n = np.maximum(j - i, 1)
-    sse = c2[None, :] - c2[:, None] - ((c1[None, :, :] - c1[:, None, :]) ** 2).sum(-1) / n  # (T+1, T+1)
-    sse = np.where(j - i >= min_len, sse, np.inf)
-    cost = np.full((k + 1, T + 1), np.inf)  # cost[m, t]: the first t frames in m segments
-    back = np.zeros((k + 1, T + 1), dtype=int)
-    cost[0, 0] = 0.0
-    for m in range(1, k + 1):
-        total = cost[m - 1][:, None] + sse  # (T+1 starts, T+1 ends)
-        back[m] = np.argmin(total, 0)
-        cost[m] = total[back[m], np.arange(T + 1)]
-    out = {}
-    for asked, m_top in want.items():
-        ends, t = [], T
-        for m in range(m_top, 0, -1):
-            ends.append(t)
-            t = back[m, t]
-        out[asked] = _finish(ends[::-1], T)
-    return out
-
-
 def video_features(frames: np.ndarray, centre: bool, pca: np.ndarray | None = None) -> np.ndarray:
     """A video's frames (T, D) in a baseline's feature space: projected by `pca` ((D, k), fitted on
     the training frames) when given, and with the video's own mean frame removed when `centre`."""
@@ -464,9 +422,24 @@ class ChangePointSegmentation:
     commentary sentences; else the fixed `k`, or (k = None) the K in `ks` with the best mean TW-IoU
     on the VALIDATION videos (name `change_point_best`)."""
 
-    def __init__(self, k: int | None = 4, ks=(2, 3, 4, 5, 6, 8), pca_dim: int = 32, centre: bool = False,
-                 k_of=None, min_len: int = 2, name: str | None = None):
-        self.k, self.ks, self.pca_dim, self.centre, self.k_of, self.min_len = k, tuple(ks), pca_dim, centre, k_of, min_len
+    def __init__(
+        self,
+        k: int | None = 4,
+        ks=(2, 3, 4, 5, 6, 8),
+        pca_dim: int = 32,
+        centre: bool = False,
+        k_of=None,
+        min_len: int = 2,
+        name: str | None = None,
+    ):
+        self.k, self.ks, self.pca_dim, self.centre, self.k_of, self.min_len = (
+            k,
+            tuple(ks),
+            pca_dim,
+            centre,
+            k_of,
+            min_len,
+        )
         self.select = k is None and k_of is None
         self.name = name or ("change_point_best" if self.select else f"change_point_k{k}")
         self.mu = self.sd = self.pca = None

@@ -9,7 +9,7 @@ meta, optimiser and RNG state loaded with `weights_only=True`).
 from __future__ import annotations
 
 import logging
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -93,11 +93,12 @@ def train_sherlock(
     train: list[EventVideo],
     val: list[EventVideo],
     space: FrameSpace,
-    ckpt_dir: str | Path,
+    ckpt_dir: str | Path | None,
     run: SherlockTraining,
 ) -> tuple[Sherlock, dict]:
     """Train (or resume, or extend) one model through `fit`; returns the best-by-validation model
-    (`<ckpt_dir>/best`) and its history {"train_loss": [...], "val_loss": [...]}."""
+    (`<ckpt_dir>/best`; without a folder, kept in memory) and its history {"train_loss": [...],
+    "val_loss": [...]}."""
     torch.manual_seed(run.seed)
     model = Sherlock(cfg)
     opt = torch.optim.Adam(model.parameters(), lr=run.lr)
@@ -125,14 +126,16 @@ def train_sherlock(
         if not val_batch:
             val_batch.update(engine.to_device(make_batch(val, space, run.n_frames)))
         with torch.no_grad(), engine.autocast():
-            return {"val_loss": float(model(val_batch)[0])}
+            loss, terms = model(val_batch)
+        # the frames' reconstruction by their decoded prototypes: what the boundaries are read from
+        return {"val_loss": float(loss), "val_frame_loss": terms["sdtw_S"] + terms.get("sdtw_S_low", 0.0)}
 
     result = fit(
         model,
         opt,
         TrainConfig(
             run.epochs,
-            monitor="val_loss",
+            monitor="val_frame_loss",
             patience=run.patience,
             ckpt_dir=ckpt_dir,
             desc=run.desc,
@@ -145,17 +148,141 @@ def train_sherlock(
     )
     if result.start_epoch:
         log.info("%s: resumed after epoch %d", run.desc, result.start_epoch)
-    history = {k: [h[k] for h in result.history] for k in ("train_loss", "val_loss")}
+    history = {k: [h[k] for h in result.history] for k in ("train_loss", "val_loss", "val_frame_loss")}
+    if ckpt_dir is None:
+        return model.eval(), history  # fit loaded the best epoch's weights back
     return load_sherlock(Path(ckpt_dir) / "best"), history
 
 
 def predict_ends(model: Sherlock, video: EventVideo, space: FrameSpace, n_frames: int | None = None) -> dict:
-    """Predicted event end frames per level, on the video's own frame indices."""
+    """Predicted event end frames per level ("high", "low"), on the video's own frame indices, and the
+    readout's "alpha" (models.sherlock.Sherlock.segment)."""
     b = make_batch([video], space, n_frames)
     L = int(b["frame_len"][0])
-    seg = model.segment(b["frames"][0], L, b["words"][0], int(b["word_len"][0]))
+    seg, alpha = model.segment(b["frames"][0], L, b["words"][0], int(b["word_len"][0]))
     scale = video.length / L  # back to full-length frame indices when frames were subsampled
-    return {
+    out: dict = {
         k: sorted({min(video.length, max(1, int(round(e * scale)))) for e in v} | {video.length})
         for k, v in seg.items()
     }
+    out["alpha"] = alpha
+    return out
+
+
+def model_config(
+    videos: list[EventVideo],
+    space: FrameSpace,
+    n_high: int,
+    lows_per_high: int,
+    base: SherlockConfig,
+    overrides: dict,
+) -> SherlockConfig:
+    """The config of one run: n_low = n_high * lows_per_high (three levels, `n_levels: 3`: 2 low per
+    mid-level event, as 16 / 8 / 4), input sizes from the data, then `overrides`."""
+    three = overrides.get("n_levels") == 3
+    return replace(
+        base,
+        frame_dim=space.components.shape[0],
+        word_dim=videos[0].words.shape[1],
+        n_high=n_high,
+        n_low=n_high * lows_per_high,
+        n_mid=n_high * 2 if three else 0,
+        **{k: v for k, v in overrides.items() if k != "n_levels" or v != 3},
+    )
+
+
+@dataclass
+class SherlockSegmentation:
+    """SHERLock as a segmentation method (the `SegmentationBaseline` protocol of
+    models/segmentation_baselines.py): `fit` trains one model per high-level event count in
+    `n_high_set` (early stopping on the validation loss) and keeps the count whose high-level events
+    score the best mean TW-IoU on the VALIDATION videos (ties: the smaller); `predict_ends` uses it and
+    `predict(video, n_high)` any other. The defaults are the shipped ones (conf/sherlock.yaml; a test
+    checks they agree)."""
+
+    with_comment: bool = True
+    n_high_set: tuple[int, ...] = (2, 3, 4, 5, 6, 8)  # = the baselines' K candidates (conf `ks`)
+    lows_per_high: int = 4  # low-level events per high-level event
+    epochs: int = 40  # at most; stops when the validation loss has not improved for `patience` epochs
+    patience: int = 4
+    batch_size: int = 8
+    lr: float = 0.01  # Adam
+    pca_dim: int = 64  # frames are PCA-reduced (fitted on the training frames) and standardised
+    model: dict = field(default_factory=dict)  # SherlockConfig overrides (Table 5.1 variants, ablations)
+    n_frames: int | None = None  # frames per video (the frame-count ablation; None: all)
+    ckpt_dir: str | Path | None = None  # checkpoints per n_high (None: kept in memory)
+    curves: CurveLog | None = None  # per-epoch curves, one run per n_high
+    name: str = ""
+
+    def __post_init__(self):
+        if not self.name:
+            self.name = "sherlock_with_comment" if self.with_comment else "sherlock_without_comment"
+        self.models: dict[int, Sherlock] = {}
+        self.n_high: int | None = None
+        self.space: FrameSpace | None = None
+
+    def fit(self, train: list[EventVideo], val: list[EventVideo], level: int, seed: int) -> dict:
+        """Train every n_high, choose one on the validation videos; returns {"n_high", "val_tw_iou":
+        {n: score}, "runs": {n: {epochs_run, best_epoch, best_val_loss, stopped, train_seconds}}}."""
+        import time
+
+        from models.segmentation_metrics import tw_iou
+
+        labelled = [v for v in val if v.gt_ends.get(level)]
+        if not labelled:
+            raise ValueError(
+                f"{self.name}: choosing n_high needs validation videos with level-{level} ground truth"
+            )
+        self.space = FrameSpace(train, self.pca_dim, seed)
+        base = replace(SherlockConfig(), with_comment=self.with_comment)
+        runs, scores = {}, {}
+        for n_high in self.n_high_set:
+            cfg = model_config(train, self.space, n_high, self.lows_per_high, base, self.model)
+            tag = f"n_high{n_high}"
+            t0 = time.time()
+            model, hist = train_sherlock(
+                cfg,
+                train,
+                val,
+                self.space,
+                None if self.ckpt_dir is None else Path(self.ckpt_dir) / tag,
+                SherlockTraining(
+                    self.epochs,
+                    self.batch_size,
+                    self.lr,
+                    seed,
+                    self.n_frames,
+                    patience=self.patience,
+                    desc=f"{self.name}/{tag}/seed{seed}",
+                    curves=None
+                    if self.curves is None
+                    else replace(self.curves, run=f"{self.curves.run}/{tag}".strip("/")),
+                ),
+            )
+            self.models[n_high] = model
+            best = int(np.argmin(hist["val_frame_loss"]))
+            epochs_run = len(hist["val_loss"])
+            runs[n_high] = {
+                "epochs_run": epochs_run,
+                "best_epoch": best + 1,
+                "best_val_loss": round(float(hist["val_loss"][best]), 4),
+                "best_val_frame_loss": round(float(hist["val_frame_loss"][best]), 4),
+                "stopped": "plateau" if epochs_run < self.epochs else "epoch_cap",
+                "train_seconds": round(time.time() - t0, 1),
+            }
+            scores[n_high] = float(
+                np.mean([tw_iou(self.predict(v, n_high)["high"], v.gt_ends[level]) for v in labelled])
+            )
+        self.n_high = max(scores, key=lambda n: (scores[n], -n))
+        return {"n_high": self.n_high, "val_tw_iou": scores, "runs": runs}
+
+    def predict(self, video: EventVideo, n_high: int) -> dict:
+        """{"high": ends, "low": ends, "alpha": float} of the model trained with `n_high` events."""
+        if n_high not in self.models:
+            raise ValueError(f"{self.name}: no model with n_high = {n_high} (fitted: {sorted(self.models)})")
+        return predict_ends(self.models[n_high], video, self.space, self.n_frames)
+
+    def predict_ends(self, video: EventVideo) -> list[int]:
+        if self.n_high is None:
+            raise ValueError(f"{self.name} must be fitted first")
+        return self.predict(video, self.n_high)["high"]

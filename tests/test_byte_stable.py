@@ -39,7 +39,9 @@ NORMAL_SCHEDULING = "import os; os.sched_setscheduler(0, os.SCHED_OTHER, os.sche
 @contextmanager
 def cpu_load(n: int = 2):
     """`n` busy processes competing for the cores while the block runs (the CI machine under load)."""
-    procs = [subprocess.Popen([sys.executable, "-c", NORMAL_SCHEDULING + "\nwhile True: pass"]) for _ in range(n)]
+    procs = [
+        subprocess.Popen([sys.executable, "-c", NORMAL_SCHEDULING + "\nwhile True: pass"]) for _ in range(n)
+    ]
     try:
         yield
     finally:
@@ -120,3 +122,64 @@ def test_children_start_with_normal_scheduling(write_plain_lerobot, tmp_path):
         timeout=120,
     )
     assert child.stdout.strip() == str(os.SCHED_OTHER), child.stderr
+
+
+def test_multi_task_ingestion_same_bytes_whatever_the_hash_seed(tmp_path):
+    """The same YouCook2 ingestion (per-frame sentences: several tasks per episode) in two fresh
+    processes with different PYTHONHASHSEED writes the same bytes in every file: tasks get their
+    indices in order of first appearance, never in a set's order (pipelines/data/lerobot_writer.py)."""
+    from test_ingest_video_corpora import write_video
+
+    vids = tmp_path / "videos"
+    vids.mkdir()
+    write_video(vids / "vidA.mp4", 40)
+    write_video(vids / "vidB.mp4", 30)
+    sentences = [
+        "chop the onion",
+        "stir the pot",
+        "add salt",
+        "pour water",
+        "serve the soup",
+        "taste",
+        "wash",
+    ]
+    db = {
+        "vidA": {
+            "duration": 4.0,
+            "subset": "training",
+            "recipe_type": "soup",
+            "annotations": [
+                {"id": i, "segment": [i * 0.9, i * 0.9 + 0.8], "sentence": s}
+                for i, s in enumerate(sentences[:4])
+            ],
+        },
+        "vidB": {
+            "duration": 3.0,
+            "subset": "validation",
+            "recipe_type": "soup",
+            "annotations": [
+                {"id": i, "segment": [i * 0.9, i * 0.9 + 0.8], "sentence": s}
+                for i, s in enumerate(sentences[3:])
+            ],
+        },
+    }
+    ann = tmp_path / "ann.json"
+    ann.write_text(json.dumps({"database": db}))
+    code = NORMAL_SCHEDULING + (
+        "\nimport sys; from pipelines.ingest.youcook2 import ingest_youcook2; "
+        "ingest_youcook2(sys.argv[1], sys.argv[2], sys.argv[3], n_frames=20, image_size=(24, 32))"
+    )
+    for name, seed in (("a", "1"), ("b", "2")):
+        proc = subprocess.run(
+            [sys.executable, "-c", code, str(ann), str(vids), str(tmp_path / name)],
+            capture_output=True,
+            text=True,
+            timeout=600,
+            env={**os.environ, "PYTHONHASHSEED": seed},
+        )
+        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    import pandas as pd
+
+    tasks = pd.read_parquet(tmp_path / "a" / "meta" / "tasks.parquet")
+    assert len(tasks) >= 6  # a multi-task dataset
+    assert_same_tree(tmp_path / "a", tmp_path / "b")

@@ -76,6 +76,8 @@ def test_every_variant_trains_and_segments(tmp_path, overrides):
     assert np.isfinite(hist["val_loss"]).all()
     for v in videos[20:]:
         ends = predict_ends(model, v, space)
+        assert np.isfinite(ends.pop("alpha"))
+        assert sorted(ends) == ["high", "low"]
         for level_ends in ends.values():
             assert level_ends == sorted(set(level_ends)) and level_ends[-1] == v.length and level_ends[0] >= 1
 
@@ -131,39 +133,72 @@ def test_no_nan_at_small_gamma():
     )
 
 
-def test_events_read_content_not_positions():
-    """The event slots get no absolute position: permuting the memory leaves the events unchanged,
-    and an event depends on what the events before it read (a different first half changes them)."""
-    from models.sherlock import AutoregressiveEvents
+def test_encoder_and_slots_know_order():
+    """Items carry their relative place: the encoding of a reversed sequence is not the reversed
+    encoding; the ordered slots read different events from the same memory."""
+    from models.sherlock import PositionalEncoder, SlotEvents
 
     torch.manual_seed(0)
-    pool = AutoregressiveEvents(5, SherlockConfig(**{**CFG, "dropout": 0.0})).eval()
-    mem = torch.randn(2, 30, 32)
-    perm = torch.randperm(30)
+    cfg = SherlockConfig(**{**CFG, "dropout": 0.0})
+    enc, slots = PositionalEncoder(8, cfg).eval(), SlotEvents(5, cfg).eval()
+    x = torch.randn(1, 30, 8)
+    lengths, pad = torch.tensor([30]), torch.zeros(1, 30, dtype=torch.bool)
     with torch.no_grad():
-        a, b = pool(mem), pool(mem[:, perm])
-    assert a.shape == (2, 5, 32)
-    torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
-    assert not torch.allclose(a[:, 1], a[:, 2])  # the slots are not one repeated read
+        h, h_rev = enc(x, lengths, pad), enc(x.flip(1), lengths, pad)
+        z = slots(h)
+    assert not torch.allclose(h.flip(1), h_rev, atol=1e-3)
+    assert z.shape == (1, 5, 32) and not torch.allclose(z[:, 1], z[:, 2])
 
 
 def test_each_high_event_decodes_its_own_group():
-    """Decoding is grouped: changing high-level event j changes only the low-level events and frames
-    it unrolls (n_low / n_high events of frames_per_event frames each)."""
+    """Decoding is grouped: changing high-level event j changes only the low-level events and the
+    prototypes it unrolls (n_low / n_high of them) and its own high-level prototype."""
+    from models.sherlock import _pad_mask
+
     torch.manual_seed(0)
     cfg = SherlockConfig(**{**CFG, "dropout": 0.0})
     branch = Sherlock(cfg).video.eval()
+    x, lengths = torch.randn(1, 20, cfg.frame_dim), torch.tensor([20])
     z = torch.randn(1, cfg.n_high, cfg.d_model)
     z2 = z.clone()
     z2[0, 2] += 1.0
     with torch.no_grad():
-        (low, x), (low2, x2) = branch.decode(z), branch.decode(z2)
+        items = branch.encode(x, lengths, _pad_mask(x, lengths))
+        a, b = branch.decode(z, items), branch.decode(z2, items)
     per = cfg.n_low // cfg.n_high
-    changed = (low - low2).abs().amax(-1)[0] > 1e-6  # (n_low,)
-    assert changed.tolist() == [k // per == 2 for k in range(cfg.n_low)]
-    span = per * cfg.frames_per_event
-    frames_changed = (x - x2).abs().amax(-1)[0] > 1e-6
-    assert frames_changed.tolist() == [t // span == 2 for t in range(x.shape[1])]
+    for got, want in ((a.z_low, b.z_low), (a.low, b.low)):
+        changed = (got - want).abs().amax(-1)[0] > 1e-6  # (n_low,)
+        assert changed.tolist() == [k // per == 2 for k in range(cfg.n_low)]
+    assert ((a.high - b.high).abs().amax(-1)[0] > 1e-6).tolist() == [k == 2 for k in range(cfg.n_high)]
+
+
+def test_monotone_segmentation_is_the_least_cost_ordered_assignment():
+    """Against brute force over every way to cut T frames into K non-empty ordered events."""
+    from itertools import combinations
+
+    from models.event_alignment import monotone_segmentation
+
+    rng = np.random.default_rng(0)
+    for T, K in ((7, 3), (9, 4), (6, 1), (5, 5)):
+        cost = rng.normal(size=(T, K))
+        best = min(
+            (sum(cost[a:e, k].sum() for k, (a, e) in enumerate(zip((0, *cuts), (*cuts, T), strict=True))), list(cuts) + [T])
+            for cuts in combinations(range(1, T), K - 1)
+        )
+        ends = monotone_segmentation(cost)
+        got = sum(cost[a:e, k].sum() for k, (a, e) in enumerate(zip([0] + ends[:-1], ends, strict=True)))
+        assert np.isclose(got, best[0]) and ends[-1] == T and len(ends) == K
+    assert monotone_segmentation(np.zeros((2, 4))) == [1, 2]  # more events than frames
+
+
+def test_readout_ignores_a_cost_common_to_every_prototype():
+    """Adding any per-frame constant (e.g. ||x_t||^2) to every prototype's cost moves no boundary."""
+    from models.event_alignment import monotone_segmentation
+
+    rng = np.random.default_rng(1)
+    cost = rng.normal(size=(40, 4))
+    shifted = cost + rng.normal(size=(40, 1)) * 100
+    assert monotone_segmentation(cost) == monotone_segmentation(shifted)
 
 
 def test_levels_must_nest():

@@ -30,8 +30,6 @@ chess_openings:
 sherlock:
   methods: [sherlock_with_comment, sherlock_without_comment, sherlock_gru_without_comment,
             non_hierarchical, non_hierarchical_with_comment]   # every Table 5.1 variant
-  corpora:
-    human_corpus: {n_high_set: [3, 4, 5, 6]}
   epochs: 100
   patience: 10
   batch_size: 200

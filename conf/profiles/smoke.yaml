@@ -28,9 +28,6 @@ sherlock:
   seeds: 2
   epochs: 2
   gru_epochs: 2
-  corpora:
-    human_corpus: {n_high_set: [2, 4]}
-    chess_openings: {n_high_set: [2, 4]}
   lows_per_high: 2
   ks: [2, 4]
   bootstrap: 50

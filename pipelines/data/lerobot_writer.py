@@ -59,6 +59,37 @@ def canonical_stats(root: str | Path) -> None:
     write_json({k: stats[k] for k in sorted(stats, key=lambda k: (order.get(k, len(order)), k))}, path)
 
 
+def canonical_episode_tasks(root: str | Path) -> None:
+    """Rewrite the `tasks` lists of `root`/meta/episodes/*/*.parquet in task-index order. LeRobot
+    stores each episode's tasks as list(set(...)), whose order changes from one process to the next
+    (string hashing is salted per process)."""
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    root = Path(root)
+    tasks = pd.read_parquet(root / "meta" / "tasks.parquet")
+    if "task" not in tasks.columns:
+        tasks = tasks.reset_index()
+    index = dict(zip(tasks["task"].astype(str), tasks["task_index"].astype(int), strict=True))
+    for path in sorted((root / "meta" / "episodes").glob("*/*.parquet")):
+        table = pq.read_table(path)
+        if "tasks" not in table.column_names:
+            continue
+        lists = [sorted(t, key=lambda x: (index.get(x, len(index)), x)) for t in table.column("tasks").to_pylist()]
+        i = table.column_names.index("tasks")
+        table = table.set_column(i, table.schema.field(i), pa.array(lists, type=table.schema.field(i).type))
+        pq.write_table(table, path)
+
+
+def canonical_metadata(root: str | Path) -> None:
+    """LeRobot's metadata files of `root` in an order that does not depend on the process: stats.json
+    keys (canonical_stats) and each episode's task list (canonical_episode_tasks)."""
+    canonical_stats(root)
+    if (Path(root) / "meta" / "tasks.parquet").exists():
+        canonical_episode_tasks(root)
+
+
 class EpisodeError(EfmError, ValueError):
     """An episode's data is invalid; the message names the record and what is wrong."""
 
@@ -174,7 +205,7 @@ class EpisodeWriter:
             return
         try:
             self._ds.finalize()
-            canonical_stats(self.stage_dir)
+            canonical_metadata(self.stage_dir)
             self._measure_fidelity()
             self._write_efm_meta()
         except BaseException:
@@ -277,6 +308,7 @@ class EpisodeWriter:
         """
         index = len(self.episodes)
         n = 0
+        tasks: dict[str, None] = {}  # the episode's tasks in order of first appearance
         own_ref = reference is None
         ref = fidelity.EpisodeReference(self.features) if own_ref else reference
         try:
@@ -286,6 +318,7 @@ class EpisodeWriter:
                 if own_ref:
                     ref.add(frame)
                 self._wait_for_encoder()
+                tasks.setdefault(frame["task"])
                 self._ds.add_frame({k: v for k, v in frame.items() if k != fidelity.SOURCE_DRIFT_KEY})
             if n == 0:
                 raise EpisodeError(f"{record}: empty episode (0 frames)")
@@ -305,6 +338,7 @@ class EpisodeWriter:
             raise
         prov = dict(provenance or {})
         source_frames, drift = prov.pop("source_frames", n), prov.pop("source_ts_drift_s", None)
+        self._register_tasks(list(tasks))
         self._ds.save_episode()
         ref.save(self._ref_dir / f"{index}.npz")
         self._sources.append(
@@ -315,6 +349,16 @@ class EpisodeWriter:
         )
         self.segments.extend({"episode_index": index, **seg} for seg in segments)
         return index
+
+    def _register_tasks(self, tasks: list[str]) -> None:
+        """Give the episode's new tasks their task indices in order of first appearance (in episode
+        order, then frame order). LeRobot's save_episode registers them from a *set*, whose order
+        changes with the process's string-hash seed, and with it meta/tasks.parquet and every
+        task_index; registered here first, they are already known when it does."""
+        meta = self._ds.meta
+        new = [t for t in tasks if meta.tasks is None or meta.get_task_index(t) is None]
+        if new:
+            meta.save_episode_tasks(new)
 
     def _check_frame(self, frame: Mapping[str, Any], record: str, i: int) -> None:
         task = frame.get("task")

@@ -39,7 +39,7 @@ from pipelines.config import EfmError
 from pipelines.data.lerobot_writer import (
     EFM_META,
     _quiet_libraries,
-    canonical_stats,
+    canonical_metadata,
     dataset_fingerprints,
     read_card,
 )
@@ -230,7 +230,7 @@ def delete_episodes(source: str | Path, episodes: list[int], output: str | Path)
     shutil.rmtree(staging, ignore_errors=True)
     try:
         _lerobot_edit(lerobot_delete, _load(source), gone, output_dir=staging, repo_id=f"efm/{output.name}")
-        canonical_stats(staging)
+        canonical_metadata(staging)
         _carry(
             [src],
             origin,
@@ -261,7 +261,7 @@ def split(source: str | Path, splits: dict[str, float | list[int]], output: str 
     try:
         _lerobot_edit(split_dataset, _load(source), splits, output_dir=staging)
         for name, eps in splits.items():
-            canonical_stats(staging / name)
+            canonical_metadata(staging / name)
             _carry(
                 [src],
                 [(0, e) for e in sorted(eps)],
@@ -291,7 +291,7 @@ def merge(sources: list[str | Path], output: str | Path) -> Path:
     shutil.rmtree(staging, ignore_errors=True)
     try:
         _lerobot_edit(merge_datasets, [_load(r) for r in roots], f"efm/{output.name}", output_dir=staging)
-        canonical_stats(staging)
+        canonical_metadata(staging)
         parts = [
             {
                 "name": s.root.name,

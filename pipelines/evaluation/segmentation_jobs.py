@@ -9,20 +9,17 @@ the same for every seed; a seeded share of the training subset is the validation
 
 from __future__ import annotations
 
-import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from models.event_video import EventVideo
-from models.sherlock import SherlockConfig
-from models.sherlock_training import FrameSpace, SherlockTraining, predict_ends, train_sherlock
+from models.sherlock_training import SherlockSegmentation
 from models.train_curves import CurveLog
 from pipelines.data.event_data import load_event_videos, split_videos
 
-# Method name (as in the paper's tables, snake_case) -> SherlockConfig overrides.
+# Method name (as in the paper's tables, snake_case) -> SherlockConfig overrides (with_comment included).
 SHERLOCK_METHODS: dict[str, dict[str, Any]] = {
     "sherlock_with_comment": {},
     "sherlock_without_comment": {"with_comment": False},
@@ -98,8 +95,14 @@ def baseline_job(cfg: dict, corpus: str, seed: int) -> dict[str, Any]:
     preds: dict[str, dict] = {"uniform": {}, "kmeans": {}, "change_point": {}}
     for split, vids in (("val", val), ("test", test)):
         for v in vids:
-            opts = {o: k for o, k in k_options(v, level, cfg["ks"]).items() if not (o == "true" and split == "val")}
-            cps = sb.change_point_ends_all(cp.features(v), opts.values(), cp.min_len)  # one programme, every K
+            opts = {
+                o: k
+                for o, k in k_options(v, level, cfg["ks"]).items()
+                if not (o == "true" and split == "val")
+            }
+            cps = sb.change_point_ends_all(
+                cp.features(v), opts.values(), cp.min_len
+            )  # one programme, every K
             x = km._features(v.frames)  # once per video
             for opt, k in opts.items():
                 for name, ends in (
@@ -122,37 +125,57 @@ def gru_job(cfg: dict, corpus: str, name: str, seed: int, curves: CurveLog | Non
     _, videos = corpus_videos(ccfg, corpus, cfg["centre_frames"])
     train, val, test = split_videos(videos, seed)
     cls = {"gru_change_point": sb.GRUChangePoint, "gru_supervised_segments": sb.GRUSupervisedSegments}[name]
-    model = cls(epochs=cfg["gru_epochs"], lr=cfg["gru_lr"], patience=cfg["gru_patience"], pca_dim=cfg["pca_dim"], diff_features=True)
+    model = cls(
+        epochs=cfg["gru_epochs"],
+        lr=cfg["gru_lr"],
+        patience=cfg["gru_patience"],
+        pca_dim=cfg["pca_dim"],
+        diff_features=True,
+    )
     model.curves = curves
     info = model.fit(train, val, level, seed)
-    out = {"own": {split: [model.predict_ends(v) for v in vids] for split, vids in (("val", val), ("test", test))}}
+    out = {
+        "own": {
+            split: [model.predict_ends(v) for v in vids] for split, vids in (("val", val), ("test", test))
+        }
+    }
     if name == "gru_change_point":  # its peaks can be cut at any K: every K of the protocols
         for k in sorted({4, *cfg["ks"]}):
             model.k = k
-            out[f"k{k}"] = {split: [model.predict_ends(v) for v in vids] for split, vids in (("val", val), ("test", test))}
+            out[f"k{k}"] = {
+                split: [model.predict_ends(v) for v in vids] for split, vids in (("val", val), ("test", test))
+            }
     return {"preds": {name: out}, "info": {k: info[k] for k in ("epochs_run", "best_epoch")}}
 
 
-def sherlock_config(cfg: dict, videos: list[EventVideo], space: FrameSpace, n_high: int, overrides: dict, n_frames: int | None) -> SherlockConfig:
-    """The model config of one run: n_low = n_high * lows_per_high (three levels: lows_per_high
-    mid-level events per high, 2 low per mid... as 16 / 8 / 4), and the decoded lengths matched to
-    the inputs: frames_per_event ~ median T / n_low, words_per_event ~ median L / n_low."""
-    three = overrides.get("n_levels") == 3
-    lows = cfg["lows_per_high"]
-    n_low = n_high * lows
-    T = float(np.median([min(v.length, n_frames or v.length) for v in videos]))
-    L = float(np.median([len(v.words) for v in videos]))
-    base = SherlockConfig(**cfg["model"])
-    return replace(
-        base,
-        frame_dim=space.components.shape[0],
-        word_dim=videos[0].words.shape[1],
-        n_high=n_high,
-        n_low=n_low,
-        n_mid=n_high * 2 if three else 0,
-        frames_per_event=max(1, int(round(T / n_low))),
-        words_per_event=max(1, int(round(L / n_low))),
-        **{k: v for k, v in overrides.items() if k != "n_levels" or v != 3},
+def sherlock_method(
+    cfg: dict,
+    corpus: str,
+    name: str,
+    n_high: int,
+    overrides: dict,
+    ckpt_dir: Path | None,
+    curves: CurveLog | None,
+    n_frames: int | None = None,
+) -> SherlockSegmentation:
+    """The SherlockSegmentation of one job: conf/sherlock.yaml's training settings and model, one
+    high-level event count, the method's (or ablation's) overrides."""
+    ccfg = cfg["corpora"][corpus]
+    model = {**cfg["model"], **overrides}
+    return SherlockSegmentation(
+        with_comment=model.pop("with_comment", True),
+        n_high_set=(n_high,),
+        lows_per_high=cfg["lows_per_high"],
+        epochs=cfg["epochs"],
+        patience=cfg["patience"],
+        batch_size=ccfg.get("batch_size", cfg["batch_size"]),
+        lr=cfg["lr"],
+        pca_dim=cfg["pca_dim"],
+        model=model,
+        n_frames=n_frames,
+        ckpt_dir=ckpt_dir,
+        curves=curves,
+        name=name,
     )
 
 
@@ -167,42 +190,20 @@ def sherlock_job(
     curves: CurveLog | None,
     n_frames: int | None = None,
 ) -> dict[str, Any]:
-    """Train one SHERLock run (early stopping on the validation loss) and predict its high-level
-    events: {"preds": {name: {f"n_high{n}": {"val": [...], "test": [...]}}}, "info": ...}."""
+    """Train one SHERLock run (SherlockSegmentation, early stopping on the validation frame loss) and
+    predict its high-level events: {"preds": {name: {f"n_high{n}": {"val": [...], "test": [...]}}},
+    "info": {..., "alpha_test": mean readout alpha on the test videos}}."""
     ccfg = cfg["corpora"][corpus]
     _, videos = corpus_videos(ccfg, corpus, cfg["centre_frames"])
     train, val, test = split_videos(videos, seed)
-    space = FrameSpace(train, cfg["pca_dim"], seed)
-    mcfg = sherlock_config(cfg, train, space, n_high, overrides, n_frames)
-    t0 = time.time()
-    model, hist = train_sherlock(
-        mcfg,
-        train,
-        val,
-        space,
-        ckpt_dir,
-        SherlockTraining(
-            cfg["epochs"],
-            ccfg.get("batch_size", cfg["batch_size"]),
-            cfg["lr"],
-            seed,
-            n_frames,
-            patience=cfg["patience"],
-            desc=f"{corpus}/{name}/n_high{n_high}/{seed}",
-            curves=curves,
-        ),
-    )
-    preds = {
-        split: [predict_ends(model, v, space, n_frames)["high"] for v in vids]
-        for split, vids in (("val", val), ("test", test))
-    }
-    best = int(np.argmin(hist["val_loss"]))
-    info = {
-        "epochs_run": len(hist["val_loss"]),
-        "best_epoch": best + 1,
-        "best_val_loss": round(float(hist["val_loss"][best]), 4),
-        "frames_per_event": mcfg.frames_per_event,
-        "words_per_event": mcfg.words_per_event,
-        "train_seconds": round(time.time() - t0, 1),
-    }
+    method = sherlock_method(cfg, corpus, name, n_high, overrides, ckpt_dir, curves, n_frames)
+    fitted = method.fit(train, val, ccfg["level"], seed)
+    info = dict(fitted["runs"][n_high])
+    preds, alphas = {}, []
+    for split, vids in (("val", val), ("test", test)):
+        out = [method.predict(v, n_high) for v in vids]
+        preds[split] = [o["high"] for o in out]
+        if split == "test":
+            alphas = [o["alpha"] for o in out]
+    info["alpha_test"] = round(float(np.mean(alphas)), 4)
     return {"preds": {name: {f"n_high{n_high}": preds}}, "info": info}

@@ -55,9 +55,9 @@ def tsne_low_events(model, space, videos, path: Path, title: str, max_videos: in
     vids = videos[:max_videos]
     batch = make_batch(vids, space)
     pad = torch.arange(batch["frames"].shape[1])[None] >= batch["frame_len"][:, None]
-    z_low, z_high = model.video.encode(batch["frames"], pad)  # (V, n_low, d), (V, n_high, d)
-    decoded = model.video.decode(z_high)[0]
-    z_low = decoded if decoded is not None else z_low  # (V, n_low, d): grouped by high-level event
+    enc = model.video.encode(batch["frames"], batch["frame_len"], pad)  # events (V, n_low, d), (V, n_high, d)
+    decoded = model.video.decode(enc.z_high, enc).z_low
+    z_low = decoded if decoded is not None else enc.z_low  # (V, n_low, d): grouped by high-level event
     n_low, n_high = z_low.shape[1], model.cfg.n_high
     X = z_low.reshape(-1, z_low.shape[-1]).numpy()
     group = np.tile(np.arange(n_low) // max(1, n_low // n_high), len(vids))

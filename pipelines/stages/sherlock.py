@@ -14,6 +14,7 @@ metrics.json, per corpus (x100; intervals: paired bootstrap over seeds, then tes
                               sherlock_with_comment_vs_best_unsupervised (the best of uniform, k-means,
                               change point and uniform-K-sentences, chosen on VALIDATION TW-IoU)
   boundary_spread.<corpus>    input dependence: how far boundaries move between test videos
+  readout_alpha.<corpus>      SHERLock's decoded share of the frames' variation (models/sherlock.py)
 Metrics and protocols: pipelines/evaluation/segmentation_eval.py. Nothing is chosen on the test split.
 """
 
@@ -48,7 +49,7 @@ def jobs_of(cfg: dict) -> list[dict[str, Any]]:
     jobs = []
     for corpus in cfg["corpora"]:
         for method in cfg["methods"]:
-            for n_high in cfg["corpora"][corpus]["n_high_set"]:
+            for n_high in cfg["ks"]:
                 for seed in range(cfg["seeds"]):
                     jobs.append(dict(kind="sherlock", corpus=corpus, name=method, seed=seed, n_high=n_high))
         for name in cfg["gru_baselines"]:
@@ -69,7 +70,6 @@ def run_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
     elif job["kind"] == "gru":
         out = sj.gru_job(cfg, corpus, name, seed, CurveLog(curves_root, f"{corpus}/{name}/seed_{seed}"))
     else:
-        tag = f"n_high{job['n_high']}"
         out = sj.sherlock_job(
             cfg,
             corpus,
@@ -77,8 +77,8 @@ def run_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
             seed,
             job["n_high"],
             sj.SHERLOCK_METHODS[name],
-            ckpt_root / corpus / name / tag / f"seed_{seed}",
-            CurveLog(curves_root, f"{corpus}/{name}/{tag}/seed_{seed}"),
+            ckpt_root / corpus / name / f"seed_{seed}",  # SherlockSegmentation adds n_high<N>/
+            CurveLog(curves_root, f"{corpus}/{name}/seed_{seed}"),
         )
     return {**job, **out, "seconds": round(time.time() - t0, 1)}
 
@@ -102,7 +102,7 @@ class CorpusResults:
 
     def __init__(self, cfg: dict, corpus: str, results: list[dict]):
         ccfg = cfg["corpora"][corpus]
-        self.level, self.n_high_set = ccfg["level"], ccfg["n_high_set"]
+        self.level, self.n_high_set = ccfg["level"], cfg["ks"]
         _, videos = sj.corpus_videos(ccfg, corpus, cfg["centre_frames"])
         self.seeds = list(range(cfg["seeds"]))
         self.val = {s: split_videos(videos, s)[1] for s in self.seeds}
@@ -162,10 +162,18 @@ def protocol_rows(cfg: dict, cr: CorpusResults) -> tuple[dict, dict, dict]:
     best = {}
     for p in ("k4", "val"):
         cands = [(m, rows[p][m]) for m in se.UNSUPERVISED] + [("uniform", rows["sentences"]["uniform"])]
-        val_of = [np.mean([cr.val_tw(m, o, s) for s, o in zip(cr.seeds, opts, strict=True)]) for m, opts in cands]
+        val_of = [
+            np.mean([cr.val_tw(m, o, s) for s, o in zip(cr.seeds, opts, strict=True)]) for m, opts in cands
+        ]
         k = int(np.argmax(val_of))
-        best[p] = {"method": cands[k][0], "opts": cands[k][1], "label": f"{cands[k][0]} ({'sentences' if k == 3 else p})"}
-    chosen = {m: [int(re.sub(r"\D", "", o)) for o in opts] for m, opts in rows["val"].items() if opts[0] != "own"}
+        best[p] = {
+            "method": cands[k][0],
+            "opts": cands[k][1],
+            "label": f"{cands[k][0]} ({'sentences' if k == 3 else p})",
+        }
+    chosen = {
+        m: [int(re.sub(r"\D", "", o)) for o in opts] for m, opts in rows["val"].items() if opts[0] != "own"
+    }
     return rows, best, chosen
 
 
@@ -198,8 +206,14 @@ def summarise(cfg: dict, corpus: str, results: list[dict]) -> tuple[dict, list[d
             for s in cr.seeds:
                 for vi, v in enumerate(cr.test):
                     per_video.append(
-                        dict(corpus=corpus, method=m, protocol=p, seed=s, episode_index=v.episode_index,
-                             **{k: round(float(mat[k][s, vi]), 6) for k in se.METRICS})
+                        dict(
+                            corpus=corpus,
+                            method=m,
+                            protocol=p,
+                            seed=s,
+                            episode_index=v.episode_index,
+                            **{k: round(float(mat[k][s, vi]), 6) for k in se.METRICS},
+                        )
                     )
     if cfg["gru_baselines"]:
         # the supervised reference: of the supervised GRUs (protocol b), the one with the better
@@ -220,7 +234,11 @@ def summarise(cfg: dict, corpus: str, results: list[dict]) -> tuple[dict, list[d
                 "supervised_method": sup,
             }
         }
-    spread = {"truth": round(se.boundary_spread([v.gt_ends[cr.level] for v in cr.test], [v.length for v in cr.test]), 4)}
+    spread = {
+        "truth": round(
+            se.boundary_spread([v.gt_ends[cr.level] for v in cr.test], [v.length for v in cr.test]), 4
+        )
+    }
     for m, opts in rows["val"].items():
         vals = []
         for s, o in zip(cr.seeds, opts, strict=True):
@@ -229,6 +247,18 @@ def summarise(cfg: dict, corpus: str, results: list[dict]) -> tuple[dict, list[d
             vals.append(se.boundary_spread(p["test"], [v.length for v in cr.test]))
         spread[m] = round(float(np.mean(vals)), 4)
     out["boundary_spread"] = {corpus: spread}
+    alpha = {}  # the readout's alpha (models/sherlock.py), test videos, at protocol (b)'s n_high per seed
+    for m in cfg["methods"]:
+        vals = [
+            r["info"]["alpha_test"]
+            for r in results
+            if r["corpus"] == corpus
+            and r["kind"] == "sherlock"
+            and r["name"] == m
+            and r["n_high"] == chosen[m][r["seed"]]
+        ]
+        alpha[m] = round(float(np.mean(vals)), 4)
+    out["readout_alpha"] = {corpus: alpha}
     out["chosen_k"] = {corpus: chosen}
     out["best_unsupervised"] = {corpus: {p: b["label"] for p, b in best.items()}}
     return out, per_video
@@ -256,14 +286,19 @@ def _figures(cfg: dict, results: list[dict], outputs: Outputs, out: Path) -> Non
     method = "sherlock_with_comment" if "sherlock_with_comment" in cfg["methods"] else cfg["methods"][0]
     for corpus, ccfg in cfg["corpora"].items():
         cr = CorpusResults(cfg, corpus, results)
-        nh = [f"n_high{n}" for n in ccfg["n_high_set"]]
+        nh = [f"n_high{n}" for n in cfg["ks"]]
         tag = cr.choose(method, nh, 0)
         loaded, videos = sj.corpus_videos(ccfg, corpus, cfg["centre_frames"])
-        preds = {v.episode_index: {"high": e} for v, e in zip(cr.test, cr.preds[method][tag][0]["test"], strict=True)}
-        timelines(loaded, preds, ccfg["level"], out / f"timelines_{corpus}.png", f"{corpus} ({method}, {tag})")
+        preds = {
+            v.episode_index: {"high": e}
+            for v, e in zip(cr.test, cr.preds[method][tag][0]["test"], strict=True)
+        }
+        timelines(
+            loaded, preds, ccfg["level"], out / f"timelines_{corpus}.png", f"{corpus} ({method}, {tag})"
+        )
         train = split_videos(videos, 0)[0]
         space = FrameSpace(train, cfg["pca_dim"], 0)
-        model = load_sherlock(outputs.checkpoints / corpus / method / tag / "seed_0" / "best")
+        model = load_sherlock(outputs.checkpoints / corpus / method / "seed_0" / tag / "best")
         tsne_low_events(model, space, cr.test, out / f"tsne_low_events_{corpus}.png", corpus)
 
 
@@ -294,12 +329,19 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     write_atomic(out / "runs.json", json.dumps(runs, indent=1))
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
     timings = {
-        "job_seconds": {c: round(sum(r["seconds"] for r in results if r["corpus"] == c), 1) for c in cfg["corpora"]},
+        "job_seconds": {
+            c: round(sum(r["seconds"] for r in results if r["corpus"] == c), 1) for c in cfg["corpora"]
+        },
         "run_seconds": {
             f"{r['corpus']}/{r['name']}/{r.get('n_high', '')}/{r['seed']}": r["seconds"] for r in results
         },
         "seconds": round(time.time() - t_start, 1),
         "workers": min(n_workers(cfg["workers"]), len(jobs)),
     }
-    log.info("sherlock: gate %s; tw_iou diffs %s (%s)", metrics.get("corpus_gate"), metrics.get("tw_iou_diff"), timings)
+    log.info(
+        "sherlock: gate %s; tw_iou diffs %s (%s)",
+        metrics.get("corpus_gate"),
+        metrics.get("tw_iou_diff"),
+        timings,
+    )
     return {**metrics, "timings": timings}

@@ -91,10 +91,10 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     corpus = cfg["corpus"]
     if corpus not in scfg["corpora"]:
         raise ConfigError(f"conf/sherlock_ablations.yaml: corpus {corpus!r} is not in conf/sherlock.yaml corpora")
-    if cfg["seeds"] > scfg["seeds"] or N_HIGH not in scfg["corpora"][corpus]["n_high_set"]:
+    if cfg["seeds"] > scfg["seeds"] or N_HIGH not in scfg["ks"]:
         raise ConfigError(
             f"conf/sherlock_ablations.yaml: seeds {cfg['seeds']} needs the sherlock stage to train at least "
-            f"as many seeds (it has {scfg['seeds']}) at n_high {N_HIGH} (its n_high_set: {scfg['corpora'][corpus]['n_high_set']})"
+            f"as many seeds (it has {scfg['seeds']}) at n_high {N_HIGH} (its ks: {scfg['ks']})"
         )
     curves_root = out / "curves"
     shutil.rmtree(curves_root, ignore_errors=True)

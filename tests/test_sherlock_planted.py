@@ -1,0 +1,85 @@
+"""SHERLock's gate: on planted-events videos (models/planted_events.py) it finds the events it is given.
+
+SherlockSegmentation with the shipped defaults (conf/sherlock.yaml), K = 4 high-level events, scored
+on held-out planted videos against an exact least-squares change point at the same K and uniform:
+  * 4 events in every video: TW-IoU >= 90 with commentary, boundaries that move with the input
+    (spread >= 0.7 x the truth's);
+  * 3-5 events: within 5 points of the change point at K = 4;
+  * frames alone ambiguous (prototypes scaled down until the change point falls to uniform's level)
+    while the words are distinct: with commentary beats without by >= 5 points, paired interval > 0.
+"""
+
+import numpy as np
+import pytest
+import torch
+
+from models.planted_events import PlantedSpec, planted_corpus, template_oracle_ends
+from models.segmentation_baselines import ChangePointSegmentation, UniformSegmentation
+from models.segmentation_metrics import tw_iou
+from models.sherlock_training import SherlockSegmentation
+from pipelines.evaluation.segmentation_eval import boundary_spread
+
+K = 4
+AMBIGUOUS_SCALE = 0.15  # frame prototypes against noise 1 in 96 dimensions (see the ambiguous test)
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)  # the gate's budget is one core
+    yield
+    torch.set_num_threads(before)
+
+
+def _scores(predict, videos) -> np.ndarray:
+    return np.array([tw_iou(predict(v), v.gt_ends[0]) for v in videos])
+
+
+def _change_point(corpus):
+    cp = ChangePointSegmentation(K, pca_dim=32, min_len=2)
+    cp.fit(corpus.train, corpus.val, 0, 0)
+    return cp
+
+
+def _sherlock(corpus, with_comment: bool) -> tuple[np.ndarray, list[list[int]]]:
+    model = SherlockSegmentation(with_comment=with_comment, n_high_set=(K,))
+    info = model.fit(corpus.train, corpus.val, 0, 0)
+    assert info["runs"][K]["stopped"] == "plateau", info  # at convergence, not at the epoch cap
+    ends = [model.predict(v, K)["high"] for v in corpus.test]
+    return np.array([tw_iou(e, v.gt_ends[0]) for e, v in zip(ends, corpus.test, strict=True)]), ends
+
+
+def _spread(ends, videos) -> float:
+    return boundary_spread(ends, [v.length for v in videos])
+
+
+def test_planted_four_events():
+    corpus = planted_corpus(PlantedSpec(), seed=0)
+    scores, ends = _sherlock(corpus, with_comment=True)
+    truth = _spread([v.gt_ends[0] for v in corpus.test], corpus.test)
+    assert scores.mean() >= 0.90, scores.mean()
+    assert _spread(ends, corpus.test) >= 0.7 * truth, (_spread(ends, corpus.test), truth)
+
+
+def test_planted_three_to_five_events():
+    corpus = planted_corpus(PlantedSpec(k_range=(3, 5)), seed=1)
+    scores, _ = _sherlock(corpus, with_comment=True)
+    cp = _scores(_change_point(corpus).predict_ends, corpus.test)
+    assert scores.mean() >= cp.mean() - 0.05, (scores.mean(), cp.mean())
+
+
+def test_planted_ambiguous_frames_need_the_words():
+    corpus = planted_corpus(PlantedSpec(frame_scale=AMBIGUOUS_SCALE), seed=2)
+    uniform = _scores(UniformSegmentation(K).predict_ends, corpus.test)
+    cp = _scores(_change_point(corpus).predict_ends, corpus.test)
+    oracle = _scores(lambda v: template_oracle_ends(v, corpus), corpus.test)
+    # the variant is what it says: the frames alone do not show the events, the known types do
+    assert cp.mean() <= uniform.mean() + 0.03, (cp.mean(), uniform.mean())
+    assert oracle.mean() >= uniform.mean() + 0.15, (oracle.mean(), uniform.mean())
+    with_c, _ = _sherlock(corpus, with_comment=True)
+    without, _ = _sherlock(corpus, with_comment=False)
+    diff = with_c - without  # paired by test video
+    rng = np.random.default_rng(0)
+    boots = np.array([diff[rng.integers(len(diff), size=len(diff))].mean() for _ in range(2000)])
+    assert diff.mean() >= 0.05, (with_c.mean(), without.mean())
+    assert np.quantile(boots, 0.025) > 0, np.quantile(boots, [0.025, 0.975])
