@@ -38,7 +38,9 @@ stages:
     deps:
       - models/atomic_io.py
       - pipelines/config.py
+      - pipelines/data/procedural_recipes.py
       - pipelines/data/procedural_scenes.py
+      - pipelines/data/procedural_videos.py
       - pipelines/job_pool.py
       - pipelines/stages/procedural_corpus.py
     params:
@@ -540,8 +542,11 @@ stages:
       - pipelines/data/v3_layout.py
       - pipelines/inspect/summary.py
       - pipelines/report/bc_figures.py
+      - pipelines/report/bc_section.py
       - pipelines/report/html.py
-      - pipelines/report/sections.py
+      - pipelines/report/section_common.py
+      - pipelines/report/sherlock_section.py
+      - pipelines/report/video2skill_section.py
       - pipelines/run_timings.py
       - pipelines/stages/report.py
       - reports/timings

@@ -19,7 +19,7 @@ ks: [2, 3, 4, 5, 6, 8]
 lows_per_high: 4              # low-level events per high-level event (the public code: 16 / 4)
 epochs: 40                    # at most; training stops when the validation frame loss has not improved
 patience: 4                   # for `patience` epochs, and the best epoch's weights are kept
-batch_size: 8
+batch_size: 16                # videos per step (chess: its own, below)
 lr: 0.01                      # Adam
 pca_dim: 64                   # frames are PCA-reduced (fitted on training frames) and standardised
 centre_frames: false          # remove each video's mean frame embedding first (for every method alike)

@@ -205,7 +205,7 @@ class SherlockSegmentation:
     lows_per_high: int = 4  # low-level events per high-level event
     epochs: int = 40  # at most; stops when the validation loss has not improved for `patience` epochs
     patience: int = 4
-    batch_size: int = 8
+    batch_size: int = 16
     lr: float = 0.01  # Adam
     pca_dim: int = 64  # frames are PCA-reduced (fitted on the training frames) and standardised
     model: dict = field(default_factory=dict)  # SherlockConfig overrides (Table 5.1 variants, ablations)

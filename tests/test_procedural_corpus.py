@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from pipelines.data import procedural_scenes as scenes
-from pipelines.stages.procedural_corpus import ACTIONS, RECIPES, check_config, food_colour, recipe_book, run
+from pipelines.data.procedural_recipes import ACTIONS, RECIPES, food_colour, recipe_book
+from pipelines.stages.procedural_corpus import check_config, run
 
 CFG = dict(
     seed=0,
@@ -199,7 +200,7 @@ def test_each_step_is_a_new_shot_cut_where_the_previous_step_ends():
     """camera_plan: one shot per step starting at the previous step's end (0 for the first), at most one
     more inside a step at a primitive change; the frames around a cut differ far more than frames
     inside a shot."""
-    from pipelines.stages.procedural_corpus import compose_video, frames_of
+    from pipelines.data.procedural_videos import compose_video, frames_of
 
     c = check_config(
         CFG | {"frames_per_video": [120, 140], "reframe_inside_step": 0.0, "image_size": [64, 64]}

@@ -76,7 +76,10 @@ def canonical_episode_tasks(root: str | Path) -> None:
         table = pq.read_table(path)
         if "tasks" not in table.column_names:
             continue
-        lists = [sorted(t, key=lambda x: (index.get(x, len(index)), x)) for t in table.column("tasks").to_pylist()]
+        given = table.column("tasks").to_pylist()
+        if all(len(t) <= 1 for t in given):
+            continue  # nothing to order (a file is rewritten on its content alone, never on an order)
+        lists = [sorted(t, key=lambda x: (index.get(x, len(index)), x)) for t in given]
         i = table.column_names.index("tasks")
         table = table.set_column(i, table.schema.field(i), pa.array(lists, type=table.schema.field(i).type))
         pq.write_table(table, path)

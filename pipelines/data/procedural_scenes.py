@@ -215,7 +215,9 @@ def shot_track(shots: list[dict], n_frames: int, fps: float, blend_s: float = 0.
         cur = shots[k]
         u = _smooth((f - cur["f0"] + 1) / max(blend_s * fps, 1.0)) if k > 0 else 1.0
         prev = shots[k - 1] if k > 0 else cur
-        out.append({key: np.asarray(prev[key]) + (np.asarray(cur[key]) - np.asarray(prev[key])) * u for key in keys})
+        out.append(
+            {key: np.asarray(prev[key]) + (np.asarray(cur[key]) - np.asarray(prev[key])) * u for key in keys}
+        )
     return out
 
 

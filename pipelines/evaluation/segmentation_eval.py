@@ -73,7 +73,9 @@ def boundary_spread(ends: list[list[int]], lengths: list[int]) -> float:
     return float(np.mean(d))
 
 
-def gate(oracle: np.ndarray, uniform_true_k: np.ndarray, supervised: np.ndarray, uniform_val: np.ndarray) -> dict:
+def gate(
+    oracle: np.ndarray, uniform_true_k: np.ndarray, supervised: np.ndarray, uniform_val: np.ndarray
+) -> dict:
     """The corpus's data gate (TW-IoU x100, means over test videos and seeds): a change-point
     segmentation given the true K against uniform at the true K, and a supervised GRU (the stage
     takes the one with the better validation TW-IoU) against uniform, both with K chosen on
@@ -109,9 +111,14 @@ def panel(
     return out, boots, names
 
 
-def paired_difference(boots: np.ndarray, names: list[str], scores: dict, a: str, b: str, level: float = 0.95) -> dict:
+def paired_difference(
+    boots: np.ndarray, names: list[str], scores: dict, a: str, b: str, level: float = 0.95
+) -> dict:
     """a - b (x100) with the interval of the shared bootstrap draws, and the share of test videos
     (over seeds) where a scores higher."""
     i, j = names.index(a), names.index(b)
     point = 100 * float(scores[a].mean() - scores[b].mean())
-    return {**interval(boots[:, i] - boots[:, j], point, level), "a_better": round(float((scores[a] > scores[b]).mean()), 4)}
+    return {
+        **interval(boots[:, i] - boots[:, j], point, level),
+        "a_better": round(float((scores[a] > scores[b]).mean()), 4),
+    }

@@ -24,9 +24,11 @@ import yaml
 
 from models.atomic_io import write_atomic
 from pipelines.config import CONF_DIR, REPO_ROOT, Outputs, as_outputs, stage_output
+from pipelines.report.bc_section import bc_section
 from pipelines.report.html import (
     Html,
     MediaBudget,
+    dig,
     esc,
     fmt,
     img,
@@ -37,13 +39,9 @@ from pipelines.report.html import (
     page,
     table,
 )
-from pipelines.report.sections import (
-    Section,
-    bc_section,
-    dig,
-    sherlock_section,
-    video2skill_section,
-)
+from pipelines.report.section_common import Section
+from pipelines.report.sherlock_section import sherlock_section
+from pipelines.report.video2skill_section import video2skill_section
 
 log = logging.getLogger(__name__)
 

@@ -90,7 +90,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     scfg = load_stage_config("sherlock", cfg.get("profile"))
     corpus = cfg["corpus"]
     if corpus not in scfg["corpora"]:
-        raise ConfigError(f"conf/sherlock_ablations.yaml: corpus {corpus!r} is not in conf/sherlock.yaml corpora")
+        raise ConfigError(
+            f"conf/sherlock_ablations.yaml: corpus {corpus!r} is not in conf/sherlock.yaml corpora"
+        )
     if cfg["seeds"] > scfg["seeds"] or N_HIGH not in scfg["ks"]:
         raise ConfigError(
             f"conf/sherlock_ablations.yaml: seeds {cfg['seeds']} needs the sherlock stage to train at least "
@@ -110,24 +112,41 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     ccfg = scfg["corpora"][corpus]
     _, videos = sj.corpus_videos(ccfg, corpus, scfg["centre_frames"])
     test = split_videos(videos, 0)[2]
-    scores = {FULL: full_model_scores(stage_output("sherlock") / "per_video.csv", corpus, cfg["seeds"], [v.episode_index for v in test])}
+    scores = {
+        FULL: full_model_scores(
+            stage_output("sherlock") / "per_video.csv", corpus, cfg["seeds"], [v.episode_index for v in test]
+        )
+    }
     for name in dict.fromkeys(j["name"] for j in jobs):
-        per_seed = [next(r for r in results if r["name"] == name and r["seed"] == s) for s in range(cfg["seeds"])]
-        mats = [se.score_all(r["preds"][name][f"n_high{N_HIGH}"]["test"], test, ccfg["level"]) for r in per_seed]
+        per_seed = [
+            next(r for r in results if r["name"] == name and r["seed"] == s) for s in range(cfg["seeds"])
+        ]
+        mats = [
+            se.score_all(r["preds"][name][f"n_high{N_HIGH}"]["test"], test, ccfg["level"]) for r in per_seed
+        ]
         scores[name] = {m: np.stack([x[m] for x in mats]) for m in se.METRICS}
     metrics: dict[str, Any] = {}
     for metric in se.METRICS:
-        table, boots, names = se.panel({k: v[metric] for k, v in scores.items()}, scfg["bootstrap"], scfg["bootstrap_seed"])
+        table, boots, names = se.panel(
+            {k: v[metric] for k, v in scores.items()}, scfg["bootstrap"], scfg["bootstrap_seed"]
+        )
         for entry in table.values():
             entry.update(n_seeds=cfg["seeds"], k_protocol="k4")
         metrics.setdefault(metric, {})[corpus] = table
         metrics.setdefault(f"{metric}_diff", {})[corpus] = {
-            f"{n}_vs_{FULL}": se.paired_difference(boots, names, {k: v[metric] for k, v in scores.items()}, n, FULL)
+            f"{n}_vs_{FULL}": se.paired_difference(
+                boots, names, {k: v[metric] for k, v in scores.items()}, n, FULL
+            )
             for n in names
             if n != FULL
         }
     rows = [
-        dict(method=n, seed=s, episode_index=v.episode_index, **{m: round(float(sc[m][s, i]), 6) for m in se.METRICS})
+        dict(
+            method=n,
+            seed=s,
+            episode_index=v.episode_index,
+            **{m: round(float(sc[m][s, i]), 6) for m in se.METRICS},
+        )
         for n, sc in scores.items()
         for s in range(cfg["seeds"])
         for i, v in enumerate(test)

@@ -1,0 +1,320 @@
+"""The report's RoboGPT / behaviour-cloning section: RoboGPT against copy-last-frame, the
+representation probe, BC success with paired differences, per-task tables, the evaluation benchmark."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from pipelines.report.bc_figures import ORDER as METHOD_ORDER
+from pipelines.report.html import (
+    Html,
+    MediaBudget,
+    dig,
+    esc,
+    fmt,
+    img,
+    mapping,
+    md_table,
+    not_run,
+    note,
+    num,
+    table,
+    videos,
+)
+from pipelines.report.section_common import (
+    Section,
+    ci_text,
+    curve_figure,
+    figures,
+    load_json,
+    ordered,
+    seconds_note,
+)
+
+BC_METHODS = [*METHOD_ORDER, "expert"]  # the figures' order, the ceiling last
+
+
+def _demos(name: str) -> int:
+    m = re.fullmatch(r"demos_(\d+)", str(name))
+    return int(m.group(1)) if m else 10**9
+
+
+def bc_section(
+    bc_eval: Path,
+    robogpt: Path,
+    eval_bench: Path,
+    paper: dict,
+    budget: MediaBudget,
+    max_videos: int,
+    probe: Path | None = None,
+) -> Section:
+    body, md = [], ["## RoboGPT / behaviour cloning"]
+    metrics, why = load_json(bc_eval / "metrics.json")
+    success = dig(metrics, "bc_success")
+    if not isinstance(success, dict) or not success:
+        body.append(not_run("stage bc_eval", why or "no bc_success in metrics.json"))
+        md.append(f"behaviour cloning: not run ({why or 'no bc_success'})")
+    else:
+        groups = sorted(success, key=_demos)
+        methods = ordered({m: 1 for g in groups for m in mapping(success.get(g))}, BC_METHODS)
+        methods = [m for m in methods if m != "expert"] + (["expert"] if "expert" in methods else [])
+
+        def ci(e: Any) -> str | None:
+            m, lo, hi = (num(dig(e, k)) for k in ("mean", "ci95_low", "ci95_high"))
+            if m is None:
+                return None
+            return f"{100 * m:.1f}" + (
+                f" [{100 * lo:.1f}, {100 * hi:.1f}]" if lo is not None and hi is not None else ""
+            )
+
+        rows = [
+            [
+                m,
+                *[
+                    x
+                    for g in groups
+                    for x in (
+                        ci(dig(success, g, m)),
+                        dig(success, g, m, "n_tasks"),
+                        dig(success, g, m, "n_seeds"),
+                        dig(success, g, m, "n_episodes"),
+                    )
+                ],
+            ]
+            for m in methods
+        ]
+        head = ["method", *[x for _ in groups for x in ("success % [95% CI]", "tasks", "seeds", "episodes")]]
+        body += [
+            "<h3>Success rate, aggregated over tasks (95% interval)</h3>",
+            table(
+                head,
+                rows,
+                groups=[("", 1, ""), *[(g.replace("_", " "), 4, "") for g in groups]],
+                row_class=["ceiling" if m == "expert" else "" for m in methods],
+            ),
+            note(
+                "Last row: the scripted expert on the same placements and step limits (the ceiling). "
+                + str(dig(metrics, "protocol", "ci") or "")
+            ),
+        ]
+        diffs = mapping(dig(metrics, "bc_success_diff"))
+        diff_rows = [
+            [g.replace("_", " "), name.replace("_vs_", " − "), ci(e), num(dig(e, "agreement"))]
+            for g in sorted(diffs, key=_demos)
+            for name, e in mapping(diffs.get(g)).items()
+        ]
+        if diff_rows:
+            body += [
+                "<h3>Paired differences of success (percentage points, 95% interval)</h3>",
+                table(["demos", "a − b", "difference [95% CI]", "same outcome"], diff_rows),
+                note(
+                    "Paired by training seed and placement; an interval above zero means a beats b. "
+                    "'same outcome': the share of (task, seed, placement) where a and b both succeed or both fail."
+                ),
+            ]
+        md += [
+            "Behaviour-cloning success % [95% CI] (this run):",
+            "",
+            md_table(
+                ["method", *groups], [[m, *[ci(dig(success, g, m)) or "—" for g in groups]] for m in methods]
+            ),
+        ]
+        if diff_rows:
+            md += [
+                "",
+                "Paired differences a − b, success points [95% CI]:",
+                "",
+                md_table(["demos", "a − b", "difference [95% CI]"], [r[:3] for r in diff_rows]),
+            ]
+        body.append(per_task_tables(bc_eval / "per_task.csv"))
+        body.append(seconds_note(bc_eval))
+    rollouts = sorted(
+        (bc_eval / "videos").glob("*.mp4"), key=lambda p: (not p.name.startswith("expert"), p.name)
+    )
+    body += [
+        figures(bc_eval, ("*.png", "*.gif")),
+        videos(rollouts, budget, max_videos),
+    ]  # expert's video first
+    body += ["<h3>RoboGPT pretraining</h3>", robogpt_block(robogpt, md)]
+    if probe is not None:
+        body += ["<h3>Representation probe (linear, held-out demonstrations)</h3>", probe_block(probe, md)]
+    body += ["<h3>Evaluation-harness throughput</h3>", eval_bench_block(eval_bench)]
+    refs = dig(paper, "points") or []
+    if refs:
+        body += [
+            "<h3>Reference points from the paper and peers (not this run)</h3>",
+            table(
+                ["what", "reported", "source"],
+                [[dig(r, "what"), dig(r, "value"), dig(r, "source")] for r in refs],
+                left=3,
+                col_class=["paper"] * 3,
+            ),
+        ]
+    return Section("robot", "RoboGPT / behaviour cloning", "\n".join(body), "\n\n".join(x for x in md if x))
+
+
+def per_task_tables(path: Path) -> Html:
+    """Per demos count: task × method mean success % over training seeds, from per_task.csv."""
+    if not path.is_file():
+        return not_run("per-task success", f"no {path}")
+    cells: dict[tuple[str, str, str], list[float]] = {}
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            try:
+                cells.setdefault((r["demos"], r["method"], r["task"]), []).append(float(r["success"]))
+            except (KeyError, TypeError, ValueError):
+                continue  # a malformed row shows as a missing cell, the rest still renders
+    expert = {t: v for (d, m, t), v in cells.items() if m == "expert"}
+    out = []
+    for d in sorted(
+        {d for d, m, _ in cells if m != "expert"}, key=lambda x: int(x) if x.isdigit() else 10**9
+    ):
+        methods = ordered({m: 1 for dd, m, _ in cells if dd == d and m != "expert"}, BC_METHODS)
+        tasks = sorted({t for dd, m, t in cells if dd == d and m != "expert"})
+        rows = [[t, *[cells.get((d, m, t)) for m in methods], expert.get(t)] for t in tasks]
+        rows = [
+            [
+                r[0],
+                *[
+                    (f"{100 * sum(v) / len(v):.0f}" + (f" (n={len(v)})" if len(v) > 1 else "")) if v else None
+                    for v in r[1:]
+                ],
+            ]
+            for r in rows
+        ]
+        out += [
+            f"<h3>Success % per task, {esc(d)} demo(s) (mean over training seeds)</h3>",
+            table(["task", *methods, "expert"], rows, col_class=[""] * (len(methods) + 1) + ["expert"]),
+        ]
+    return Html("\n".join(out) if out else not_run("per-task success", "per_task.csv has no rows"))
+
+
+def probe_block(folder: Path, md: list[str]) -> Html:
+    """R² [95% CI] of the linear probes per frozen backbone and the paired differences to random init."""
+    metrics, why = load_json(folder / "metrics.json")
+    r2, diff = dig(metrics, "probe_r2"), dig(metrics, "probe_r2_diff")
+    if not isinstance(r2, dict):
+        md.append(f"Representation probe: not run ({why})")
+        return not_run("stage representation_probe", why or "no probe_r2 in metrics.json")
+
+    targets = ["hand_pos", "action"]
+    rows = [[b, *[ci_text(dig(r2, b, t)) for t in targets]] for b in r2]
+    rows += [
+        [f"Δ {k.replace('_vs_', ' − ')}", *[ci_text(dig(diff, k, t)) for t in targets]] for k in (diff or {})
+    ]
+    p = dig(metrics, "protocol") or {}
+    md += [
+        "",
+        "Linear-probe R² [95% CI] on held-out demonstrations:",
+        "",
+        md_table(["backbone", *targets], rows),
+    ]
+    return Html(
+        table(["backbone", "hand position R²", "next action R²"], rows)
+        + note(
+            f"{p.get('episodes', '?')} demonstrations ({p.get('frames', '?')} frames) of the BC tasks, "
+            f"{p.get('folds', '?')} folds by episode; {p.get('ci', '')}"
+        )
+    )
+
+
+def horizon_table(block: dict, variants: list[str]) -> Html:
+    """Validation pixel MSE per prediction horizon, model against copy-last-frame (selected horizons)."""
+    rows = []
+    for v in variants:
+        per_h = dig(block, v, "val_mse_by_horizon")
+        if not isinstance(per_h, dict) or not per_h:
+            continue
+        hs = sorted(per_h, key=lambda h: int(h) if str(h).isdigit() else 0)
+        shown = [h for i, h in enumerate(hs) if i in {0, len(hs) - 1} or int(h) % 6 == 0]
+        rows += [
+            [
+                v,
+                h,
+                fmt(dig(per_h, h, "model"), 6),
+                fmt(dig(per_h, h, "copy_last_frame"), 6),
+                fmt(dig(per_h, h, "ratio"), 3),
+            ]
+            for h in shown
+        ]
+    if not rows:
+        return Html("")
+    return Html(
+        table(["variant", "horizon (frames ahead)", "model MSE", "copy-last-frame MSE", "ratio"], rows)
+        + note(
+            "validation windows of the best checkpoint; ratio < 1: the model beats copying the last input frame"
+        )
+    )
+
+
+def robogpt_block(folder: Path, md: list[str]) -> Html:
+    metrics, why = load_json(folder / "metrics.json")
+    block = dig(metrics, "robogpt")
+    curves = sorted(folder.glob("curve_*.csv")) if folder.is_dir() else []
+    if not isinstance(block, dict) and not curves:
+        md.append(f"RoboGPT pretraining: not run ({why})")
+        return not_run("stage robogpt", why or "")
+    out = []
+    if isinstance(block, dict):
+        variants = [k for k, v in block.items() if isinstance(v, dict)]
+        cols = [
+            "best_val_mse",
+            "copy_last_frame_val_mse",
+            "worst_horizon_ratio",
+            "gate_below_copy_last_frame_every_horizon",
+            "best_epoch",
+            "final_train_mse",
+            "epochs",
+            "n_future",
+        ]
+        rows = [
+            [
+                v,
+                *[
+                    fmt(dig(block, v, c), 5) if isinstance(dig(block, v, c), float) else dig(block, v, c)
+                    for c in cols
+                ],
+            ]
+            for v in variants
+        ]
+        out.append(table(["variant", *cols], rows))
+        out.append(horizon_table(block, variants))
+        if "dataset" in block:
+            out.append(
+                note(
+                    f"pretrained on dataset {block.get('dataset')}: {block.get('n_train_episodes', '?')} "
+                    f"training / {block.get('n_val_episodes', '?')} validation episodes"
+                )
+            )
+        out.append(seconds_note(folder))
+        md += [
+            "",
+            "RoboGPT best validation MSE (copy-last-frame on the same windows): "
+            + ", ".join(
+                f"{v} {fmt(dig(block, v, 'best_val_mse'), 5)} ({fmt(dig(block, v, 'copy_last_frame_val_mse'), 5)}); "
+                f"below copy at every horizon: {dig(block, v, 'gate_below_copy_last_frame_every_horizon')}"
+                for v in variants
+            ),
+        ]
+    if curves:
+        out.append(
+            img(curve_figure(curves), "pretraining curves", "train / validation MSE per epoch (curve_*.csv)")
+        )
+    out.append(figures(folder, ("*.png",)))
+    return Html("\n".join(out))
+
+
+def eval_bench_block(path: Path) -> Html:
+    data, why = load_json(path)
+    block = dig(data, "eval_bench")
+    if not isinstance(block, dict):
+        return not_run("stage eval_bench", why or "no eval_bench key")
+    rows = [
+        [k, fmt(v, 3) if isinstance(v, float) else json.dumps(v) if isinstance(v, list | dict) else v]
+        for k, v in block.items()
+    ]
+    return Html(table(["measure", "value"], rows))
