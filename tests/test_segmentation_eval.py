@@ -5,8 +5,9 @@ import itertools
 import numpy as np
 import pytest
 
+from models.event_alignment import change_point_ends
 from models.event_video import EventVideo
-from models.segmentation_baselines import ChangePointSegmentation, change_point_ends
+from models.segmentation_baselines import ChangePointSegmentation
 from pipelines.evaluation import segmentation_eval as se
 
 

@@ -85,7 +85,7 @@ def test_planted_ambiguous_variant_is_what_it_says():
 
 
 @pytest.mark.xfail(
-    reason="not reached (issue 25 blocked): measured TW-IoU x100 with / without commentary 49.6 / 56.6 "
+    reason="not reached (issue 25 blocked): measured TW-IoU x100 with / without commentary 60.2 / 57.3 "
     "(uniform 63.6, change point 56.3, template oracle 84.9); the commentary's events do not yet "
     "decide which prototypes the readout aligns",
     strict=False,

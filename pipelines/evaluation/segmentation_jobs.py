@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from models.event_alignment import change_point_ends_all
 from models.event_video import EventVideo
 from models.sherlock_training import SherlockSegmentation
 from models.train_curves import CurveLog
@@ -100,7 +101,7 @@ def baseline_job(cfg: dict, corpus: str, seed: int) -> dict[str, Any]:
                 for o, k in k_options(v, level, cfg["ks"]).items()
                 if not (o == "true" and split == "val")
             }
-            cps = sb.change_point_ends_all(
+            cps = change_point_ends_all(
                 cp.features(v), opts.values(), cp.min_len
             )  # one programme, every K
             x = km._features(v.frames)  # once per video

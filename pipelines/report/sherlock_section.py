@@ -232,6 +232,18 @@ def sherlock_section(
                     )
                 )
             )
+        alpha = mapping(dig(metrics, "readout_alpha"))
+        if alpha:
+            body.append(
+                note(
+                    "Readout alpha (the decoded prototypes' share of the frames' variation, test videos): "
+                    + "; ".join(
+                        f"{c}: " + ", ".join(f"{m} {fmt(num(v), 3)}" for m, v in mapping(alpha[c]).items())
+                        for c in corpora
+                        if c in alpha
+                    )
+                )
+            )
         k = mapping(dig(metrics, "chosen_k"))
         if k:
             body.append(
