@@ -12,7 +12,8 @@ methods:                      # SHERLock variants of Table 5.1 (pipelines/evalua
   - sherlock_without_comment
 gru_baselines: [gru_supervised_segments, gru_change_point]   # supervised references, early-stopped
 workers: 0                    # processes for the stage's independent jobs (0 = one per core)
-seeds: 5                      # training seeds of every learned method (the test videos are the same)
+seeds: 3                      # training seeds of every learned method (the test videos are the same;
+                              # 3, not 5, to fit the 2-core budget with one model per K in ks)
 # ks: the K candidates of protocol (b) for every method alike: the baselines' K and SHERLock's
 # high-level event counts (one model per count; protocol (a) uses 4, the paper's K, so 4 is in it)
 ks: [2, 3, 4, 5, 6, 8]

@@ -30,6 +30,7 @@ chess_openings:
 sherlock:
   methods: [sherlock_with_comment, sherlock_without_comment, sherlock_gru_without_comment,
             non_hierarchical, non_hierarchical_with_comment]   # every Table 5.1 variant
+  seeds: 5
   epochs: 100
   patience: 10
   batch_size: 200

@@ -51,9 +51,7 @@ def predict_video2skill(model, states: np.ndarray, actions: np.ndarray, batch_si
     return np.concatenate(out)
 
 
-def predict_video2skill_causal(
-    model, states: np.ndarray, actions: np.ndarray, batch_size: int = 128
-) -> np.ndarray:
+def predict_video2skill_causal(model, states: np.ndarray, actions: np.ndarray, batch_size: int = 128) -> np.ndarray:
     """As predict_video2skill, but state h comes from the first h actions only (no future action)."""
     was_training = model.training
     model.eval()
@@ -86,12 +84,7 @@ def paired_interval(a: list[float], b: list[float]) -> dict[str, float]:
     if n < 2:  # no interval from one seed
         return {"mean": round(m, 5), "ci95_low": None, "ci95_high": None, "n_seeds": n}
     half = float(t.ppf(0.975, n - 1) * d.std(ddof=1) / np.sqrt(n))
-    return {
-        "mean": round(m, 5),
-        "ci95_low": round(m - half, 5),
-        "ci95_high": round(m + half, 5),
-        "n_seeds": n,
-    }
+    return {"mean": round(m, 5), "ci95_low": round(m - half, 5), "ci95_high": round(m + half, 5), "n_seeds": n}
 
 
 # ---------------------------------------------------------------------------------------------

@@ -159,8 +159,4 @@ def probe(
 def _interval(per_video: np.ndarray, boots: list[np.ndarray]) -> dict[str, float]:
     means = np.array([per_video[b].mean() for b in boots])
     lo, hi = np.percentile(means, [2.5, 97.5])
-    return {
-        "mean": round(float(per_video.mean()), 4),
-        "ci95_low": round(float(lo), 4),
-        "ci95_high": round(float(hi), 4),
-    }
+    return {"mean": round(float(per_video.mean()), 4), "ci95_low": round(float(lo), 4), "ci95_high": round(float(hi), 4)}

@@ -125,13 +125,7 @@ def run_seed(
     eval_at, horizons, U = set(cfg["eval_epochs"]), cfg["horizons"], int(cfg["equal_updates"])
     log.info(
         "seed %d: %d fit windows (%d episodes), %d validation (%d), %d test (%d)",
-        seed,
-        len(fit_w),
-        len(fit_ids),
-        len(val_w),
-        len(val_ids),
-        len(test_w),
-        len(test_ids),
+        seed, len(fit_w), len(fit_ids), len(val_w), len(val_ids), len(test_w), len(test_ids),
     )
     results: dict[str, dict] = {}
     val_best: dict[str, dict] = {}
@@ -185,18 +179,8 @@ def run_seed(
         )
         validate, on_epoch, on_update, converged = hooks(name, ev.predict_baseline)
         train_epochs(
-            model,
-            s,
-            a,
-            s1,
-            cfg["epochs"],
-            seed,
-            bc["batch_size"],
-            bc["lr"],
-            on_epoch=on_epoch,
-            curves=curves(name),
-            validate=validate,
-            on_update=on_update,
+            model, s, a, s1, cfg["epochs"], seed, bc["batch_size"], bc["lr"],
+            on_epoch=on_epoch, curves=curves(name), validate=validate, on_update=on_update,
         )
         converged(model)
         seconds[name] = round(time.time() - t0, 1)
@@ -216,19 +200,9 @@ def run_seed(
         predict = ev.predict_video2skill_causal if name == "causal" else ev.predict_video2skill
         validate, on_epoch, on_update, converged = hooks(name, predict)
         hist = train_adapters(
-            model,
-            ns(fit_w.states),
-            na(fit_w.actions),
-            cfg["epochs"],
-            seed,
-            ac["batch_size"],
-            ac["lr"],
-            on_epoch=on_epoch,
-            desc=f"{name}/{seed}",
-            curves=curves(name),
-            validate=validate,
-            on_update=on_update,
-            prefixes=name == "causal",
+            model, ns(fit_w.states), na(fit_w.actions), cfg["epochs"], seed, ac["batch_size"], ac["lr"],
+            on_epoch=on_epoch, desc=f"{name}/{seed}", curves=curves(name), validate=validate,
+            on_update=on_update, prefixes=name == "causal",
         )
         converged(model)
         save_cyclic(
@@ -271,15 +245,8 @@ def seed_job(job: dict) -> dict:
         "pretrained": load_backbone(ckpt_root / "backbone.safetensors")[0],
         "random": load_backbone(ckpt_root / "random_backbone.safetensors")[0],
     }
-    r = run_seed(
-        job["cfg"],
-        job["seed"],
-        job["episodes"],
-        backbones,
-        ckpt_root,
-        Path(job["curves_root"]),
-        job["perturbed"],
-    )
+    r = run_seed(job["cfg"], job["seed"], job["episodes"], backbones, ckpt_root, Path(job["curves_root"]),
+                 job["perturbed"])
     return {k: v for k, v in r.items() if k not in ("models", "norm")}
 
 
@@ -305,14 +272,8 @@ def backbone_gate(backbone, random_backbone, space, videos, seg, train, val, tes
         "position": vp.position_features(videos),
     }
     ids = [[v.episode_index for v in part] for part in (train, val, test)]
-    out = vp.probe(
-        feats,
-        labels,
-        *ids,
-        n_boot=pc["n_boot"],
-        seed=pc["seed"],
-        pairs=(("pretrained", "random"), ("pretrained", "position")),
-    )
+    out = vp.probe(feats, labels, *ids, n_boot=pc["n_boot"], seed=pc["seed"],
+                   pairs=(("pretrained", "random"), ("pretrained", "position")))
     log.info("backbone probe: %s", json.dumps(out["diff"]))
     return out
 
@@ -346,12 +307,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     bcfg = BackboneConfig(
         frame_dim=space.components.shape[0], word_dim=videos[0].words.shape[1], gamma=gamma, **cfg["backbone"]
     )
-    log.info(
-        "backbone: soft-DTW gamma %.4f = %.3g x the frame cost scale %.4f",
-        gamma,
-        pc["gamma_relative"],
-        cost_scale,
-    )
+    log.info("backbone: soft-DTW gamma %.4f = %.3g x the frame cost scale %.4f", gamma, pc["gamma_relative"], cost_scale)
     backbone, phist = pretrain_backbone(
         bcfg,
         h_train,
@@ -386,14 +342,8 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         )
         log.info("perturbed windows: %d (replay error %.2e)", len(perturbed), replay_error)
     jobs = [
-        dict(
-            cfg=cfg,
-            seed=seed,
-            episodes=episodes,
-            ckpt_root=str(ckpt_root),
-            curves_root=str(curves_root),
-            perturbed=perturbed,
-        )
+        dict(cfg=cfg, seed=seed, episodes=episodes, ckpt_root=str(ckpt_root), curves_root=str(curves_root),
+             perturbed=perturbed)
         for seed in range(cfg["seeds"])
     ]
     workers = min(n_workers(cfg["workers"]), len(jobs))
@@ -410,58 +360,37 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     for h in cfg["horizons"]:
         for m in methods:
             for k in budgets:
-                rmse.setdefault(h, {}).setdefault(m, {})[k] = ev.aggregate(
-                    [r["rmse"][m][k][h] for r in per_seed]
-                )
+                rmse.setdefault(h, {}).setdefault(m, {})[k] = ev.aggregate([r["rmse"][m][k][h] for r in per_seed])
             if perturbed is not None:
-                rmse_perturbed.setdefault(h, {})[m] = ev.aggregate(
-                    [r["rmse"][m]["perturbed"][h] for r in per_seed]
-                )
+                rmse_perturbed.setdefault(h, {})[m] = ev.aggregate([r["rmse"][m]["perturbed"][h] for r in per_seed])
     val = {m: [r["val"][m]["val_full_rmse"] for r in per_seed] for m in methods}
     best_pets = min(cfg["baselines"]["methods"], key=lambda m: float(np.mean(val[m])))  # chosen on validation
-    others = {
-        "random_backbone": "video2skill_random_backbone",
-        "no_backbone": "no_backbone",
-        "causal": "causal",
-        "best_pets": best_pets,
-    }
+    others = {"random_backbone": "video2skill_random_backbone", "no_backbone": "no_backbone", "causal": "causal",
+              "best_pets": best_pets}
 
     def diffs(budget: str, key: str = "rmse") -> dict:
         return {
             h: {
                 f"video2skill_vs_{o}": ev.paired_interval(
-                    [r["rmse"]["video2skill"][budget][h] for r in per_seed],
-                    [r["rmse"][m][budget][h] for r in per_seed],
+                    [r["rmse"]["video2skill"][budget][h] for r in per_seed], [r["rmse"][m][budget][h] for r in per_seed]
                 )
                 for o, m in others.items()
             }
             for h in cfg["horizons"]
         }
 
-    full_v2s, full_pets = (
-        rmse["full"]["video2skill"]["converged"]["mean"],
-        rmse["full"][best_pets]["converged"]["mean"],
-    )
+    full_v2s, full_pets = rmse["full"]["video2skill"]["converged"]["mean"], rmse["full"][best_pets]["converged"]["mean"]
     metrics: dict[str, Any] = {
         "backbone_probe": gate,
-        "backbone_gate_holds": all(
-            gate["diff"]["pretrained_vs_random"][t]["ci95_low"] > 0 for t in ("step", "primitive")
-        ),
-        "backbone_gamma": {
-            "gamma": round(gamma, 5),
-            "relative": pc["gamma_relative"],
-            "frame_cost_scale": round(cost_scale, 5),
-        },
+        "backbone_gate_holds": all(gate["diff"]["pretrained_vs_random"][t]["ci95_low"] > 0 for t in ("step", "primitive")),
+        "backbone_gamma": {"gamma": round(gamma, 5), "relative": pc["gamma_relative"], "frame_cost_scale": round(cost_scale, 5)},
         "dynamics_rmse": rmse,
         "dynamics_rmse_diff": diffs("converged"),
         "dynamics_rmse_diff_equal_updates": diffs("equal_updates"),
         "best_pets": best_pets,
         "best_pets_full_rmse_ratio": round(full_pets / full_v2s, 3),
         "validation": {
-            m: {
-                "val_full_rmse": ev.aggregate(val[m]),
-                "best_epoch": [r["val"][m]["best_epoch"] for r in per_seed],
-            }
+            m: {"val_full_rmse": ev.aggregate(val[m]), "best_epoch": [r["val"][m]["best_epoch"] for r in per_seed]}
             for m in methods
         },
         "budgets": {
@@ -475,11 +404,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     if perturbed is not None:
         metrics["dynamics_rmse_perturbed"] = rmse_perturbed
         metrics["dynamics_rmse_diff_perturbed"] = diffs("perturbed")
-        metrics["perturbed"] = {
-            "windows": len(perturbed),
-            "noise": pt["noise"],
-            "replay_max_abs_error": replay_error,
-        }
+        metrics["perturbed"] = {"windows": len(perturbed), "noise": pt["noise"], "replay_max_abs_error": replay_error}
     ev.rmse_figure(rmse, list(cfg["horizons"]), methods, "converged", out / "dynamics_rmse.png")
     for h in cfg["horizons"]:  # the evaluation curves: mean RMSE over seeds after each of eval_epochs
         curve = CurveLog(curves_root, f"dynamics_rmse/{h}")
