@@ -158,18 +158,6 @@ FOODS = {
     "paprika": (190, 60, 30),
     "lemon juice": (250, 240, 140),
 }
-CONFIG_KEYS = (
-    "seed",
-    "n_videos",
-    "n_recipes",
-    "fps",
-    "frames_per_video",
-    "image_size",
-    "validation_fraction",
-    "crf",
-    "close_up_zoom",
-    "reframe_inside_step",
-)
 
 
 def _parse(step: str) -> dict:

@@ -219,31 +219,29 @@ def sherlock_section(
                     groups=[("", 1, ""), *[(t, len(corpora), "") for _, t in others]],
                 ),
             ]
-        spread = mapping(dig(metrics, "boundary_spread"))
-        if spread:
-            body.append(
-                note(
-                    "Input dependence (boundary spread: mean distance between two test videos' boundaries, "
-                    "fraction of length; 0 = the same relative times in every video): "
-                    + "; ".join(
-                        f"{c}: " + ", ".join(f"{m} {fmt(num(v), 3)}" for m, v in mapping(spread[c]).items())
-                        for c in corpora
-                        if c in spread
+        for key, text in (
+            (
+                "boundary_spread",
+                "Input dependence (boundary spread: mean distance between two test videos' boundaries, "
+                "fraction of length; 0 = the same relative times in every video): ",
+            ),
+            (
+                "readout_alpha",
+                "Readout alpha (the decoded prototypes' share of the frames' variation, test videos): ",
+            ),
+        ):
+            per = mapping(dig(metrics, key))
+            if per:
+                body.append(
+                    note(
+                        text
+                        + "; ".join(
+                            f"{c}: " + ", ".join(f"{m} {fmt(num(v), 3)}" for m, v in mapping(per[c]).items())
+                            for c in corpora
+                            if c in per
+                        )
                     )
                 )
-            )
-        alpha = mapping(dig(metrics, "readout_alpha"))
-        if alpha:
-            body.append(
-                note(
-                    "Readout alpha (the decoded prototypes' share of the frames' variation, test videos): "
-                    + "; ".join(
-                        f"{c}: " + ", ".join(f"{m} {fmt(num(v), 3)}" for m, v in mapping(alpha[c]).items())
-                        for c in corpora
-                        if c in alpha
-                    )
-                )
-            )
         k = mapping(dig(metrics, "chosen_k"))
         if k:
             body.append(
