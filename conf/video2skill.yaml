@@ -19,6 +19,10 @@ backbone:                     # models/video2skill.py BackboneConfig
   n_events: 8                 # K events per sequence (paper: 17)
   frames_per_event: 25        # steps each event decodes: K * F = 200 = the human videos' length (180-220),
                               #   so a decoded frame is matched to about one input frame (resampled for robots)
+  relative_places: true       # items and event slots placed at t / T (SHERLock's event model), so a 32-step
+                              #   robot window spans the events as a 200-frame video does; false: absolute
+                              #   positions 0..T-1 (same probe on the validation videos: step .491 / primitive
+                              #   .458 absolute, .493 / .429 relative; random backbone .352 / .314)
 pretrain:
   epochs: 30                  # at most; the best validation epoch is kept, stopping after `patience`
   patience: 4                 #   epochs without improvement; one backbone for all seeds
@@ -35,6 +39,10 @@ adapters:                     # AdapterConfig + training of f_s, f_a, g_s, g_a (
   gamma: 0.1                  # soft-DTW smoothing of L_distil
   band: 0                     # Sakoe-Chiba half-width in steps (< 1: the diagonal only, i.e. squared error);
                               #   0 = unconstrained soft-DTW, as the paper
+  skip: true                  # g_s / g_a also read f_a(A) / f_s(S) beside the decoded sequence (the backbone
+                              #   adds skill context instead of being the only path). Chosen on the VALIDATION
+                              #   windows, seeds 0-2, full-horizon RMSE: without skip pretrained .1056, random
+                              #   .0989, no backbone .1010; with skip .0890, .0943 (no backbone unchanged)
   batch_size: 16
   lr: 0.006
 epochs: 20                    # at most, for every dynamics model; `converged` = its best validation epoch

@@ -4,8 +4,11 @@ Backbone (section 6.2.1), pretrained on human video + commentary, then frozen:
     Z_v = q(z|V) (video encoder), Z_w = q(z|W) (text encoder): K ordered events of size d each
     V' = p(v|Z_w) (video decoder), W' = p(w|Z_v) (text decoder): cross-modal decoding
     L_pretrain = sdtw(V, V') + sdtw(Z_v, Z_w) + sdtw(W, W')                       (eq. 6.3)
-Built from SHERLock's blocks (models/sherlock.py): SequenceEncoder -> EventPooler (one level of K
-events) and SequenceDecoder (each event unrolls F steps, K * F steps in all). A decoded sequence is
+Built from SHERLock's blocks (models/sherlock.py): PositionalEncoder -> SlotEvents (one level of K
+ordered events) and SequenceDecoder (each event unrolls F steps, K * F steps in all). Items and event
+slots carry sinusoids of their RELATIVE place in the sequence (t / T), as SHERLock's event model, so a
+32-step robot window is read like a whole 200-frame human video rather than like its first 32 frames
+(`relative_places=False`: the absolute positions 0..T-1 of the first design). A decoded sequence is
 resampled linearly in time to the length it is compared with (a robot window of T steps).
 
 Cyclic homomorphism (section 6.2.2), adapters trained with the backbone frozen:
@@ -28,7 +31,14 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from models.sherlock import EventPooler, SequenceDecoder, SequenceEncoder, SherlockConfig
+from models.sherlock import (
+    EventPooler,
+    PositionalEncoder,
+    SequenceDecoder,
+    SequenceEncoder,
+    SherlockConfig,
+    SlotEvents,
+)
 from models.soft_dtw import soft_dtw, soft_dtw_divergence
 
 
@@ -43,6 +53,8 @@ class BackboneConfig:
     frames_per_event: int = 12  # F steps each event decodes (K * F decoded steps)
     gamma: float = 1.0  # soft-DTW smoothing
     dropout: float = 0.0
+    relative_places: bool = True  # items / slots placed at t / T (False: absolute positions 0..T-1)
+    position_scale: float = 64.0  # relative places run over 0..position_scale (SHERLock's units)
 
 
 @dataclass
@@ -52,6 +64,8 @@ class AdapterConfig:
     hidden: int = 128  # adapter MLP / GRU width
     gamma: float = 0.1  # soft-DTW smoothing of L_distil
     band: float = 0.0  # Sakoe-Chiba half-width in steps (models/soft_dtw.py); 0 = none
+    skip: bool = False  # g_s / g_a also read the adapted input itself (f_a(A) / f_s(S)) beside the
+    #                     backbone's decoded sequence: the backbone adds skill context, not a bottleneck
 
 
 def _blocks_cfg(cfg: BackboneConfig) -> SherlockConfig:
@@ -65,6 +79,7 @@ def _blocks_cfg(cfg: BackboneConfig) -> SherlockConfig:
         n_high=cfg.n_events,
         frames_per_event=cfg.frames_per_event,
         dropout=cfg.dropout,
+        position_scale=cfg.position_scale,
     )
 
 
@@ -96,8 +111,9 @@ class Backbone(nn.Module):
         super().__init__()
         self.cfg = cfg
         b = _blocks_cfg(cfg)
-        self.video_enc, self.video_events = SequenceEncoder(cfg.frame_dim, b), EventPooler(cfg.n_events, b)
-        self.text_enc, self.text_events = SequenceEncoder(cfg.word_dim, b), EventPooler(cfg.n_events, b)
+        enc, events = (PositionalEncoder, SlotEvents) if cfg.relative_places else (SequenceEncoder, EventPooler)
+        self.video_enc, self.video_events = enc(cfg.frame_dim, b), events(cfg.n_events, b)
+        self.text_enc, self.text_events = enc(cfg.word_dim, b), events(cfg.n_events, b)
         self.video_dec = SequenceDecoder(cfg.frame_dim, cfg.frames_per_event, b)
         self.text_dec = SequenceDecoder(cfg.word_dim, cfg.frames_per_event, b)
 
@@ -107,13 +123,19 @@ class Backbone(nn.Module):
             return torch.zeros(x.shape[:2], dtype=torch.bool, device=x.device)
         return torch.arange(x.shape[1], device=x.device)[None] >= lengths[:, None]
 
+    def _encode(self, enc, events, x: torch.Tensor, lengths: torch.Tensor | None) -> torch.Tensor:
+        pad = self._pad(x, lengths)
+        if not self.cfg.relative_places:
+            return events(enc(x, pad), pad)
+        if lengths is None:
+            lengths = torch.full(x.shape[:1], x.shape[1], dtype=torch.long, device=x.device)
+        return events(enc(x, lengths, pad), pad)  # (B, K, d)
+
     def encode_video(self, V: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
-        pad = self._pad(V, lengths)
-        return self.video_events(self.video_enc(V, pad), pad)  # (B, K, d)
+        return self._encode(self.video_enc, self.video_events, V, lengths)  # (B, T, Df) -> (B, K, d)
 
     def encode_text(self, W: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
-        pad = self._pad(W, lengths)
-        return self.text_events(self.text_enc(W, pad), pad)  # (B, K, d)
+        return self._encode(self.text_enc, self.text_events, W, lengths)  # (B, L, Dw) -> (B, K, d)
 
     def decode_video(self, Z: torch.Tensor) -> torch.Tensor:
         return self.video_dec(Z)  # (B, K*F, frame_dim)
@@ -177,6 +199,8 @@ class CyclicHomomorphism(nn.Module):
         self.f_a = _mlp(cfg.action_dim, cfg.hidden, wd)
         # g_s reads decoded frames (backbone) or the action embeddings themselves (no backbone)
         gs_in, ga_in = (fd, wd) if backbone is not None else (wd, fd)
+        if backbone is not None and cfg.skip:
+            gs_in, ga_in = fd + wd, wd + fd
         self.g_s = InverseAdapter(gs_in, cfg.state_dim, cfg.state_dim, cfg.hidden, residual=True)
         self.g_a = InverseAdapter(ga_in, cfg.state_dim, cfg.action_dim, cfg.hidden, residual=False)
 
@@ -189,6 +213,15 @@ class CyclicHomomorphism(nn.Module):
     def adapter_parameters(self):  # everything but the frozen backbone
         return [p for n, p in self.named_parameters() if not n.startswith("backbone.")]
 
+    def _with_side(self, x: torch.Tensor, side: torch.Tensor | None, dim: int) -> torch.Tensor:
+        """With `skip`, the decoded sequence x (B, T, D) and the adapted input (B, T, dim) side by side;
+        skills that come from elsewhere (a human video, zero-shot) have no robot input: zeros."""
+        if not self.cfg.skip:
+            return x
+        if side is None:
+            side = x.new_zeros(*x.shape[:2], dim)
+        return torch.cat([x, side], -1)  # (B, T, D + dim)
+
     # -- the two arms of the cycle --------------------------------------------------------
     def skills_from_states(self, S: torch.Tensor) -> torch.Tensor:
         return self.backbone.encode_video(self.f_s(S))  # (B, T, ds) -> (B, K, d)
@@ -196,18 +229,25 @@ class CyclicHomomorphism(nn.Module):
     def skills_from_actions(self, A: torch.Tensor) -> torch.Tensor:
         return self.backbone.encode_text(self.f_a(A))  # (B, T-1, da) -> (B, K, d)
 
-    def states_from_skills(self, Z: torch.Tensor, s0: torch.Tensor, length: int) -> torch.Tensor:
-        return self.g_s(resample(self.backbone.decode_video(Z), length), s0)  # (B, length, ds)
+    def states_from_skills(
+        self, Z: torch.Tensor, s0: torch.Tensor, length: int, side: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        x = resample(self.backbone.decode_video(Z), length)  # (B, length, fd)
+        return self.g_s(self._with_side(x, side, self.f_a[-1].out_features), s0)  # (B, length, ds)
 
-    def actions_from_skills(self, Z: torch.Tensor, s0: torch.Tensor, length: int) -> torch.Tensor:
-        return self.g_a(resample(self.backbone.decode_text(Z), length), s0)  # (B, length, da)
+    def actions_from_skills(
+        self, Z: torch.Tensor, s0: torch.Tensor, length: int, side: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        x = resample(self.backbone.decode_text(Z), length)  # (B, length, wd)
+        return self.g_a(self._with_side(x, side, self.f_s[-1].out_features), s0)  # (B, length, da)
 
     def predict_states(self, s0: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """The dynamics model: start state (B, ds) + whole action sequence (B, H, da) -> (B, H+1, ds)."""
+        e = F.pad(self.f_a(actions), (0, 0, 1, 0))  # (B, H+1, wd): step t reads a_{t-1}; step 0 nothing
         if self.backbone is None:
-            e = self.f_a(actions)  # (B, H, wd): step t reads a_{t-1}; step 0 reads nothing
-            return self.g_s(F.pad(e, (0, 0, 1, 0)), s0)
-        return self.states_from_skills(self.skills_from_actions(actions), s0, actions.shape[1] + 1)
+            return self.g_s(e, s0)
+        side = e if self.cfg.skip else None
+        return self.states_from_skills(self.skills_from_actions(actions), s0, actions.shape[1] + 1, side)
 
     @torch.no_grad()
     def predict_states_causal(self, s0: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -222,7 +262,8 @@ class CyclicHomomorphism(nn.Module):
         """The skill policy: a state window (B, T, ds) -> its actions (B, T-1, da)."""
         if self.backbone is None:
             return self.g_a(resample(self.f_s(states), states.shape[1] - 1), states[:, 0])
-        return self.actions_from_skills(self.skills_from_states(states), states[:, 0], states.shape[1] - 1)
+        side = resample(self.f_s(states), states.shape[1] - 1) if self.cfg.skip else None
+        return self.actions_from_skills(self.skills_from_states(states), states[:, 0], states.shape[1] - 1, side)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: states (B, T, ds), actions (B, T-1, da), normalised -> L_distil."""

@@ -267,3 +267,19 @@ def test_paired_interval_is_the_student_t_interval_of_seed_differences():
     assert r["ci95_low"] == pytest.approx(d.mean() - half, abs=1e-5)
     assert r["ci95_high"] == pytest.approx(d.mean() + half, abs=1e-5)
     assert ev.paired_interval([1.0], [0.0])["ci95_low"] is None
+
+
+def test_skip_adapters_decode_skills_without_a_robot_input():
+    """With skip on, skills from elsewhere (zero-shot: a human video's events) decode with a zero side
+    input, and the side input changes the prediction when given."""
+    torch.manual_seed(0)
+    bb = Backbone(TINY).freeze()
+    model = CyclicHomomorphism(bb, AdapterConfig(state_dim=5, action_dim=2, hidden=16, skip=True)).eval()
+    S, A = torch.randn(3, 9, 5), torch.randn(3, 8, 2)
+    z = model.skills_from_states(S)
+    with torch.no_grad():
+        free = model.actions_from_skills(z, S[:, 0], 8)  # no side input: zeros
+        fed = model.predict_actions(S)
+        states = model.states_from_skills(model.skills_from_actions(A), S[:, 0], 9)
+    assert free.shape == fed.shape == (3, 8, 2) and states.shape == (3, 9, 5)
+    assert not torch.allclose(free, fed)

@@ -187,7 +187,8 @@ def run_seed(
     ac = cfg["adapters"]
     frame_dim, word_dim = backbones["pretrained"].cfg.frame_dim, backbones["pretrained"].cfg.word_dim
     acfg = AdapterConfig(
-        state_dim=s.shape[1], action_dim=a.shape[1], hidden=ac["hidden"], gamma=ac["gamma"], band=ac["band"]
+        state_dim=s.shape[1], action_dim=a.shape[1], hidden=ac["hidden"], gamma=ac["gamma"], band=ac["band"],
+        skip=ac["skip"],
     )
     models = {}
     for name in ADAPTER_METHODS:
