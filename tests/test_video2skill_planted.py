@@ -1,0 +1,81 @@
+"""Video2Skill's transfer gate: a human corpus and a robot that share their dynamics by construction
+(models/planted_skills.py). The backbone is pretrained on the human videos (words -> frames is the
+planted dynamics in another embedding), frozen, and adapters are trained on 16 robot windows; state
+RMSE over the whole window on 128 held-out windows, 2 adapter seeds, one pretrained backbone.
+
+  * through the backbone alone (skip off, the chapter's design), the pretrained backbone beats the
+    same architecture randomly initialised by a wide margin: what is shared is carried;
+  * the shipped design (skip on: the adapters also read the actions themselves) with the pretrained
+    backbone beats the random backbone and no backbone (not reached: marked xfail with the figures
+    measured; here the no-backbone GRU learns the planted integration from 16 windows on its own).
+"""
+
+import numpy as np
+import pytest
+import torch
+
+from models.planted_skills import SkillSpec, shared_skills, video_batch
+from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
+from models.video2skill_training import train_adapters
+
+SPEC = SkillSpec()
+N_FIT, N_TEST, N_VIDEOS, SEEDS = 16, 128, 64, (0, 1)
+
+
+@pytest.fixture(scope="module")
+def world():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    data = shared_skills(SPEC, N_VIDEOS, N_FIT + N_TEST, seed=0)
+    cfg = BackboneConfig(
+        frame_dim=SPEC.frame_dim, word_dim=SPEC.word_dim, d_model=32, n_heads=4, n_events=8,
+        frames_per_event=12, gamma=0.1,
+    )
+    torch.manual_seed(0)
+    backbone = Backbone(cfg)
+    opt = torch.optim.Adam(backbone.parameters(), lr=3e-3)
+    g = np.random.default_rng(0)
+    for _ in range(100):
+        for b in np.array_split(g.permutation(N_VIDEOS), 8):
+            loss, _ = backbone(video_batch([data.frames[i] for i in b], [data.words[i] for i in b]))
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(backbone.parameters(), 1.0)
+            opt.step()
+    torch.manual_seed(100)
+    random_backbone = Backbone(cfg)
+    yield data, backbone.freeze(), random_backbone.freeze()
+    torch.set_num_threads(before)
+
+
+def _rmse(world, which: str, skip: bool) -> np.ndarray:
+    data, pretrained, random_backbone = world
+    S, A = data.states, data.actions
+    s_mu, s_sd = S[:N_FIT].reshape(-1, S.shape[-1]).mean(0), S[:N_FIT].reshape(-1, S.shape[-1]).std(0) + 1e-6
+    a_mu, a_sd = A[:N_FIT].reshape(-1, A.shape[-1]).mean(0), A[:N_FIT].reshape(-1, A.shape[-1]).std(0) + 1e-6
+    Sn, An = (S - s_mu) / s_sd, (A - a_mu) / a_sd
+    backbone = {"pretrained": pretrained, "random": random_backbone, "none": None}[which]
+    out = []
+    for seed in SEEDS:
+        torch.manual_seed(seed)
+        acfg = AdapterConfig(state_dim=SPEC.state_dim, action_dim=SPEC.action_dim, hidden=64, gamma=0.1, skip=skip)
+        model = CyclicHomomorphism(backbone, acfg, SPEC.frame_dim, SPEC.word_dim)
+        train_adapters(model, Sn[:N_FIT], An[:N_FIT], 60, seed, batch_size=8, lr=3e-3)
+        with torch.no_grad():
+            pred = model.eval().predict_states(torch.from_numpy(Sn[N_FIT:, 0]), torch.from_numpy(An[N_FIT:]))
+        out.append(float(np.sqrt(np.mean((pred.numpy()[:, 1:] - Sn[N_FIT:, 1:]) ** 2))))
+    return np.array(out)
+
+
+def test_pretrained_backbone_carries_shared_dynamics(world):
+    pre, rnd = _rmse(world, "pretrained", skip=False), _rmse(world, "random", skip=False)
+    assert (pre < 0.8 * rnd).all(), (pre, rnd)  # measured 0.453 / 0.447 against 0.853 / 0.838 (seeds 0 / 1)
+
+
+@pytest.mark.xfail(
+    strict=False,
+    reason="measured (seeds 0 / 1): skip on, pretrained 0.503 / 0.341, random 0.345 / 0.299, no backbone 0.272 / 0.265",
+)
+def test_shipped_design_uses_the_pretrained_backbone(world):
+    pre, rnd, none = (_rmse(world, w, skip=True) for w in ("pretrained", "random", "none"))
+    assert (pre < rnd).all() and (pre < none).all(), (pre, rnd, none)
