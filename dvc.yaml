@@ -387,10 +387,11 @@ stages:
       - ${paths.representation_probe}/metrics.json:
           cache: false
 
-  bc:
-    cmd: efm stage bc
+  bc_features:
+    cmd: efm stage bc_features
     deps:
       - models/atomic_io.py
+      - models/bc_build.py
       - models/bc_policy.py
       - models/bc_training.py
       - models/checkpoint_io.py
@@ -400,6 +401,63 @@ stages:
       - models/train_curves.py
       - models/train_engine.py
       - pipelines/config.py
+      - pipelines/data/bc_backbones.py
+      - pipelines/data/bc_grid.py
+      - pipelines/data/demo_subsets.py
+      - pipelines/data/episode_arrays.py
+      - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/v3_layout.py
+      - pipelines/evaluation/metaworld_env.py
+      - pipelines/evaluation/policy_runner.py
+      - pipelines/stages/bc_features.py
+      - conf/metaworld_tasks.yaml
+      - ${paths.datasets}/metaworld_demos
+      - ${paths.checkpoints}/robogpt
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/bc_features.yaml:
+      - conf/bc.yaml:
+          - dataset
+          - camera
+          - tasks_1_demo
+          - tasks_3_demos
+          - seeds
+          - seed_offset
+          - protocols
+          - demos_methods
+          - image_size
+          - efficientnet_input
+          - random_shift
+          - aug_copies
+      - conf/robogpt.yaml:
+          - model
+      - conf/profiles/${profile}.yaml:
+          - bc_features
+          - bc
+          - robogpt
+    outs:
+      - ${paths.checkpoints}/bc_features
+    metrics:
+      - ${paths.bc_features}:
+          cache: false
+
+  bc:
+    cmd: efm stage bc
+    deps:
+      - models/atomic_io.py
+      - models/bc_build.py
+      - models/bc_policy.py
+      - models/bc_training.py
+      - models/checkpoint_io.py
+      - models/encoders.py
+      - models/robogpt.py
+      - models/robogpt_training.py
+      - models/train_curves.py
+      - models/train_engine.py
+      - pipelines/config.py
+      - pipelines/data/bc_backbones.py
       - pipelines/data/bc_grid.py
       - pipelines/data/demo_subsets.py
       - pipelines/data/episode_arrays.py
@@ -413,6 +471,7 @@ stages:
       - conf/metaworld_tasks.yaml
       - ${paths.datasets}/metaworld_demos
       - ${paths.checkpoints}/robogpt
+      - ${paths.checkpoints}/bc_features
     params:
       - conf/profile.yaml:
           - profile
@@ -561,6 +620,7 @@ stages:
       - ${paths.sherlock}/timelines_chess_openings.png
       - ${paths.sherlock}/tsne_low_events_human_corpus.png
       - ${paths.sherlock}/tsne_low_events_chess_openings.png
+      - ${paths.bc}/train.json
       - ${paths.bc_eval}/metrics.json
       - ${paths.bc_eval}/per_task.csv
       - ${paths.bc_eval}/success.png

@@ -54,11 +54,11 @@ def bench_eval(workers: int, jobs_n: int, max_steps: int) -> dict:
 
     bc = load_stage_config("bc")
     task = bc["tasks_3_demos"][0]
-    folder = policy_dir(stage_output("checkpoints") / "bc", 3, "robogpt_2to1", task, bc["seeds"][0])
+    folder = policy_dir(stage_output("checkpoints") / "bc", "frozen", 3, "robogpt_2to1", task, bc["seeds"][0])
     if not (folder / "meta.json").exists():
         return {"skipped": f"{folder}: no checkpoint (run stage bc first)"}
     jobs = [EvalJob(str(folder), task, [10 + (5 * i + k) % 40 for k in range(5)], max_steps) for i in range(jobs_n)]
-    out = {"task": task, "policy": "demos_3/robogpt_2to1", "jobs": jobs_n, "episodes": 5 * jobs_n}
+    out = {"task": task, "policy": "frozen/demos_3/robogpt_2to1", "jobs": jobs_n, "episodes": 5 * jobs_n}
     seconds = {}
     for w in (1, workers):  # both through a fresh pool of spawned processes: the same start-up
         t0 = time.perf_counter()

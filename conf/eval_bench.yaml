@@ -1,5 +1,6 @@
 # Evaluation-harness throughput (pipelines/stages/eval_bench.py).
 task: null            # null = the first 3-demo BC task
+protocol: frozen      # the policy's protocol (conf/bc.yaml protocols)
 demos: 3
 method: robogpt_2to18 # the policy whose inference is timed
 env_seed: 0

@@ -11,6 +11,7 @@ paths:
   sherlock_ablations: reports/sherlock_ablations   # Table 5.2's ablations
   robogpt: reports/robogpt                     # RoboGPT pretraining metrics and curves
   representation_probe: reports/representation_probe   # linear probes of the frozen backbones
+  bc_features: reports/bc_features.json        # the frozen protocol's feature cache (shapes)
   bc: reports/bc                               # behaviour-cloning training summaries
   bc_eval: reports/bc_eval                     # Metaworld evaluation metrics, plots, rollout videos
   eval_bench: reports/eval_bench.json          # evaluation-harness throughput

@@ -4,7 +4,7 @@ A backbone is split into a `prefix` that is never trained (its outputs may be pr
 per demo frame) and a trainable `body`:
     robogpt_cnn   RoboGPT's h (random init = "scratch", or from a RoboGPT checkpoint): its first
                   `frozen_stages` conv stages (kept at their initialisation) in the prefix, the
-                  rest in the body
+                  rest in the body; `frozen_backbone`: all of h in the prefix (the frozen protocol)
     none          no image at all: the head reads proprioception only (the control that says how
                   much the images matter)
     efficientnet  ImageNet EfficientNet-Lite0: frozen = all prefix; fine-tuned from block k =
@@ -32,6 +32,7 @@ class PolicyConfig:
     image_size: int = 64  # input side
     robogpt: dict | None = None  # RoboGPTConfig fields of the robogpt_cnn backbone
     frozen_stages: int = 0  # robogpt_cnn: leading conv stages (of 4) never trained
+    frozen_backbone: bool = False  # robogpt_cnn: the whole encoder (convs and projection) never trained
     finetune_from_block: int | None = None  # efficientnet: first trained block (None = frozen)
     proprio_dim: int = 0  # 4 = hand xyz + gripper opening
     action_dim: int = 4
@@ -98,6 +99,8 @@ class BCPolicy(nn.Module):
             if not 0 <= cfg.frozen_stages <= 4:
                 raise ValueError(f"frozen_stages {cfg.frozen_stages} outside 0..4")
             self.cnn.convs[: 6 * cfg.frozen_stages].requires_grad_(False)  # 6 layers per stage
+            if cfg.frozen_backbone:
+                self.cnn.requires_grad_(False)
             feat = self.cnn.proj.out_features
         elif cfg.backbone == "none":
             if not cfg.proprio_dim:
@@ -122,7 +125,18 @@ class BCPolicy(nn.Module):
 
     @property
     def has_frozen_prefix(self) -> bool:
-        return self.cfg.backbone in ("efficientnet", "none") or self.cfg.frozen_stages > 0
+        return (
+            self.cfg.backbone in ("efficientnet", "none")
+            or self.cfg.frozen_stages > 0
+            or self.cfg.frozen_backbone
+        )
+
+    @property
+    def frozen_features(self) -> bool:
+        """Whether the prefix is the whole backbone: its outputs are the features the head reads."""
+        if self.cfg.backbone == "efficientnet":
+            return self.effnet.split > len(self.effnet.net._blocks)
+        return self.cfg.backbone == "none" or self.cfg.frozen_backbone
 
     @property
     def needs_images(self) -> bool:
@@ -134,6 +148,8 @@ class BCPolicy(nn.Module):
             return self.effnet.prefix(images)
         if self.cfg.backbone == "none":
             return images.new_zeros(len(images), 0)  # (B, 0)
+        if self.cfg.frozen_backbone:
+            return self.cnn(images)  # (B, emb)
         k = self.cfg.frozen_stages
         return self.cnn.convs[: 6 * k]((images - self.cnn.mean) * 2.0) if k else images
 
@@ -141,7 +157,7 @@ class BCPolicy(nn.Module):
         """The trained part of the backbone: prefix activations -> (B, feat)."""
         if self.cfg.backbone == "efficientnet":
             return self.effnet.body(a)
-        if self.cfg.backbone == "none":
+        if self.cfg.backbone == "none" or self.cfg.frozen_backbone:
             return a
         k = self.cfg.frozen_stages
         h = self.cnn.convs[6 * k :](a if k else (a - self.cnn.mean) * 2.0)  # (B, C, s, s)

@@ -83,6 +83,18 @@ class BCTraining:
     schedule: str = "constant"  # constant | cosine: every learning rate decays to 0 over the steps
     desc: str = "bc"
     curves: CurveLog | None = None  # the loss of every step (or every CurveLog.every-th) as a DVC plot file
+    block: int | None = None  # plateau stopping: steps per block (None: exactly `steps` steps)
+    patience: int = 3  # stop after this many blocks whose mean loss is not min_delta below the best
+    min_delta: float = 0.0  # a block improves when its loss < best - min_delta x the first block's loss
+
+
+@dataclass
+class FitInfo:
+    """How a fit ended: the steps it ran, and why it stopped ("plateau" or "max_steps")."""
+
+    steps: int
+    stopped: str
+    block_losses: list[float]
 
 
 def lr_factor(run: BCTraining, step: int) -> float:
@@ -94,21 +106,53 @@ def lr_factor(run: BCTraining, step: int) -> float:
     raise ValueError(f"unknown BC learning-rate schedule {run.schedule!r} (constant | cosine)")
 
 
+def plateau_monitor(run: BCTraining):
+    """validate() for `fit` over blocks of steps: reports a reference loss that falls only when a
+    block's mean loss is below the best so far by at least `min_delta` x the first block's loss (the
+    curve's own scale: the fit has plateaued when a block gains less than that share of where it
+    started), so `fit`'s patience counts blocks without a meaningful improvement."""
+    state = {"ref": float("inf"), "scale": None}
+
+    def feed(block_loss: float) -> dict[str, float]:
+        if state["scale"] is None:
+            state["scale"] = block_loss
+        if block_loss < state["ref"] - run.min_delta * state["scale"]:
+            state["ref"] = block_loss
+        return {"plateau_ref": state["ref"]}
+
+    return feed
+
+
 def train_bc(
-    policy: BCPolicy, frames: np.ndarray, proprio: np.ndarray | None, actions: np.ndarray, run: BCTraining
-) -> list[float]:
-    """Fit normalised actions with MSE through `fit` (one step per "epoch"); returns the loss of every
-    step. The backbone is trained jointly except its frozen prefix, whose outputs are precomputed
-    over `aug_copies` shifts."""
+    policy: BCPolicy,
+    frames: np.ndarray | None,
+    proprio: np.ndarray | None,
+    actions: np.ndarray,
+    run: BCTraining,
+    features: torch.Tensor | None = None,
+) -> tuple[list[float], FitInfo]:
+    """Fit normalised actions with MSE through `fit`; returns the loss of every step and how the fit
+    ended. The backbone is trained jointly except its frozen prefix, whose outputs are precomputed
+    over `aug_copies` shifts, or given as `features` (copies, N, D) (the frozen protocol's cache; copy
+    0 unshifted). With `run.block`, training stops at the loss plateau (at most `run.steps`)."""
     torch.manual_seed(run.seed)
     gen = torch.Generator().manual_seed(run.seed)
-    images = to_float(frames)
     y = torch.from_numpy(actions.astype(np.float32))
     p = None if proprio is None else torch.from_numpy(proprio.astype(np.float32))
     engine = TrainEngine()
     policy.to(engine.device).train()
-    prefix = lambda x: policy.prefix(engine.to_device(x))  # noqa: E731
-    cached = precompute(prefix, images, run.aug_copies, run.shift, gen) if policy.has_frozen_prefix else None
+    if features is not None:
+        if features.shape[1] != len(y):
+            raise ValueError(f"features for {features.shape[1]} frames, actions for {len(y)}")
+        cached, images = features, None
+        copies = features.shape[0]
+    else:
+        images = to_float(frames)
+        prefix = lambda x: policy.prefix(engine.to_device(x))  # noqa: E731
+        cached = (
+            precompute(prefix, images, run.aug_copies, run.shift, gen) if policy.has_frozen_prefix else None
+        )
+        copies = run.aug_copies
     head = list(policy.norm.parameters()) + list(policy.head.parameters())
     head_ids = {id(q) for q in head}
     body = [q for q in policy.parameters() if q.requires_grad and id(q) not in head_ids]
@@ -117,29 +161,59 @@ def train_bc(
     part = engine.part(run.batch_size)
     base_lrs = [g["lr"] for g in groups]
 
+    losses: list[float] = []
+
     def step(i, objective, opt, engine):
         for g, lr in zip(opt.param_groups, base_lrs, strict=True):
             g["lr"] = lr * lr_factor(run, i)
         # the global batch is drawn identically on every process; each trains on its slice
         idx = torch.randint(0, len(y), (run.batch_size,), generator=gen)
         if cached is not None:
-            copy = torch.randint(0, run.aug_copies, (run.batch_size,), generator=gen)
+            copy = torch.randint(0, copies, (run.batch_size,), generator=gen)
             x = cached[copy, idx]
         else:
             x = random_shift(images[idx], run.shift, gen)
         q = None if p is None else engine.to_device(p[idx][part.slice])
         loss = objective(engine.to_device(x[part.slice]), q, engine.to_device(y[idx][part.slice]))
-        return {"loss": engine.step(loss, opt, part)}
+        losses.append(engine.step(loss, opt, part))
+        return {"loss": losses[-1]}
 
+    block = run.block or 1
+    blocks = -(-run.steps // block)  # ceil
+
+    def block_of(b, objective, opt, engine):
+        start = b * block
+        for i in range(start, min(start + block, run.steps)):
+            step(i, objective, opt, engine)
+        return {"loss": float(np.mean(losses[start:]))}
+
+    feed = plateau_monitor(run)
+    plateau = run.block is not None
     result = fit(
         _BCObjective(policy),
         torch.optim.AdamW(groups, weight_decay=run.weight_decay),
-        TrainConfig(run.steps, desc=run.desc, curves=run.curves),
-        step,
+        TrainConfig(
+            blocks,
+            monitor="plateau_ref" if plateau else None,
+            patience=run.patience if plateau else None,
+            keep_best=False,  # the weights at the stop, not those of an earlier block
+            desc=run.desc,
+            curves=run.curves,
+            progress=True,
+        ),
+        block_of,
+        validate=(lambda model, engine: feed(losses_block(losses, block))) if plateau else None,
         engine=engine,
     )
     policy.cpu().eval()
-    return [h["loss"] for h in result.history]
+    stopped = "plateau" if result.stopped_early else "max_steps"
+    return losses, FitInfo(len(losses), stopped, [h["loss"] for h in result.history])
+
+
+def losses_block(losses: list[float], block: int) -> float:
+    """The mean loss of the last (possibly short) block."""
+    tail = len(losses) % block or block
+    return float(np.mean(losses[-tail:]))
 
 
 def train_inverse_dynamics(

@@ -34,6 +34,7 @@ STAGES = {
     "metaworld_videos": "pipelines.stages.metaworld_videos",
     "robogpt": "pipelines.stages.robogpt",
     "representation_probe": "pipelines.stages.representation_probe",
+    "bc_features": "pipelines.stages.bc_features",
     "bc": "pipelines.stages.bc",
     "bc_eval": "pipelines.stages.bc_eval",
     "eval_bench": "pipelines.stages.eval_bench",

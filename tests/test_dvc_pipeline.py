@@ -94,17 +94,54 @@ def test_dvc_repro_smoke_profile(tmp_path):
     assert abs(bench["speedup_vs_fastest_peer"] - peers / bench["efm"]["total_s"]) < 1e-9
     assert (proj / "reports" / "sherlock" / "timelines_human_corpus.png").stat().st_size > 5000
     bc_metrics = json.loads((proj / "reports" / "bc_eval" / "metrics.json").read_text())
-    bc = bc_metrics["bc_success"]
-    common = ("scratch", "robogpt_2to18", "proprio_only", "expert")
-    for group, extra in (("demos_1", ()), ("demos_3", ("imagenet_finetuned", "robogpt_2to18_noproprio"))):
-        assert set(bc[group]) == {*common, *extra}, bc[group]
-        for method in (*common, *extra):
-            entry = bc[group][method]
+    success = bc_metrics["bc_success"]
+    expected = {  # (protocol table, demos) -> methods: the smoke profile's grid
+        ("frozen", "demos_1"): {"robogpt_2to18", "proprio_only"},
+        ("frozen", "demos_3"): {"robogpt_2to18", "robogpt_2to1", "imagenet", "random", "proprio_only"},
+        ("finetuned", "demos_3"): {"robogpt_2to18", "scratch", "proprio_only"},
+    }
+    for (protocol, group), methods in expected.items():
+        table = success["frozen"][group] if protocol == "frozen" else success[group]
+        assert set(table) == {*methods, "expert"}, (protocol, group, table)
+        for method in methods:
+            entry = table[method]
             assert entry["ci95_low"] <= entry["mean"] <= entry["ci95_high"] and entry["n_episodes"] == 2, (
                 entry
             )
-    diff = bc_metrics["bc_success_diff"]["demos_3"]["robogpt_2to18_vs_scratch"]
-    assert diff["ci95_low"] <= diff["mean"] <= diff["ci95_high"]
+    assert "demos_1" not in success  # no fine-tuned 1-demo policies in the smoke grid
+    for diff in (
+        bc_metrics["bc_success_diff"]["demos_3"]["robogpt_2to18_vs_scratch"],
+        bc_metrics["bc_success_diff"]["frozen"]["demos_3"]["robogpt_2to18_vs_imagenet"],
+    ):
+        assert diff["ci95_low"] <= diff["mean"] <= diff["ci95_high"]
+        assert abs(diff["half_width"] - (diff["ci95_high"] - diff["ci95_low"]) / 2) < 1e-3
+    assert bc_metrics["protocol"]["tasks"] == ["drawer-open-v3"]
+    assert bc_metrics["protocol"]["ci_half_width"]["frozen"]["demos_3"]["robogpt_2to18_vs_random"] >= 0
+    # the frozen head was trained on exactly what its encoder computes at evaluation: the cached
+    # features of copy 0 (unshifted) equal the checkpointed policy's prefix on the decoded demo frames
+    import torch
+
+    from models.bc_policy import BCPolicy, PolicyConfig
+    from models.bc_training import to_float
+    from models.checkpoint_io import load_checkpoint
+    from pipelines.data.episode_arrays import load_episodes
+
+    for method, init in (("random", "seed_0"), ("robogpt_2to18", "pretrained")):
+        tensors, meta, _ = load_checkpoint(
+            proj / "checkpoints" / "bc" / "frozen" / "demos_3" / method / "drawer-open-v3" / "seed_0"
+        )
+        policy = BCPolicy(PolicyConfig(**meta["policy"]))
+        policy.load_state_dict(tensors)
+        cache, _, _ = load_checkpoint(proj / "checkpoints" / "bc_features" / method / "drawer-open-v3" / init)
+        ep = meta["episodes"][0]
+        (arrays,) = load_episodes(
+            proj / "datasets" / "metaworld_demos", meta["camera"], policy.cfg.image_size, [ep]
+        )
+        with torch.no_grad():
+            mine = policy.eval().prefix(to_float(arrays.frames))
+        assert torch.allclose(mine, cache[f"episode_{ep}"][0], atol=1e-5), method
+    train = json.loads((proj / "reports" / "bc" / "train.json").read_text())
+    assert all(p["stopped"] in ("plateau", "max_steps") and p["steps"] >= 1 for p in train["policies"])
     robogpt = json.loads((proj / "reports" / "robogpt" / "metrics.json").read_text())["robogpt"]
     assert robogpt["robogpt_2to18"]["n_future"] == 18 and robogpt["robogpt_2to1"]["best_val_mse"] > 0
     assert json.loads((proj / "reports" / "eval_bench.json").read_text())["eval_bench"]["ratio"] > 0

@@ -284,6 +284,12 @@ def write_fixtures(root: Path) -> None:
             for n in (1, 3)
         },
     }
+    bc["bc_success"]["frozen"] = {
+        "demos_3": {
+            m: {"mean": v, "ci95_low": v - 0.1, "ci95_high": v + 0.1, "n_tasks": 2, "n_episodes": 20}
+            for m, v in (("random", 0.125), ("robogpt_2to18", 0.625), ("expert", 1.0))
+        }
+    }
     (rep / "bc_eval" / "videos").mkdir(parents=True)
     (rep / "bc_eval" / "metrics.json").write_text(json.dumps(bc))
     with open(rep / "bc_eval" / "per_task.csv", "w", newline="") as f:
@@ -384,6 +390,8 @@ def test_fixture_values_appear_in_tables(fixture_report):
     )
     assert "50.0 [40.0, 60.0]" in s["robot"] and "100.0 [90.0, 110.0]" in s["robot"]
     assert "40 (n=2)" in s["robot"]  # per-task mean over training seeds
+    assert "62.5 [52.5, 72.5]" in s["robot"] and "12.5 [2.5, 22.5]" in s["robot"]  # the frozen protocol
+    assert "random init (frozen: random, fine-tuned: scratch)" in s["robot"]
     assert "0.03210" in s["robot"] and "0.876" in s["robot"] and "VC-1" in s["robot"]
     assert "0.812 [0.700, 0.900]" in s["robot"] and "0.312 [0.200, 0.400]" in s["robot"]  # the probe table
     assert "0.654 [0.610, 0.700]" in s["video2skill"] and "0.078 [0.010, 0.140]" in s["video2skill"]

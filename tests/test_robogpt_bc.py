@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -135,7 +136,7 @@ def test_bc_learns_from_pixels():
     stats = norm_stats(actions, 0.05)
     y = ((actions - np.asarray(stats["mean"])) / np.asarray(stats["std"])).astype(np.float32)
     policy = BCPolicy(PolicyConfig(image_size=16, robogpt=TINY, head_hidden=32))
-    losses = train_bc(
+    losses, info = train_bc(
         policy,
         frames,
         None,
@@ -152,6 +153,50 @@ def test_bc_learns_from_pixels():
         ),
     )
     assert np.mean(losses[-10:]) < 0.25 * np.mean(losses[:10])
+    assert info.steps == 150 and info.stopped == "max_steps"
+
+
+def test_plateau_stopping_stops_when_the_block_loss_stops_falling():
+    """A frozen head on features that carry the answer: the loss falls, then plateaus; with blocks,
+    training stops there (before max) and says so; the reference loss fed to `fit` only falls on
+    an improvement of at least min_delta."""
+    from models.bc_training import plateau_monitor
+
+    torch.manual_seed(0)
+    d = TINY["emb_dim"]
+    feats = torch.randn(1, 64, d)  # (copies, N, D)
+    y = (feats[0] @ torch.randn(d, 4)).numpy()
+    policy = BCPolicy(
+        PolicyConfig(
+            backbone="robogpt_cnn", image_size=16, robogpt=TINY, frozen_backbone=True, head_hidden=32
+        )
+    )
+    run = BCTraining(5000, 32, 3e-3, 0.0, 0, 1, 0, block=50, patience=3, min_delta=0.01)
+    losses, info = train_bc(policy, None, None, y, run, features=feats)
+    assert info.stopped == "plateau" and 150 <= info.steps < 5000 and len(losses) == info.steps
+    assert np.mean(losses[-50:]) < 0.2 * np.mean(losses[:50])
+    assert not any(p.requires_grad for p in policy.cnn.parameters())  # frozen: only the head trains
+    feed = plateau_monitor(BCTraining(10, 1, 1e-3, 0.0, 0, 1, 0, min_delta=0.1))  # 0.1 of the first: 0.2
+    assert [feed(v)["plateau_ref"] for v in (2.0, 1.9, 1.7, 1.6, 1.0, 0.9)] == [2.0, 2.0, 1.7, 1.7, 1.0, 1.0]
+
+
+def test_frozen_policy_reads_cached_features_like_its_own_encoder():
+    """The frozen protocol's head trained on cached features acts on raw images identically: the
+    prefix is the whole encoder, the body the identity."""
+    from models.robogpt import FrameEncoder
+
+    torch.manual_seed(0)
+    policy = BCPolicy(
+        PolicyConfig(image_size=16, robogpt=TINY, frozen_backbone=True, proprio_dim=4, head_hidden=8)
+    )
+    enc = FrameEncoder(RoboGPTConfig(**TINY))
+    enc.load_state_dict(policy.cnn.state_dict())
+    x, q = torch.rand(3, 3, 16, 16), torch.rand(3, 4)
+    assert policy.has_frozen_prefix and policy.frozen_features
+    assert torch.allclose(policy.prefix(x), enc(x), atol=1e-6)
+    assert torch.allclose(policy(x, q), policy.head_forward(enc(x), q), atol=1e-6)
+    trained = [n for n, p in policy.named_parameters() if p.requires_grad]
+    assert trained and all(n.startswith(("head.", "norm.")) for n in trained)
 
 
 def _meta(policy, stats, camera="observation.images.corner", size=(48, 48)):
@@ -304,8 +349,8 @@ def test_success_grid_and_paired_differences():
         "tasks_1_demo": ["t1"],
         "tasks_3_demos": ["t1", "t2"],
         "seeds": [0, 1],
-        "methods": {"a": {}, "b": {}},
-        "demos_methods": {"demos_1": ["a"], "demos_3": None},
+        "protocols": {"frozen": {"a": {}, "b": {}}, "finetuned": {"a": {}, "c": {}}},
+        "demos_methods": {"frozen": {"demos_1": ["a"], "demos_3": None}, "finetuned": {"demos_1": []}},
         "idm": {"enabled": False, "demos": [3]},
     }
     results = []
@@ -313,13 +358,26 @@ def test_success_grid_and_paired_differences():
         for p in (10, 11, 12):
             results.append(
                 dict(
-                    demos=0, method="expert", seed=0, task=task, placement=p, success=True, **{"return": 1.0}
+                    protocol="expert",
+                    demos=0,
+                    method="expert",
+                    seed=0,
+                    task=task,
+                    placement=p,
+                    success=True,
+                    **{"return": 1.0},
                 )
             )
             for seed in (0, 1):
-                for m, ok in (("a", True), ("b", p == 10)):
+                for pr, m, ok in (
+                    ("frozen", "a", True),
+                    ("frozen", "b", p == 10),
+                    ("finetuned", "a", p != 11),
+                    ("finetuned", "c", False),
+                ):
                     results.append(
                         dict(
+                            protocol=pr,
                             demos=3,
                             method=m,
                             seed=seed,
@@ -332,6 +390,7 @@ def test_success_grid_and_paired_differences():
                 if task == "t1":
                     results.append(
                         dict(
+                            protocol="frozen",
                             demos=1,
                             method="a",
                             seed=seed,
@@ -341,9 +400,15 @@ def test_success_grid_and_paired_differences():
                             **{"return": 0.0},
                         )
                     )
-    cfg = {"bootstrap": 300, "bootstrap_seed": 0, "ci_level": 0.95, "comparisons": {"demos_3": [["a", "b"]]}}
+    cfg = {
+        "bootstrap": 300,
+        "bootstrap_seed": 0,
+        "ci_level": 0.95,
+        "comparisons": {"frozen": {"demos_3": [["a", "b"]]}, "finetuned": {"demos_3": [["a", "c"]]}},
+    }
     out = aggregate(results, bc, cfg)
-    assert out["bc_success"]["demos_3"]["a"] == {
+    frozen = out["bc_success"]["frozen"]
+    assert frozen["demos_3"]["a"] == {
         "mean": 1.0,
         "ci95_low": 1.0,
         "ci95_high": 1.0,
@@ -351,30 +416,54 @@ def test_success_grid_and_paired_differences():
         "n_seeds": 2,
         "n_episodes": 12,
     }
-    assert out["bc_success"]["demos_3"]["expert"]["n_seeds"] == 1
-    assert out["bc_success"]["demos_1"]["a"]["mean"] == pytest.approx(2 / 3, abs=1e-4)
-    assert set(out["bc_success"]["demos_1"]) == {"a", "expert"}  # b is not cloned from 1 demo
-    d = out["bc_success_diff"]["demos_3"]["a_vs_b"]
+    assert frozen["demos_3"]["expert"]["n_seeds"] == 1
+    assert frozen["demos_1"]["a"]["mean"] == pytest.approx(2 / 3, abs=1e-4)
+    assert set(frozen["demos_1"]) == {"a", "expert"}  # b is not cloned from 1 demo
+    # the fine-tuned protocol sits at the top level, its methods apart from the frozen ones
+    assert set(out["bc_success"]) == {"frozen", "demos_3"} and set(out["bc_success"]["demos_3"]) == {
+        "a",
+        "c",
+        "expert",
+    }
+    assert out["bc_success"]["demos_3"]["a"]["mean"] == pytest.approx(2 / 3, abs=1e-4)
+    d = out["bc_success_diff"]["frozen"]["demos_3"]["a_vs_b"]
     assert d["mean"] == pytest.approx(2 / 3, abs=1e-4) and d["ci95_low"] > 0
     assert d["agreement"] == pytest.approx(1 / 3, abs=1e-4)
+    assert d["half_width"] == pytest.approx((d["ci95_high"] - d["ci95_low"]) / 2, abs=1e-4)
+    assert out["ci_half_width"]["frozen"]["demos_3"]["a_vs_b"] == d["half_width"]
+    assert out["bc_success_diff"]["demos_3"]["a_vs_c"]["mean"] == pytest.approx(2 / 3, abs=1e-4)
+    with pytest.raises(ValueError, match="no episodes of finetuned/a"):
+        aggregate(
+            [
+                r
+                for r in results
+                if not (r["protocol"] == "finetuned" and r["task"] == "t2" and r["method"] == "a")
+            ],
+            bc,
+            cfg,
+        )
 
 
-def test_bc_grid_methods_per_demo_count_and_schedule():
+def test_bc_grid_methods_per_protocol_and_demo_count_and_schedule():
     from models.bc_training import BCTraining, lr_factor
-    from pipelines.data.bc_grid import jobs_of, methods_of
+    from pipelines.data.bc_grid import demo_counts, jobs_of, methods_of, policy_dir
 
     cfg = {
         "tasks_1_demo": ["t"],
         "tasks_3_demos": ["t"],
         "seeds": [0, 1, 2],
-        "methods": {"a": {}, "b": {}},
-        "demos_methods": {"demos_1": ["b"]},
+        "protocols": {"frozen": {"a": {}, "b": {}}, "finetuned": {"a": {}}},
+        "demos_methods": {"frozen": {"demos_1": ["b"]}, "finetuned": {"demos_1": []}},
         "idm": {"enabled": False},
     }
-    assert methods_of(cfg, 1) == ["b"] and methods_of(cfg, 3) == ["a", "b"]
-    assert len(jobs_of(cfg)) == 3 * (2 + 1)
+    assert methods_of(cfg, "frozen", 1) == ["b"] and methods_of(cfg, "frozen", 3) == ["a", "b"]
+    assert methods_of(cfg, "finetuned", 1) == [] and methods_of(cfg, "finetuned", 3) == ["a"]
+    assert demo_counts(cfg) == [1, 3]
+    jobs = jobs_of(cfg)
+    assert len(jobs) == 3 * (2 + 1 + 1) and jobs[0]["protocol"] == "finetuned"  # the costly ones first
+    assert len({policy_dir(Path("c"), **j) for j in jobs}) == len(jobs)  # one folder per policy
     with pytest.raises(ValueError, match="unknown method"):
-        methods_of({**cfg, "demos_methods": {"demos_1": ["c"]}}, 1)
+        methods_of({**cfg, "demos_methods": {"frozen": {"demos_1": ["c"]}}}, "frozen", 1)
     run = BCTraining(100, 8, 1e-3, 0.0, 0, 1, 0, schedule="cosine")
     assert lr_factor(run, 0) == 1.0 and lr_factor(run, 50) == pytest.approx(0.5)
     assert lr_factor(BCTraining(100, 8, 1e-3, 0.0, 0, 1, 0), 99) == 1.0

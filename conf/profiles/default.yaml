@@ -12,6 +12,7 @@ sherlock_ablations: {}
 metaworld_videos: {}
 robogpt: {}
 representation_probe: {}
+bc_features: {}
 bc: {}
 bc_eval: {}
 eval_bench: {}

@@ -78,16 +78,21 @@ bc:                           # 1 demo on 31 tasks, 3 demos on 6 tasks, 3 traini
   seeds: [0, 1, 2]
   image_size: 128
   efficientnet_input: 224
-  methods:
-    imagenet_finetuned: {backbone: efficientnet, finetune_from_block: 0}
-    robogpt_2to1:       {backbone: robogpt_cnn, init: robogpt_2to1}
-    imagenet_frozen:    {backbone: efficientnet, finetune_from_block: null}
-    scratch_noproprio:  {backbone: robogpt_cnn, init: null, proprio: false}
-  demos_methods: {demos_1: null, demos_3: null}   # every method at both demo counts
+  protocols:                   # (merged into conf/bc.yaml's)
+    finetuned:
+      imagenet_finetuned: {backbone: efficientnet, finetune_from_block: 0}
+      robogpt_2to1:       {backbone: robogpt_cnn, init: robogpt_2to1}
+      scratch_noproprio:  {backbone: robogpt_cnn, init: null, proprio: false}
+  demos_methods:               # every method at both demo counts
+    frozen: {demos_1: null, demos_3: null}
+    finetuned: {demos_1: null, demos_3: null}
   idm: {enabled: true}
   cnn_frozen_stages: 0         # every conv stage trained
-  steps: 20000
+  steps:
+    frozen: {max: 20000, block: 500}
+    finetuned: {max: 20000, block: 500}
   aug_copies: 1
+bc_features: {}
 bc_eval:                      # 25 evaluation placements (25-49; the demos use 0-24), 500 steps
   first_placement: 25
   episodes: 25

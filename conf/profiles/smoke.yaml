@@ -68,7 +68,12 @@ bc:
   image_size: 32
   efficientnet_input: 32
   head_hidden: 32
-  steps: 4
+  demos_methods:
+    frozen: {demos_1: [robogpt_2to18, proprio_only], demos_3: null}
+    finetuned: {demos_1: [], demos_3: null}
+  steps:
+    frozen: {max: 6, block: 2, patience: 1}
+    finetuned: {max: 4, block: 2, patience: 1}
   batch_size: 4
   aug_copies: 2
   workers: 2
@@ -78,6 +83,8 @@ bc_eval:
   max_steps: 20
   time_limit_factor: null
   bootstrap: 50
+bc_features:
+  threads: 1
 eval_bench:
   demos: 1
   lockstep: 2

@@ -1,5 +1,5 @@
-"""Figures of stage bc_eval (PNG): success per backbone with 95% intervals (like Fig. 7.5/7.6),
-and per-task success."""
+"""Figures of stage bc_eval (PNG): success per backbone with 95% intervals (like Fig. 7.5/7.6), one
+group of bars per protocol and demo count, and per-task success."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ import numpy as np
 
 ORDER = [
     "proprio_only",
+    "random",
     "scratch",
+    "imagenet",
     "imagenet_frozen",
     "imagenet_finetuned",
     "robogpt_2to1",
@@ -17,6 +19,7 @@ ORDER = [
     "robogpt_2to18_noproprio",
     "robogpt_idm",
 ]
+PROTOCOL_LABELS = {"frozen": "frozen", "finetuned": "fine-tuned"}
 
 
 def _plt():
@@ -28,32 +31,44 @@ def _plt():
     return plt
 
 
+def panels(metrics: dict, key: str) -> list[tuple[str, str, str, dict]]:
+    """[(protocol, group, label, {method: entry})] of metrics[key]: the frozen protocol's groups
+    (metrics[key]["frozen"]["demos_<n>"]) first, then the fine-tuned protocol's (metrics[key]["demos_<n>"])."""
+    table = metrics.get(key) or {}
+    out = []
+    for protocol, groups in (("frozen", table.get("frozen") or {}), ("finetuned", table)):
+        for group in sorted(g for g in groups if g.startswith("demos_")):
+            n = group.replace("demos_", "")
+            label = f"{PROTOCOL_LABELS[protocol]}, {n} demo" + ("" if n == "1" else "s")
+            out.append((protocol, group, label, groups[group]))
+    return out
+
+
 def _methods(metrics: dict) -> list[str]:
-    seen = {m for g in metrics["bc_success"].values() for m in g if m != "expert"}
+    seen = {m for *_, vals in panels(metrics, "bc_success") for m in vals if m != "expert"}
     return [m for m in ORDER if m in seen] + sorted(seen - set(ORDER))
 
 
 def success_figure(metrics: dict, path: Path) -> None:
     plt = _plt()
-    methods, groups = _methods(metrics), sorted(metrics["bc_success"])
+    methods, groups = _methods(metrics), panels(metrics, "bc_success")
     fig, ax = plt.subplots(figsize=(1.3 * len(methods) + 2, 3.6))
-    width = 0.8 / len(groups)
-    for g, group in enumerate(groups):
-        vals = metrics["bc_success"][group]
+    width = 0.8 / max(len(groups), 1)
+    for g, (_, _, label, vals) in enumerate(groups):
         x = np.arange(len(methods)) + (g - (len(groups) - 1) / 2) * width
         mean = np.array([vals[m]["mean"] if m in vals else np.nan for m in methods])
         lo = np.array([vals[m]["ci95_low"] if m in vals else np.nan for m in methods])
         hi = np.array([vals[m]["ci95_high"] if m in vals else np.nan for m in methods])
-        label = group.replace("demos_", "") + (" demo" if group == "demos_1" else " demos")
         ax.bar(x, 100 * mean, width, yerr=100 * np.vstack([mean - lo, hi - mean]), capsize=3, label=label)
-        if "expert" in vals:
-            ax.axhline(100 * vals["expert"]["mean"], ls="--", lw=1, color=f"C{g}", alpha=0.6)
+    expert = next((vals["expert"]["mean"] for *_, vals in groups if "expert" in vals), None)
+    if expert is not None:
+        ax.axhline(100 * expert, ls="--", lw=1, color="k", alpha=0.5)
     ax.set_xticks(np.arange(len(methods)), methods, rotation=20, ha="right", fontsize=8)
     ax.set_ylabel("success rate (%)")
     ax.set_ylim(0, 105)
-    n_tasks = {g: next(iter(metrics["bc_success"][g].values()))["n_tasks"] for g in groups}
+    n_tasks = next((next(iter(vals.values()))["n_tasks"] for *_, vals in groups), 0)
     ax.set_title(
-        f"Metaworld BC success, mean over tasks ({n_tasks}), 95% CI; dashed: scripted expert", fontsize=8
+        f"Metaworld BC success, mean over {n_tasks} tasks, 95% CI; dashed: scripted expert", fontsize=8
     )
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -63,11 +78,10 @@ def success_figure(metrics: dict, path: Path) -> None:
 
 def per_task_figure(metrics: dict, path: Path) -> None:
     plt = _plt()
-    groups = sorted(metrics["per_task"])
-    methods = _methods(metrics) + ["expert"]
+    groups = panels(metrics, "per_task")
     fig, axes = plt.subplots(1, len(groups), figsize=(4.8 * len(groups), 3.4), squeeze=False)
-    for ax, group in zip(axes[0], groups, strict=True):
-        table = metrics["per_task"][group]
+    for ax, (_, _, label, table) in zip(axes[0], groups, strict=True):
+        methods = [m for m in _methods(metrics) if m in table] + ["expert"]
         tasks = sorted(next(iter(table.values())))
         grid = np.array([[table.get(m, {}).get(t, np.nan) for t in tasks] for m in methods])
         ax.imshow(100 * grid, vmin=0, vmax=100, cmap="viridis", aspect="auto")
@@ -87,7 +101,7 @@ def per_task_figure(metrics: dict, path: Path) -> None:
             range(len(tasks)), [t.replace("-v3", "") for t in tasks], rotation=35, ha="right", fontsize=7
         )
         ax.set_yticks(range(len(methods)), methods, fontsize=7)
-        ax.set_title(f"success (%) per task, {group.replace('_', ' ')}", fontsize=8)
+        ax.set_title(f"success (%) per task, {label}", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from pipelines.report.bc_figures import ORDER as METHOD_ORDER
+from pipelines.report.bc_figures import PROTOCOL_LABELS, panels
 from pipelines.report.html import (
     Html,
     MediaBudget,
@@ -59,8 +60,14 @@ def bc_section(
         body.append(not_run("stage bc_eval", why or "no bc_success in metrics.json"))
         md.append(f"behaviour cloning: not run ({why or 'no bc_success'})")
     else:
-        groups = sorted(success, key=_demos)
-        methods = ordered({m: 1 for g in groups for m in mapping(success.get(g))}, BC_METHODS)
+        cols = panels(metrics, "bc_success")
+        # one row per backbone: the fine-tuned protocol's random init ("scratch") beside the frozen "random"
+        row_of = {
+            (pr, m): ("random" if (pr, m) == ("finetuned", "scratch") else m)
+            for pr, _, _, v in cols
+            for m in v
+        }
+        methods = ordered({r: 1 for r in row_of.values()}, BC_METHODS)
         methods = [m for m in methods if m != "expert"] + (["expert"] if "expert" in methods else [])
 
         def ci(e: Any) -> str | None:
@@ -71,46 +78,55 @@ def bc_section(
                 f" [{100 * lo:.1f}, {100 * hi:.1f}]" if lo is not None and hi is not None else ""
             )
 
+        def cell(pr: str, vals: dict, row: str) -> Any:
+            names = [m for (p2, m), r in row_of.items() if p2 == pr and r == row and m in vals]
+            return vals[names[0]] if names else None
+
+        def label(row: str) -> str:
+            return "random init (frozen: random, fine-tuned: scratch)" if row == "random" else row
+
         rows = [
             [
-                m,
+                label(m),
                 *[
                     x
-                    for g in groups
-                    for x in (
-                        ci(dig(success, g, m)),
-                        dig(success, g, m, "n_tasks"),
-                        dig(success, g, m, "n_seeds"),
-                        dig(success, g, m, "n_episodes"),
-                    )
+                    for pr, _, _, vals in cols
+                    for x in (ci(cell(pr, vals, m)), dig(cell(pr, vals, m), "n_episodes"))
                 ],
             ]
             for m in methods
         ]
-        head = ["method", *[x for _ in groups for x in ("success % [95% CI]", "tasks", "seeds", "episodes")]]
+        head = ["method", *[x for _ in cols for x in ("success % [95% CI]", "episodes")]]
+        tasks = dig(metrics, "protocol", "tasks") or []
         body += [
-            "<h3>Success rate, aggregated over tasks (95% interval)</h3>",
+            "<h3>Success rate, aggregated over tasks (95% interval): frozen and fine-tuned side by side</h3>",
             table(
                 head,
                 rows,
-                groups=[("", 1, ""), *[(g.replace("_", " "), 4, "") for g in groups]],
+                groups=[("", 1, ""), *[(lab, 2, "") for _, _, lab, _ in cols]],
                 row_class=["ceiling" if m == "expert" else "" for m in methods],
             ),
             note(
-                "Last row: the scripted expert on the same placements and step limits (the ceiling). "
-                + str(dig(metrics, "protocol", "ci") or "")
+                f"Frozen: the encoder frozen, a head trained on its cached features (stage bc_features); "
+                f"fine-tuned: the encoder's last stages trained with the head; both stop at the training-loss "
+                f"plateau. {len(tasks)} tasks ({', '.join(map(str, tasks))}), "
+                f"seeds {dig(metrics, 'protocol', 'seeds')}, {dig(metrics, 'protocol', 'episodes_per_policy')} "
+                "placements per task and seed. Last row: the scripted expert on the same placements and step "
+                "limits (the ceiling). " + str(dig(metrics, "protocol", "ci") or "")
             ),
         ]
-        diffs = mapping(dig(metrics, "bc_success_diff"))
         diff_rows = [
-            [g.replace("_", " "), name.replace("_vs_", " − "), ci(e), num(dig(e, "agreement"))]
-            for g in sorted(diffs, key=_demos)
-            for name, e in mapping(diffs.get(g)).items()
+            [lab, name.replace("_vs_", " − "), ci(e), num(dig(e, "half_width")), num(dig(e, "agreement"))]
+            for _, _, lab, diffs in panels(metrics, "bc_success_diff")
+            for name, e in mapping(diffs).items()
         ]
         if diff_rows:
             body += [
                 "<h3>Paired differences of success (percentage points, 95% interval)</h3>",
-                table(["demos", "a − b", "difference [95% CI]", "same outcome"], diff_rows),
+                table(
+                    ["protocol, demos", "a − b", "difference [95% CI]", "half-width", "same outcome"],
+                    diff_rows,
+                ),
                 note(
                     "Paired by training seed and placement; an interval above zero means a beats b. "
                     "'same outcome': the share of (task, seed, placement) where a and b both succeed or both fail."
@@ -120,16 +136,21 @@ def bc_section(
             "Behaviour-cloning success % [95% CI] (this run):",
             "",
             md_table(
-                ["method", *groups], [[m, *[ci(dig(success, g, m)) or "—" for g in groups]] for m in methods]
+                ["method", *[lab for _, _, lab, _ in cols]],
+                [[label(m), *[ci(cell(pr, vals, m)) or "—" for pr, _, _, vals in cols]] for m in methods],
             ),
         ]
         if diff_rows:
             md += [
                 "",
-                "Paired differences a − b, success points [95% CI]:",
+                "Paired differences a − b, success points [95% CI] (half-width):",
                 "",
-                md_table(["demos", "a − b", "difference [95% CI]"], [r[:3] for r in diff_rows]),
+                md_table(
+                    ["protocol, demos", "a − b", "difference [95% CI]", "half-width"],
+                    [r[:4] for r in diff_rows],
+                ),
             ]
+        body.append(training_stops(bc_eval.parent / "bc" / "train.json", md))
         body.append(per_task_tables(bc_eval / "per_task.csv"))
         body.append(seconds_note(bc_eval))
     rollouts = sorted(
@@ -157,25 +178,68 @@ def bc_section(
     return Section("robot", "RoboGPT / behaviour cloning", "\n".join(body), "\n\n".join(x for x in md if x))
 
 
+def training_stops(path: Path, md: list[str]) -> Html:
+    """Per protocol: how many policies stopped at the training-loss plateau, and their steps."""
+    data, why = load_json(path)
+    policies = dig(data, "policies")
+    if not isinstance(policies, list) or not policies:
+        return not_run("BC training summary", why or f"no policies in {path}")
+    rows = []
+    for protocol in sorted({str(p.get("protocol")) for p in policies}):
+        mine = [p for p in policies if str(p.get("protocol")) == protocol and num(p.get("steps")) is not None]
+        if not mine:
+            continue
+        steps = sorted(int(p["steps"]) for p in mine)
+        plateau = sum(p.get("stopped") == "plateau" for p in mine)
+        rows.append(
+            [
+                PROTOCOL_LABELS.get(protocol, protocol),
+                len(mine),
+                plateau,
+                steps[0],
+                steps[len(steps) // 2],
+                steps[-1],
+            ]
+        )
+    md += [
+        "",
+        "BC training: " + "; ".join(f"{r[0]} {r[2]} of {r[1]} policies stopped at the plateau" for r in rows),
+    ]
+    return Html(
+        "<h3>Behaviour-cloning training: where each fit stopped</h3>"
+        + table(
+            ["protocol", "policies", "stopped at the plateau", "min steps", "median steps", "max steps"], rows
+        )
+        + note(
+            "The rest reached the step budget (conf/bc.yaml steps.<protocol>.max); reports/bc/train.json per policy."
+        )
+    )
+
+
 def per_task_tables(path: Path) -> Html:
-    """Per demos count: task × method mean success % over training seeds, from per_task.csv."""
+    """Per protocol and demos count: task × method mean success % over training seeds, from per_task.csv."""
     if not path.is_file():
         return not_run("per-task success", f"no {path}")
-    cells: dict[tuple[str, str, str], list[float]] = {}
+    cells: dict[tuple[str, str, str, str], list[float]] = {}
     with open(path, newline="") as f:
         for r in csv.DictReader(f):
             try:
-                cells.setdefault((r["demos"], r["method"], r["task"]), []).append(float(r["success"]))
+                # a per_task.csv of before the frozen protocol has no protocol column: fine-tuned
+                key = (r.get("protocol") or "finetuned", r["demos"], r["method"], r["task"])
+                cells.setdefault(key, []).append(float(r["success"]))
             except (KeyError, TypeError, ValueError):
                 continue  # a malformed row shows as a missing cell, the rest still renders
-    expert = {t: v for (d, m, t), v in cells.items() if m == "expert"}
+    expert = {t: v for (_, _, m, t), v in cells.items() if m == "expert"}
     out = []
-    for d in sorted(
-        {d for d, m, _ in cells if m != "expert"}, key=lambda x: int(x) if x.isdigit() else 10**9
-    ):
-        methods = ordered({m: 1 for dd, m, _ in cells if dd == d and m != "expert"}, BC_METHODS)
-        tasks = sorted({t for dd, m, t in cells if dd == d and m != "expert"})
-        rows = [[t, *[cells.get((d, m, t)) for m in methods], expert.get(t)] for t in tasks]
+    groups = sorted(
+        {(p, d) for p, d, m, _ in cells if m != "expert"},
+        key=lambda g: (g[0] != "frozen", _demos(f"demos_{g[1]}")),
+    )
+    for pr, d in groups:
+        mine = {(m, t): v for (p2, dd, m, t), v in cells.items() if (p2, dd) == (pr, d)}
+        methods = ordered({m: 1 for m, _ in mine}, BC_METHODS)
+        tasks = sorted({t for _, t in mine})
+        rows = [[t, *[mine.get((m, t)) for m in methods], expert.get(t)] for t in tasks]
         rows = [
             [
                 r[0],
@@ -187,7 +251,8 @@ def per_task_tables(path: Path) -> Html:
             for r in rows
         ]
         out += [
-            f"<h3>Success % per task, {esc(d)} demo(s) (mean over training seeds)</h3>",
+            f"<h3>Success % per task, {esc(PROTOCOL_LABELS.get(pr, pr))}, {esc(d)} demo(s) "
+            "(mean over training seeds)</h3>",
             table(["task", *methods, "expert"], rows, col_class=[""] * (len(methods) + 1) + ["expert"]),
         ]
     return Html("\n".join(out) if out else not_run("per-task success", "per_task.csv has no rows"))

@@ -34,7 +34,7 @@ import numpy as np
 
 from models.atomic_io import atomic_file, write_atomic
 from pipelines.config import ConfigError, Outputs, as_outputs, load_stage_config, stage_output
-from pipelines.data.bc_grid import IDM_METHOD, jobs_of, methods_of, policy_dir
+from pipelines.data.bc_grid import IDM_METHOD, PROTOCOLS, demo_counts, jobs_of, methods_of, policy_dir
 from pipelines.data.lerobot_writer import read_efm_episodes
 from pipelines.data.shards import Shard
 from pipelines.evaluation.bootstrap import hierarchical_bootstrap, interval
@@ -85,7 +85,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
     episodes = read_efm_episodes(root)
     if episodes is None:
         raise ConfigError(f"{root}: no meta/efm/episodes.parquet (placements of the demonstrations)")
-    tasks = sorted(set(bc["tasks_1_demo"]) | set(bc["tasks_3_demos"]))
+    tasks = sorted({t for n in demo_counts(bc) for t in bc["tasks_1_demo" if n == 1 else "tasks_3_demos"]})
     demo_pl = {t: set(episodes.loc[episodes["task"] == t, "placement"].astype(int)) for t in tasks}
     placements = eval_placements(cfg, demo_pl)
     limits = step_limits(cfg, episodes, tasks)
@@ -104,13 +104,13 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
                     c,
                     limits[t],
                     [c[0]] if t == video_task and c is chunks[0] else [],
-                    {"demos": 0, "method": "expert", "seed": 0},
+                    {"protocol": "expert", "demos": 0, "method": "expert", "seed": 0},
                     camera,
                     size,
                 )
             )
     for j in jobs_of(bc):
-        folder = policy_dir(ckpts, j["demos"], j["method"], j["task"], j["seed"])
+        folder = policy_dir(ckpts, j["protocol"], j["demos"], j["method"], j["task"], j["seed"])
         if not (folder / "meta.json").exists():
             raise FileNotFoundError(f"{folder}: no checkpoint (run stage bc first)")
         want_video = (
@@ -124,7 +124,12 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
                     c,
                     limits[j["task"]],
                     [c[0]] if want_video and c is chunks[0] else [],
-                    {"demos": j["demos"], "method": j["method"], "seed": j["seed"]},
+                    {
+                        "protocol": j["protocol"],
+                        "demos": j["demos"],
+                        "method": j["method"],
+                        "seed": j["seed"],
+                    },
                     camera,
                     size,
                 )
@@ -157,7 +162,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
         "camera": camera,
         "resolution": list(size),
         "episodes_per_policy": len(placements),
+        "tasks": tasks,
         "seeds": bc["seeds"],
+        "ci_half_width": metrics.pop("ci_half_width"),  # per configured difference
         "ci": (
             f"hierarchical bootstrap, {cfg['bootstrap']} resamples: training seeds, then placements within "
             "each task, the same draw for every method (differences are paired)"
@@ -177,70 +184,122 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
 
 
 def success_grid(
-    results: list[dict], demos: int, method: str, tasks: list[str], seeds: list[int]
+    results: list[dict], protocol: str, demos: int, method: str, tasks: list[str], seeds: list[int]
 ) -> np.ndarray:
-    """(T, S, P) successes of one method (the expert: the same placements for every seed), placements
-    in sorted order."""
+    """(T, S, P) successes of one method of one protocol (the expert: the same placements for every
+    seed), placements in sorted order."""
     seeds = [0] if method == "expert" else seeds
     cells: dict[tuple, dict[int, float]] = {}
     for r in results:
-        if r["method"] == method and (method == "expert" or r["demos"] == demos):
+        mine = (
+            r["method"] == "expert"
+            if method == "expert"
+            else (r["protocol"] == protocol and r["method"] == method and r["demos"] == demos)
+        )
+        if mine:
             cells.setdefault((r["task"], r["seed"]), {})[r["placement"]] = float(r["success"])
+    missing = [(t, s) for t in tasks for s in seeds if (t, s) not in cells]
+    if missing:
+        raise ValueError(f"bc_eval: no episodes of {protocol}/{method} ({demos} demos) for {missing}")
     grid = [[[v for _, v in sorted(cells[(t, s)].items())] for s in seeds] for t in tasks]
     return np.asarray(grid, float)
 
 
+def _slot(out: dict, key: str, protocol: str) -> dict:
+    """Where a protocol's entries go: the fine-tuned protocol at the top (bc_success.demos_<n>, as
+    before the frozen protocol existed), the frozen one under "frozen" (bc_success.frozen.demos_<n>)."""
+    return out[key] if protocol == "finetuned" else out[key].setdefault(protocol, {})
+
+
 def aggregate(results: list[dict], bc: dict, cfg: dict) -> dict[str, Any]:
-    """bc_success (per method: mean over tasks, seeds and placements with its hierarchical-bootstrap
-    interval), bc_success_diff (the configured paired differences), per-task success."""
-    out: dict[str, Any] = {"bc_success": {}, "bc_success_diff": {}, "per_task": {}, "mean_return": {}}
-    for n, tasks in ((1, bc["tasks_1_demo"]), (3, bc["tasks_3_demos"])):
+    """bc_success (per protocol and method: mean over tasks, seeds and placements with its
+    hierarchical-bootstrap interval), bc_success_diff (the configured paired differences, with
+    their interval half-widths in ci_half_width), per-task success. One bootstrap draw per demo
+    count is shared by every method of both protocols, so every difference is paired."""
+    out: dict[str, Any] = {
+        "bc_success": {},
+        "bc_success_diff": {},
+        "per_task": {},
+        "mean_return": {},
+        "ci_half_width": {},
+    }
+    s = len(bc["seeds"])
+    for n in demo_counts(bc):
+        tasks = bc["tasks_1_demo"] if n == 1 else bc["tasks_3_demos"]
         group = f"demos_{n}"
-        methods = [m for m in methods_of(bc, n) if any(r["method"] == m and r["demos"] == n for r in results)]
-        if bc["idm"]["enabled"] and n in bc["idm"]["demos"]:
-            methods.append(IDM_METHOD)
-        methods.append("expert")
-        grids = {m: success_grid(results, n, m, tasks, bc["seeds"]) for m in methods}
-        s = len(bc["seeds"])
+        cols: list[tuple[str, str]] = []
+        for protocol in PROTOCOLS:
+            methods = methods_of(bc, protocol, n)
+            if protocol == "frozen" and bc["idm"]["enabled"] and n in bc["idm"]["demos"]:
+                methods.append(IDM_METHOD)
+            cols += [(protocol, m) for m in methods]
+        if not cols:
+            continue
+        cols.append(("expert", "expert"))
+        grids = {c: success_grid(results, c[0], n, c[1], tasks, bc["seeds"]) for c in cols}
         x = np.stack([np.repeat(g, s, 1) if g.shape[1] == 1 else g for g in grids.values()])  # (M, T, S, P)
         boots = hierarchical_bootstrap(x, cfg["bootstrap"], cfg["bootstrap_seed"])  # (B, M)
-        col = {m: i for i, m in enumerate(grids)}
-        for m, g in grids.items():
-            rs = [r for r in results if r["method"] == m and (m == "expert" or r["demos"] == n)]
-            out["bc_success"].setdefault(group, {})[m] = {
-                **interval(boots[:, col[m]], x[col[m]].mean(), cfg["ci_level"]),
-                "n_tasks": len(tasks),
-                "n_seeds": g.shape[1],
-                "n_episodes": int(g.size),
-            }
-            out["per_task"].setdefault(group, {})[m] = {
-                t: round(float(g[i].mean()), 4) for i, t in enumerate(tasks)
-            }
-            out["mean_return"].setdefault(group, {})[m] = round(float(np.mean([r["return"] for r in rs])), 2)
-        for a, b in cfg["comparisons"].get(group) or []:
-            if a not in col or b not in col:
-                raise ConfigError(f"conf/bc_eval.yaml comparisons.{group}: {a} or {b} is not evaluated")
-            diff = boots[:, col[a]] - boots[:, col[b]]
-            point = x[col[a]].mean() - x[col[b]].mean()
-            agree = float((x[col[a]] == x[col[b]]).mean())
-            out["bc_success_diff"].setdefault(group, {})[f"{a}_vs_{b}"] = {
-                **interval(diff, point, cfg["ci_level"]),
-                "agreement": round(agree, 4),  # share of (task, seed, placement) with the same outcome
-            }
+        col = {c: i for i, c in enumerate(grids)}
+        for protocol in PROTOCOLS:
+            mine = [c for c in cols if c[0] == protocol]
+            if not mine:
+                continue
+            for c in [*mine, ("expert", "expert")]:
+                g, m = grids[c], c[1]
+                rs = [
+                    r
+                    for r in results
+                    if (
+                        r["method"] == "expert"
+                        if m == "expert"
+                        else (r["protocol"], r["method"], r["demos"]) == (protocol, m, n)
+                    )
+                ]
+                _slot(out, "bc_success", protocol).setdefault(group, {})[m] = {
+                    **interval(boots[:, col[c]], x[col[c]].mean(), cfg["ci_level"]),
+                    "n_tasks": len(tasks),
+                    "n_seeds": g.shape[1],
+                    "n_episodes": int(g.size),
+                }
+                _slot(out, "per_task", protocol).setdefault(group, {})[m] = {
+                    t: round(float(g[i].mean()), 4) for i, t in enumerate(tasks)
+                }
+                _slot(out, "mean_return", protocol).setdefault(group, {})[m] = round(
+                    float(np.mean([r["return"] for r in rs])), 2
+                )
+            for a, b in (cfg["comparisons"].get(protocol) or {}).get(group) or []:
+                ca, cb = (protocol, a), (protocol, b)
+                if ca not in col or cb not in col:
+                    raise ConfigError(
+                        f"conf/bc_eval.yaml comparisons.{protocol}.{group}: {a} or {b} is not evaluated"
+                    )
+                diff = boots[:, col[ca]] - boots[:, col[cb]]
+                point = x[col[ca]].mean() - x[col[cb]].mean()
+                agree = float((x[col[ca]] == x[col[cb]]).mean())
+                entry = {
+                    **interval(diff, point, cfg["ci_level"]),
+                    "agreement": round(agree, 4),  # share of (task, seed, placement) with the same outcome
+                }
+                entry["half_width"] = round((entry["ci95_high"] - entry["ci95_low"]) / 2, 4)
+                _slot(out, "bc_success_diff", protocol).setdefault(group, {})[f"{a}_vs_{b}"] = entry
+                out["ci_half_width"].setdefault(protocol, {}).setdefault(group, {})[f"{a}_vs_{b}"] = entry[
+                    "half_width"
+                ]
     return out
 
 
 def _write_runs(results: list[dict], folder: Path) -> None:
     groups: dict[tuple, list[dict]] = {}
     for r in results:
-        groups.setdefault((r["demos"], r["method"], r["task"], r["seed"]), []).append(r)
-    for (n, m, t, s), rs in groups.items():
-        path = folder / (f"expert/{t}.json" if m == "expert" else f"demos_{n}/{m}/{t}/seed_{s}.json")
+        groups.setdefault((r["protocol"], r["demos"], r["method"], r["task"], r["seed"]), []).append(r)
+    for (pr, n, m, t, s), rs in groups.items():
+        path = folder / (f"expert/{t}.json" if m == "expert" else f"{pr}/demos_{n}/{m}/{t}/seed_{s}.json")
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(
             json.dumps(
                 {
                     "task": t,
+                    "protocol": pr,
                     "demos": n,
                     "method": m,
                     "seed": s,
@@ -255,6 +314,7 @@ def _write_runs(results: list[dict], folder: Path) -> None:
 
 def _write_csv(results: list[dict], output: Path) -> None:
     cols = [
+        "protocol",
         "demos",
         "method",
         "task",
@@ -272,13 +332,14 @@ def _write_csv(results: list[dict], output: Path) -> None:
         w.writerows(results)
     groups: dict[tuple, list[dict]] = {}
     for r in results:
-        groups.setdefault((r["demos"], r["method"], r["task"], r["seed"]), []).append(r)
+        groups.setdefault((r["protocol"], r["demos"], r["method"], r["task"], r["seed"]), []).append(r)
     with open(output / "per_task.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["demos", "method", "task", "seed", "success", "n_episodes", "mean_return"])
-        for (n, m, t, s), rs in sorted(groups.items()):
+        w.writerow(["protocol", "demos", "method", "task", "seed", "success", "n_episodes", "mean_return"])
+        for (pr, n, m, t, s), rs in sorted(groups.items()):
             w.writerow(
                 [
+                    pr,
                     n,
                     m,
                     t,
@@ -298,7 +359,7 @@ def _write_videos(results: list[dict], folder: Path, fps: int) -> None:
         frames = r.pop("video", None)
         if frames is None:
             continue
-        name = "expert" if r["method"] == "expert" else f"demos_{r['demos']}_{r['method']}"
+        name = "expert" if r["method"] == "expert" else f"{r['protocol']}_demos_{r['demos']}_{r['method']}"
         path = folder / f"{name}_{r['task']}_placement_{r['placement']}.mp4"
         with atomic_file(path) as tmp, av.open(str(tmp), "w", format="mp4") as out:
             stream = out.add_stream("libx264", rate=fps)

@@ -52,7 +52,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     output = Path(output)
     bc = load_stage_config("bc", cfg.get("profile"))
     task = cfg["task"] or bc["tasks_3_demos"][0]
-    folder = policy_dir(stage_output("checkpoints") / "bc", cfg["demos"], cfg["method"], task, bc["seeds"][0])
+    folder = policy_dir(
+        stage_output("checkpoints") / "bc", cfg["protocol"], cfg["demos"], cfg["method"], task, bc["seeds"][0]
+    )
     if not (folder / "meta.json").exists():
         raise FileNotFoundError(f"{folder}: no checkpoint (run stage bc first)")
     placements = list(range(cfg["first_placement"], cfg["first_placement"] + cfg["lockstep"]))

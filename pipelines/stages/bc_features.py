@@ -1,0 +1,109 @@
+"""DVC stage `bc_features`: the frozen protocol's feature cache.
+
+Needs: datasets/metaworld_demos (demo subsets), checkpoints/robogpt (stage robogpt), conf/bc.yaml
+(`protocols.frozen`), conf/bc_features.yaml. Writes checkpoints/bc_features/<method>/<task>/<init>/
+(weights.safetensors: `episode_<i>` = (copies, T, D) features of every frame of demo episode i,
+copy 0 unshifted, copies 1.. random-shifted by `random_shift` pixels; a random-init backbone's
+`encoder.*` weights, one initialisation per training seed) and reports/bc_features.json (shapes).
+    efm stage bc_features
+
+Each frozen backbone is computed once here, so stage bc trains its heads in seconds. The shifts of
+an episode are drawn from a seed of (task, episode), the same for every backbone (paired).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+import zlib
+from pathlib import Path
+from typing import Any
+
+import torch
+from tqdm import tqdm
+
+from models.atomic_io import write_atomic
+from models.bc_build import build_policy
+from models.bc_training import precompute, to_float
+from models.checkpoint_io import prefixed, save_checkpoint
+from pipelines.config import Outputs, as_outputs, load_stage_config, portable_path, stage_output
+from pipelines.data.bc_backbones import build_config
+from pipelines.data.bc_grid import demo_counts, init_name, is_random_init, methods_of
+from pipelines.data.demo_subsets import load_subset, subset_name
+from pipelines.data.episode_arrays import load_episodes
+from pipelines.evaluation.policy_runner import PROPRIO_DIMS
+
+log = logging.getLogger(__name__)
+
+
+def shift_seed(task: str, episode: int, offset: int) -> int:
+    return (zlib.crc32(f"{task}/{episode}".encode()) + offset) % 2**31
+
+
+def frozen_backbones(bc: dict) -> list[str]:
+    """The frozen protocol's methods that read images (sorted: the output order is fixed)."""
+    used = {m for n in demo_counts(bc) for m in methods_of(bc, "frozen", n)}
+    return sorted(m for m in used if bc["protocols"]["frozen"][m].get("backbone") != "none")
+
+
+def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
+    t0 = time.time()
+    outputs = as_outputs(outputs)
+    bc = load_stage_config("bc", cfg.get("profile"))
+    torch.set_num_threads(max(1, int(cfg["threads"])))
+    root = stage_output(bc["dataset"])
+    build = build_config(bc, PROPRIO_DIMS)
+    robogpt_root = stage_output("checkpoints") / "robogpt"
+    tasks = sorted(set(bc["tasks_1_demo"]) | set(bc["tasks_3_demos"]))
+    counts = demo_counts(bc)
+    methods = frozen_backbones(bc)
+    summary: dict[str, Any] = {"copies": bc["aug_copies"], "shift": bc["random_shift"], "features": {}}
+    jobs = [
+        (m, t, s)
+        for m in methods
+        for t in tasks
+        for s in (bc["seeds"] if is_random_init(bc["protocols"]["frozen"][m]) else [None])
+    ]
+    log.info("bc_features: %d backbone(s) x %d task(s): %d feature sets", len(methods), len(tasks), len(jobs))
+    decoded: dict[tuple, list] = {}
+    for method, task, seed in tqdm(jobs, desc="frozen features", unit="set"):
+        spec = bc["protocols"]["frozen"][method]
+        if seed is not None:
+            torch.manual_seed(bc["seed_offset"] + seed)  # the random init of this training seed
+        policy, init = build_policy(spec, "frozen", build, robogpt_root)
+        policy.eval()
+        size = policy.cfg.image_size
+        key = (task, size)
+        if key not in decoded:
+            episodes = sorted({e for n in counts for e in load_subset(root, subset_name(n), [task])})
+            decoded[key] = load_episodes(root, bc["camera"], size, episodes, desc=f"{task} demos")
+        tensors = {}
+        for ep in decoded[key]:
+            gen = torch.Generator().manual_seed(shift_seed(task, ep.index, bc["seed_offset"]))
+            feats = precompute(policy.prefix, to_float(ep.frames), bc["aug_copies"], bc["random_shift"], gen)
+            tensors[f"episode_{ep.index}"] = feats.float().contiguous()  # (copies, T, D)
+        if seed is not None:
+            tensors.update(prefixed("encoder", policy.cnn.state_dict()))
+        meta = {
+            "method": method,
+            "task": task,
+            "seed": seed,
+            "policy": policy.config_dict(),
+            "init": None if init is None else {**init, "checkpoint": portable_path(init["checkpoint"])},
+            "copies": bc["aug_copies"],
+            "shift": bc["random_shift"],
+            "episodes": [ep.index for ep in decoded[key]],
+        }
+        save_checkpoint(outputs.checkpoints / method / task / init_name(spec, seed or 0), tensors, meta)
+        dims = next(iter(tensors.values())).shape[-1]
+        summary["features"].setdefault(method, {})[task] = {
+            "episodes": len(decoded[key]),
+            "frames": int(sum(len(e.frames) for e in decoded[key])),
+            "dim": int(dims),
+        }
+    outputs.main.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(outputs.main, json.dumps(summary, indent=2))
+    seconds = round(time.time() - t0, 1)
+    log.info("bc_features: %d feature sets in %.0f s", len(jobs), seconds)
+    return {**summary, "timings": {"seconds": seconds}}
