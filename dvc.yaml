@@ -396,6 +396,7 @@ stages:
       - models/bc_training.py
       - models/checkpoint_io.py
       - models/encoders.py
+      - models/feature_stats.py
       - models/robogpt.py
       - models/robogpt_training.py
       - models/train_curves.py
@@ -628,6 +629,7 @@ stages:
       - ${paths.bc_eval}/videos
       - ${paths.robogpt}/metrics.json
       - ${paths.representation_probe}/metrics.json
+      - ${paths.bc_features}
       - ${paths.robogpt}/curve_robogpt_2to1.csv
       - ${paths.robogpt}/curve_robogpt_2to18.csv
       - ${paths.eval_bench}

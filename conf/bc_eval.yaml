@@ -9,7 +9,11 @@ episodes: 30              # evaluation placements per task: every (method, train
 max_steps: 500            # Metaworld's episode limit
 time_limit_factor: 1.5    # end an episode at this x the task's longest expert demonstration (capped at
                           # max_steps); null = always max_steps (the paper profile). 2 cores render
-                          # ~70 frames/s per process, so 500-step failures would dominate the stage
+                          # ~48 frames/s per process, so 500-step failures would dominate the stage
+methods:                  # protocol -> the trained methods (conf/bc.yaml protocols) that are evaluated; null = all.
+  frozen: [robogpt_2to18, imagenet, random, proprio_only]  # 2 cores render ~48 frames/s per process (one
+  finetuned: null         # llvmpipe thread each): 5 rendered methods x 540 episodes fit; robogpt_2to1 frozen
+                          # is trained (and probed) here but evaluated in the paper profile
 lockstep: 10              # episodes of one job stepped together (the policy sees a batch)
 workers: 0                # processes; 0 = one per core
 bootstrap: 2000           # resamples for the 95% intervals
@@ -20,8 +24,6 @@ comparisons:              # paired differences a - b per protocol and demo count
     demos_3:
       - [robogpt_2to18, imagenet]       # does pretraining on robot video beat ImageNet features?
       - [robogpt_2to18, random]         # ... beat the same network at random init?
-      - [robogpt_2to1, random]
-      - [robogpt_2to18, robogpt_2to1]   # 18 future frames against 1
       - [robogpt_2to18, proprio_only]   # how much the images matter
       - [random, proprio_only]
   finetuned:

@@ -338,6 +338,13 @@ def write_fixtures(root: Path) -> None:
         "protocol": {"episodes": 36, "frames": 3000, "folds": 6, "ci": "fixture ci"},
     }
     (rep / "representation_probe" / "metrics.json").write_text(json.dumps(probe))
+    feats = {
+        "features": {
+            "robogpt_2to18": {"t1": {"dim": 256, "effective_rank": [3.25], "top5_variance": [0.99]}},
+            "random": {"t1": {"dim": 256, "effective_rank": [20.0, 24.5], "top5_variance": [0.5, 0.6]}},
+        }
+    }
+    (rep / "bc_features.json").write_text(json.dumps(feats))
     from pipelines.run_timings import (
         write_timing,  # run times: beside the outputs, as `efm stage` writes them
     )
@@ -394,6 +401,7 @@ def test_fixture_values_appear_in_tables(fixture_report):
     assert "random init (frozen: random, fine-tuned: scratch)" in s["robot"]
     assert "0.03210" in s["robot"] and "0.876" in s["robot"] and "VC-1" in s["robot"]
     assert "0.812 [0.700, 0.900]" in s["robot"] and "0.312 [0.200, 0.400]" in s["robot"]  # the probe table
+    assert "3.2" in s["robot"] and "22.2" in s["robot"] and "0.55" in s["robot"]  # frozen feature ranks
     assert "0.654 [0.610, 0.700]" in s["video2skill"] and "0.078 [0.010, 0.140]" in s["video2skill"]
     assert "-0.0123 [-0.0200, -0.0046]" in s["video2skill"]  # the paired difference table
     assert "not run" not in s["sherlock"] + s["video2skill"]

@@ -15,6 +15,7 @@ from models.bc_training import BCTraining, norm_stats, train_bc
 from models.checkpoint_io import load_checkpoint, prefixed, save_checkpoint
 from models.robogpt import InverseDynamics, RoboGPT, RoboGPTConfig
 from models.robogpt_training import RoboGPTTraining, WindowSampler, load_robogpt, train_robogpt
+from pipelines.config import ConfigError
 from pipelines.evaluation.policy_runner import load_policy
 
 TINY = dict(image_size=16, emb_dim=16, width=8, d_model=16, n_heads=2, n_layers=1, text_dim=8)
@@ -442,6 +443,21 @@ def test_success_grid_and_paired_differences():
             bc,
             cfg,
         )
+    # conf/bc_eval.yaml `methods`: a trained method left out of the evaluation needs no episodes
+    only_a = {
+        **cfg,
+        "methods": {"frozen": ["a"]},
+        "comparisons": {"finetuned": cfg["comparisons"]["finetuned"]},
+    }
+    out = aggregate(
+        [r for r in results if not (r["protocol"] == "frozen" and r["method"] == "b")], bc, only_a
+    )
+    assert set(out["bc_success"]["frozen"]["demos_3"]) == {"a", "expert"}
+    assert set(out["bc_success"]["demos_3"]) == {"a", "c", "expert"}  # fine-tuned: null = all
+    with pytest.raises(ConfigError, match="b is not evaluated"):
+        aggregate(results, bc, {**only_a, "comparisons": cfg["comparisons"]})
+    with pytest.raises(ConfigError, match="methods.frozen"):
+        aggregate(results, bc, {**cfg, "methods": {"frozen": ["zz"]}})
 
 
 def test_bc_grid_methods_per_protocol_and_demo_count_and_schedule():

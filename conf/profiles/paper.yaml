@@ -97,6 +97,16 @@ bc_eval:                      # 25 evaluation placements (25-49; the demos use 0
   first_placement: 25
   episodes: 25
   time_limit_factor: null
+  methods: {frozen: null}     # every trained method, robogpt_2to1 frozen too
+  comparisons:
+    frozen:
+      demos_3:
+        - [robogpt_2to18, imagenet]
+        - [robogpt_2to18, random]
+        - [robogpt_2to1, random]
+        - [robogpt_2to18, robogpt_2to1]
+        - [robogpt_2to18, proprio_only]
+        - [random, proprio_only]
 video2skill:                  # untested here: ingest Franka Kitchen first (efm ingest d4rl kitchen-partial-v0.hdf5 datasets/kitchen)
   robot: {dataset: kitchen, window: 180, stride: 10, test_fraction: 0.1}
   backbone: {d_model: 768, n_heads: 8, n_layers: 2, n_events: 17, frames_per_event: 12}

@@ -83,6 +83,7 @@ bc_eval:
   max_steps: 20
   time_limit_factor: null
   bootstrap: 50
+  methods: {frozen: null}     # every trained method (robogpt_2to1 frozen too)
 bc_features:
   threads: 1
 eval_bench:

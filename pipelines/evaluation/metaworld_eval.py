@@ -131,6 +131,9 @@ def _worker(args: tuple[EvalJob, int]) -> list[dict[str, Any]]:
 
 def _init() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
+    # Mesa's llvmpipe rasterises in the calling thread (no helper threads): with one process per core
+    # that renders 48 frames/s at 128 px here, against 36 with its default threads (measured alone)
+    os.environ.setdefault("LP_NUM_THREADS", "0")
     torch.set_num_threads(1)
 
 

@@ -52,6 +52,7 @@ def bc_section(
     budget: MediaBudget,
     max_videos: int,
     probe: Path | None = None,
+    features: Path | None = None,
 ) -> Section:
     body, md = [], ["## RoboGPT / behaviour cloning"]
     metrics, why = load_json(bc_eval / "metrics.json")
@@ -163,6 +164,8 @@ def bc_section(
     body += ["<h3>RoboGPT pretraining</h3>", robogpt_block(robogpt, md)]
     if probe is not None:
         body += ["<h3>Representation probe (linear, held-out demonstrations)</h3>", probe_block(probe, md)]
+    if features is not None:
+        body += ["<h3>Frozen features: how many directions they use</h3>", feature_rank_block(features, md)]
     body += ["<h3>Evaluation-harness throughput</h3>", eval_bench_block(eval_bench)]
     refs = dig(paper, "points") or []
     if refs:
@@ -283,6 +286,38 @@ def probe_block(folder: Path, md: list[str]) -> Html:
         + note(
             f"{p.get('episodes', '?')} demonstrations ({p.get('frames', '?')} frames) of the BC tasks, "
             f"{p.get('folds', '?')} folds by episode; {p.get('ci', '')}"
+        )
+    )
+
+
+def feature_rank_block(path: Path, md: list[str]) -> Html:
+    """Per frozen backbone: the effective rank of its features over a task's demo frames (stage bc_features)."""
+    data, why = load_json(path)
+    per = dig(data, "features")
+    if not isinstance(per, dict) or not any(
+        isinstance(t, dict) and "effective_rank" in t for m in per.values() if isinstance(m, dict) for t in m.values()
+    ):
+        return not_run("feature statistics of stage bc_features", why or f"no effective_rank in {path}")
+    tasks = sorted({t for m in per.values() for t in m})
+    rows = []
+    for m in ordered(per, BC_METHODS):
+        ranks = [dig(per, m, t, "effective_rank") for t in tasks]
+        top5 = [v for t in tasks for v in (dig(per, m, t, "top5_variance") or [])]
+        cells = [fmt(sum(r) / len(r), 1) if isinstance(r, list) and r else "—" for r in ranks]
+        dim = next((dig(per, m, t, "dim") for t in tasks if dig(per, m, t, "dim")), "?")
+        rows.append([m, dim, *cells, fmt(sum(top5) / len(top5), 2) if top5 else "—"])
+    md += [
+        "",
+        "Frozen features, effective rank over a task's demo frames (mean over initialisations):",
+        "",
+        md_table(["backbone", "dim", *tasks, "top-5 variance share"], rows),
+    ]
+    return Html(
+        table(["backbone", "dim", *tasks, "top-5 variance share"], rows)
+        + note(
+            "Effective rank: exp(entropy of the centred features' normalised spectrum) over the unshifted frames "
+            "of the task's demonstrations (1 = one direction). Features that vary along a handful of directions "
+            "can tell a head little beyond proprioception."
         )
     )
 

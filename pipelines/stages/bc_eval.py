@@ -110,6 +110,10 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
                 )
             )
     for j in jobs_of(bc):
+        if j["method"] != IDM_METHOD and j["method"] not in evaluated_methods(
+            bc, cfg, j["protocol"], j["demos"]
+        ):
+            continue
         folder = policy_dir(ckpts, j["protocol"], j["demos"], j["method"], j["task"], j["seed"])
         if not (folder / "meta.json").exists():
             raise FileNotFoundError(f"{folder}: no checkpoint (run stage bc first)")
@@ -183,6 +187,21 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
     return {**metrics, "timings": timings}
 
 
+def evaluated_methods(bc: dict, cfg: dict, protocol: str, demos: int) -> list[str]:
+    """The trained methods of (protocol, demos) that are evaluated: conf/bc_eval.yaml `methods.<protocol>`
+    (null = all that stage bc trains), in conf/bc.yaml's order."""
+    trained = methods_of(bc, protocol, demos)
+    chosen = (cfg.get("methods") or {}).get(protocol)
+    if chosen is None:
+        return trained
+    unknown = [m for m in chosen if m not in bc["protocols"].get(protocol, {})]
+    if unknown:
+        raise ConfigError(
+            f"conf/bc_eval.yaml methods.{protocol}: {unknown} not in conf/bc.yaml protocols.{protocol}"
+        )
+    return [m for m in trained if m in chosen]
+
+
 def success_grid(
     results: list[dict], protocol: str, demos: int, method: str, tasks: list[str], seeds: list[int]
 ) -> np.ndarray:
@@ -229,7 +248,7 @@ def aggregate(results: list[dict], bc: dict, cfg: dict) -> dict[str, Any]:
         group = f"demos_{n}"
         cols: list[tuple[str, str]] = []
         for protocol in PROTOCOLS:
-            methods = methods_of(bc, protocol, n)
+            methods = evaluated_methods(bc, cfg, protocol, n)
             if protocol == "frozen" and bc["idm"]["enabled"] and n in bc["idm"]["demos"]:
                 methods.append(IDM_METHOD)
             cols += [(protocol, m) for m in methods]

@@ -4,7 +4,9 @@ Needs: datasets/metaworld_demos (demo subsets), checkpoints/robogpt (stage robog
 (`protocols.frozen`), conf/bc_features.yaml. Writes checkpoints/bc_features/<method>/<task>/<init>/
 (weights.safetensors: `episode_<i>` = (copies, T, D) features of every frame of demo episode i,
 copy 0 unshifted, copies 1.. random-shifted by `random_shift` pixels; a random-init backbone's
-`encoder.*` weights, one initialisation per training seed) and reports/bc_features.json (shapes).
+`encoder.*` weights, one initialisation per training seed) and reports/bc_features.json (shapes, and
+how many directions each backbone's features of a task's demo frames spread over: effective rank and
+the variance share of the 5 leading principal directions, of the unshifted copy).
     efm stage bc_features
 
 Each frozen backbone is computed once here, so stage bc trains its heads in seconds. The shifts of
@@ -20,6 +22,7 @@ import zlib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
@@ -27,6 +30,7 @@ from models.atomic_io import write_atomic
 from models.bc_build import build_policy
 from models.bc_training import precompute, to_float
 from models.checkpoint_io import prefixed, save_checkpoint
+from models.feature_stats import effective_rank, top_variance
 from pipelines.config import Outputs, as_outputs, load_stage_config, portable_path, stage_output
 from pipelines.data.bc_backbones import build_config
 from pipelines.data.bc_grid import demo_counts, init_name, is_random_init, methods_of
@@ -96,12 +100,23 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             "episodes": [ep.index for ep in decoded[key]],
         }
         save_checkpoint(outputs.checkpoints / method / task / init_name(spec, seed or 0), tensors, meta)
-        dims = next(iter(tensors.values())).shape[-1]
-        summary["features"].setdefault(method, {})[task] = {
-            "episodes": len(decoded[key]),
-            "frames": int(sum(len(e.frames) for e in decoded[key])),
-            "dim": int(dims),
-        }
+        unshifted = torch.cat([tensors[f"episode_{ep.index}"][0] for ep in decoded[key]]).numpy()  # (N, D)
+        entry = summary["features"].setdefault(method, {}).setdefault(
+            task,
+            {
+                "episodes": len(decoded[key]),
+                "frames": int(len(unshifted)),
+                "dim": int(unshifted.shape[1]),
+                "effective_rank": [],
+                "top5_variance": [],
+            },
+        )  # the spread per initialisation (one, or one per training seed at random init)
+        entry["effective_rank"].append(round(effective_rank(unshifted), 3))
+        entry["top5_variance"].append(round(top_variance(unshifted, 5), 4))
+    summary["effective_rank"] = {  # per backbone: the median over tasks and initialisations
+        m: round(float(np.median([r for t in per.values() for r in t["effective_rank"]])), 3)
+        for m, per in summary["features"].items()
+    }
     outputs.main.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(outputs.main, json.dumps(summary, indent=2))
     seconds = round(time.time() - t0, 1)

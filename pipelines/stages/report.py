@@ -61,6 +61,7 @@ class ReportInputs:
     robogpt: Path
     eval_bench: Path
     representation_probe: Path
+    bc_features: Path
 
     @classmethod
     def under(cls, root: Path, datasets: list[str], conf_dir: Path = CONF_DIR) -> ReportInputs:
@@ -76,6 +77,7 @@ class ReportInputs:
                 "robogpt",
                 "eval_bench",
                 "representation_probe",
+                "bc_features",
             )
         }
         return cls(root=root, datasets={d: stage_output(d, conf_dir, root) for d in datasets}, **out)
@@ -107,6 +109,7 @@ def build_report(cfg: dict, output: Path, inputs: ReportInputs) -> dict[str, Any
             budget,
             n_vid,
             inputs.representation_probe,
+            inputs.bc_features,
         ),
     ]
     sections.append(provenance_section(cfg, inputs))
