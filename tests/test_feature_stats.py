@@ -6,11 +6,10 @@ from models.feature_stats import effective_rank, top_variance
 
 def test_equal_directions_give_their_count():
     rng = np.random.default_rng(0)
-    q, _ = np.linalg.qr(rng.normal(size=(40, 5)))  # 5 orthonormal columns
-    x = q @ np.diag([3.0] * 5) @ rng.normal(size=(5, 5))  # rank 5, rotated
     x = np.linalg.qr(rng.normal(size=(64, 5)))[0] * 10.0  # orthonormal scores: equal variances
     x = x - x.mean(0)
-    assert effective_rank(x @ np.linalg.qr(rng.normal(size=(5, 5)))[0].T) == pytest.approx(5.0, rel=0.05)
+    rotation = np.linalg.qr(rng.normal(size=(5, 5)))[0]
+    assert effective_rank(x @ rotation.T) == pytest.approx(5.0, rel=0.05)
     assert top_variance(x, 5) == pytest.approx(1.0)
 
 
