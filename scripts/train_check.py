@@ -162,7 +162,7 @@ def check_bc(s, steps, seed):
     policy = BCPolicy(PolicyConfig(backbone="robogpt_cnn", image_size=s["image"], robogpt=rcfg, proprio_dim=4))
     t0 = time.perf_counter()
     out["bc_robogpt_cnn"] = _timed(t0, train_bc(policy, frames, proprio, actions, BCTraining(
-        steps, s["batch"], 1e-3, 1e-4, shift=4, aug_copies=2, seed=seed, backbone_lr=3e-4)), steps * s["batch"])
+        steps, s["batch"], 1e-3, 1e-4, shift=4, aug_copies=2, seed=seed, backbone_lr=3e-4))[0], steps * s["batch"])
     try:
         policy = BCPolicy(PolicyConfig(backbone="efficientnet", image_size=s["effnet"], finetune_from_block=12))
     except Exception as e:  # the encoders extra is optional
@@ -174,7 +174,7 @@ def check_bc(s, steps, seed):
         big = np.concatenate(_episodes(rng, 1, 24, s["effnet"]))
         t0 = time.perf_counter()
         out["bc_efficientnet"] = _timed(t0, train_bc(policy, big, None, actions[: len(big)], BCTraining(
-            steps, s["batch"], 1e-3, 1e-4, shift=4, aug_copies=2, seed=seed, backbone_lr=3e-4)), steps * s["batch"])
+            steps, s["batch"], 1e-3, 1e-4, shift=4, aug_copies=2, seed=seed, backbone_lr=3e-4))[0], steps * s["batch"])
     torch.manual_seed(seed)
     predictor = RoboGPT(RoboGPTConfig(**rcfg))
     omega = InverseDynamics(s["robogpt_emb"], 4, 4)
