@@ -30,9 +30,11 @@ protocols:                      # protocol -> method -> backbone; every method s
     proprio_only:  {backbone: none}                               # the same policy as frozen's (no image)
   # the paper profile adds imagenet_finetuned {backbone: efficientnet, finetune_from_block: 15},
   # robogpt_2to18_noproprio {..., proprio: false}: 2 cores cannot render their episodes too
-demos_methods:                  # protocol -> demo count -> methods (null = all, [] = none)
-  frozen: {demos_1: [], demos_3: null}      # 1 demo is left to the paper profile: on 2 cores its
-  finetuned: {demos_1: [], demos_3: null}   # episodes would take the time the 3-demo power needs
+demos_methods:                  # protocol -> demo count -> methods (null = all, [] = none). The default is
+  frozen:                       # sized to the 180-minute budget of the whole `dvc repro` on 2 cores: the
+    demos_1: []                 # frozen protocol's four methods at 3 demos. The paper profile trains every
+    demos_3: [robogpt_2to18, imagenet, random, proprio_only]  # method at both demo counts (the fine-tuned
+  finetuned: {demos_1: [], demos_3: []}  # protocol, robogpt_2to1 frozen, 1 demo on 31 tasks)
 idm:                            # the section 7.3 policy: Phi predicts h(x_{t+1}), Omega gives a_t
   enabled: false                # the paper profile (it pairs consecutive frames: RoboGPT frame_stride 1)
   demos: [3]                    # demo counts it is trained and evaluated on

@@ -8,5 +8,6 @@ first_placement: 10
 lockstep: 10          # episodes stepped together, as stage bc_eval
 max_steps: 100        # steps per episode in the timed runs
 bare_steps: 300       # steps of the bare render + step loop
-grid_jobs: 8          # jobs (of `lockstep` episodes) of the 1-worker vs N-worker comparison
+grid_jobs: 4          # jobs (of `lockstep` episodes) of the 1-worker vs N-worker comparison (4 x 10
+                      # episodes of 100 steps: ~4 min of the 180-minute budget)
 workers: 2
