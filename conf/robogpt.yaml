@@ -34,6 +34,9 @@ max_decoded_frames: 4       # future frames decoded per window and step (a rando
 val_fraction: 0.1           # episodes held out for validation MSE (best checkpoint kept)
 val_windows: 96             # fixed, seeded validation windows (all H frames decoded)
 seed: 0
-threads: 1                  # torch threads per process (1: robust when other work shares the cores; 0 = torch default)
-workers: 0                  # processes for the variants (0 = one per core, at most one per variant; under
-                            # `accelerate launch` the variants run one after another, each data-parallel)
+threads: 2                  # torch threads per process (0 = torch default). 2 threads and one variant after
+workers: 1                  # the other: a process per variant at 1 thread each left a core idle while 2->18
+                            # (2.3x 2->1's epochs) trained on alone; a 2->18 step takes 1.05 s at 2 threads
+                            # against 1.9 s at 1 (measured here). workers: processes for the variants (0 = one
+                            # per core, at most one per variant; under `accelerate launch` the variants run
+                            # one after another, each data-parallel)

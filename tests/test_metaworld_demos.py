@@ -79,6 +79,28 @@ def test_two_envs_in_one_process_render_their_own_scene():
     b.close()
 
 
+def test_first_frame_after_reset_does_not_depend_on_the_previous_episode():
+    """Metaworld moves the goal on reset without updating its drawn position: an env that ran another
+    placement first must still render placement 2's first frame exactly as a fresh env does, and its
+    physics must not change (the same observations after the same actions)."""
+    fresh = MetaworldEnv("push-v3", 0, ["corner"], (128, 128))
+    obs_fresh = fresh.reset(2)
+    first = fresh.render()["corner"]
+    actions = np.random.default_rng(0).uniform(-1, 1, (5, 4))
+    after_fresh = [fresh.step(a).observation for a in actions]
+    used = MetaworldEnv("push-v3", 0, ["corner"], (128, 128))
+    used.reset(3)
+    for a in actions:
+        used.step(a)
+    used.render()
+    obs_used = used.reset(2)
+    assert np.array_equal(used.render()["corner"], first)
+    assert np.array_equal(obs_used, obs_fresh)
+    assert np.array_equal(np.stack([used.step(a).observation for a in actions]), np.stack(after_fresh))
+    fresh.close()
+    used.close()
+
+
 def test_subsets_nested_disjoint_and_seeded(smoke_demos, smoke_cfg):
     root, _ = smoke_demos
     subsets = read_subsets(root)

@@ -101,6 +101,16 @@ class MetaworldEnv:
             raise ValueError(f"placement {placement} outside 0..{len(self._tasks) - 1} for {self.task}")
         self.env.set_task(self._tasks[placement])
         obs, _ = self.env.reset(seed=self.env_seed)
+        # Metaworld's reset moves the goal site in the model but leaves its world position (site_xpos)
+        # at the previous episode's until the next step, so the first frame drew the last goal and
+        # depended on what the env ran before. Position stages only: the physics state (qpos, qvel,
+        # qacc_warmstart) and so every trajectory stay bit for bit what they were.
+        import mujoco
+
+        model, data = self.env.unwrapped.model, self.env.unwrapped.data
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_camlight(model, data)
         return obs
 
     def step(self, action: np.ndarray) -> Step:
