@@ -21,6 +21,7 @@ compare_files:                # metrics files (relative to reports/) that `efm r
   - bc_eval/metrics.json
   - robogpt/metrics.json
   - eval_bench.json
+pipeline_budget_min: 180       # what the whole default `dvc repro` may take on 2 cores (Provenance sums the stage times)
 packages: [torch, lerobot, metaworld, dvc, numpy, mujoco, transformers, torchcodec, av]   # versions in Provenance
 
 # The papers' own numbers, shown in separate, labelled columns and never mixed with this run's.

@@ -415,6 +415,8 @@ def test_dataset_card_and_contact_sheet(fixture_report):
     assert "fixture source" in s and "no (real data)" in s
     assert s.count("not run") == 3  # the three configured datasets the fixture does not write
     assert "3.5 s" in page.section_text["provenance"] and "42.0 s" in page.section_text["provenance"]
+    assert "sum of 2 (the report not timed)" in page.section_text["provenance"]
+    assert "0.8 min (within 180 min)" in page.section_text["provenance"]  # 45.5 s against conf/report.yaml's
     assert (
         "Stage wall time of the last run: 42.0 s on" in page.section_text["robot"]
     )  # reports/timings/bc_eval.json

@@ -332,14 +332,16 @@ def dvc_lock_rows(path: Path, own: str = "report") -> list[list[Any]]:
     return rows
 
 
-def stage_seconds(inputs: ReportInputs) -> list[list[Any]]:
+def stage_seconds(inputs: ReportInputs, budget_min: float | None = None) -> list[list[Any]]:
     """The wall time of each stage's last run as `efm stage` recorded it (reports/timings/, see
-    pipelines/run_timings.py), with the profile, the cores and the worker processes it had."""
+    pipelines/run_timings.py), with the profile, the cores and the worker processes it had; a last row
+    sums them and says whether the sum is within `budget_min` (conf/report.yaml pipeline_budget_min)."""
     from pipelines.run_timings import read_timings
 
-    rows = []
+    rows, total = [], 0.0
     for name, r in read_timings(inputs.root / "reports" / "timings").items():
         workers = dig(r, "details", "workers")
+        total += float(r.get("wall_s") or 0.0)
         rows.append(
             [
                 name,
@@ -349,7 +351,10 @@ def stage_seconds(inputs: ReportInputs) -> list[list[Any]]:
                 workers if workers is not None else "",
             ]
         )
-    return rows or [["(none recorded)", "", "", "", ""]]
+    if not rows:
+        return [["(none recorded)", "", "", "", ""]]
+    verdict = "" if budget_min is None else f" ({'within' if total <= 60 * budget_min else 'over'} {budget_min:g} min)"
+    return [*rows, [f"sum of {len(rows)} (the report not timed)", f"{fmt(total / 60, 1)} min{verdict}", "", "", ""]]
 
 
 def machine() -> list[list[Any]]:
@@ -392,7 +397,7 @@ def provenance_section(cfg: dict, inputs: ReportInputs) -> Section:
         except metadata.PackageNotFoundError:
             versions.append([p, "not installed"])
     lock = dvc_lock_rows(inputs.root / "dvc.lock")
-    times = stage_seconds(inputs)
+    times = stage_seconds(inputs, cfg.get("pipeline_budget_min"))
     body = [
         "<h3>Code</h3>",
         git_html,
