@@ -1,14 +1,14 @@
 # Table 5.2's ablations of SHERLock with comment (pipelines/stages/sherlock_ablations.py). Training
 # settings (epochs, patience, model, ...) are conf/sherlock.yaml's; each ablation is scored at
-# n_high = 4 (protocol a, the paper's K) against the full model's runs of the same seeds, read from
-# the sherlock stage's per-video scores (reports/sherlock/per_video.csv).
+# K = the video's commentary sentences (protocol c, the headline) against the full model's runs of the
+# same seeds, read from the sherlock stage's per-video scores (reports/sherlock/per_video.csv).
 corpus: human_corpus
-seeds: 2                      # training seeds (0 .. seeds-1; the full model's are the sherlock stage's)
+seeds: 3                      # training seeds (0 .. seeds-1; the full model's are the sherlock stage's)
 ablations:                    # pipelines/evaluation/segmentation_jobs.py ABLATIONS
-  - sherlock_without_l2
   - sherlock_without_cross_decoding
   - sherlock_single_level_decoding
-  - sherlock_without_low_align_loss
   - sherlock_three_levels
+  - sherlock_with_discriminative
+  - sherlock_sentence_context
 frame_ablation: [64, 32]      # frames per video of the frame-count ablation (200 is the full model)
 workers: 0                    # processes (0 = one per core)

@@ -84,6 +84,7 @@ def planted_video(
         subset=None,
         label="-".join(str(int(t)) for t in types),
         meta={"n_sentences": K, "types": [int(t) for t in types]},
+        sentence_lengths=(spec.words_per_event,) * K,
     )
 
 

@@ -65,6 +65,8 @@ class SherlockConfig:
     gamma: float = 0.1  # soft-DTW smoothing; costs are squared distances / feature size (see Sherlock._div)
     dropout: float = 0.0
     position_scale: float = 64.0  # relative places run over 0..position_scale in the sinusoids
+    disc_weight: float = 0.0  # the discriminative alignment term (own transcript against negatives)
+    sentence_context: int = 0  # self-attention layers over a transcript's sentence events (0: none)
 
 
 def _sinusoid(n: int, d: int, device) -> torch.Tensor:
@@ -210,6 +212,77 @@ class ChildDecoder(nn.Module):
         return (h + self.net(h)).reshape(B, K * self.children_, d)  # (B, K*c, d)
 
 
+class TranscriptBranch(nn.Module):
+    """Commentary as an ordered transcript: one high-level event per sentence, decoded into frame
+    templates. words (B, L, Dw) + sentence ids (B, L) (-1: padding) -> sentence events (B, N, d), their
+    children (B, N * c, d) and frame prototypes of both levels. A word's projection does not see the
+    other words or any place (no positions, no read of the frames), so a sentence's template is a
+    function of what it says, shared by every video that says it; `sentence_context` > 0 lets the
+    sentence events of a transcript attend to each other."""
+
+    def __init__(self, word_dim: int, frame_dim: int, cfg: SherlockConfig):
+        super().__init__()
+        d = cfg.d_model
+        self.word = nn.Sequential(nn.Linear(word_dim, d), nn.GELU(), nn.Linear(d, d))
+        self.event = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, d), nn.GELU(), nn.Linear(d, d))
+        self.context = None
+        if cfg.sentence_context:
+            layer = nn.TransformerEncoderLayer(d, cfg.n_heads, 2 * d, cfg.dropout, batch_first=True)
+            self.context = nn.TransformerEncoder(layer, cfg.sentence_context, enable_nested_tensor=False)
+        counts = [1] + ([cfg.n_mid // cfg.n_high] if cfg.n_mid else []) + [cfg.n_low // cfg.n_high]
+        direct = cfg.single_level_decoding or cfg.n_levels == 1
+        self.children_ = 1 if direct else counts[-1]
+        self.dec_levels = nn.ModuleList(
+            []
+            if direct
+            else [ChildDecoder(lo // hi, cfg) for hi, lo in zip(counts, counts[1:], strict=False)]
+        )
+        self.prototype = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, d), nn.GELU(), nn.Linear(d, frame_dim))
+
+    def events(self, words: torch.Tensor, sent_ids: torch.Tensor, n_sent: torch.Tensor) -> torch.Tensor:
+        """(B, L, Dw), (B, L), (B,) -> sentence events (B, N, d), N = max(n_sent): the mean of each
+        sentence's word projections, then an MLP (zeros beyond a video's own sentences)."""
+        N = int(n_sent.max())
+        member = (
+            sent_ids[:, None, :] == torch.arange(N, device=words.device)[None, :, None]
+        ).float()  # (B, N, L)
+        pooled = member @ self.word(words) / member.sum(-1, keepdim=True).clamp(min=1.0)  # (B, N, d)
+        z = pooled + self.event(pooled)
+        pad = torch.arange(N, device=words.device)[None] >= n_sent[:, None]  # (B, N)
+        if self.context is not None:
+            z = self.context(z, src_key_padding_mask=pad)
+        return z.masked_fill(pad[..., None], 0.0)
+
+    def decode(self, z_high: torch.Tensor) -> Decoded:
+        """Sentence events (B, N, d) -> children (B, N * c, d) and prototypes (frame space) of the
+        children (B, N * c, Df) and of the sentences (B, N, Df); children are laid out sentence by
+        sentence, so a video's first n_sent * c are its own."""
+        z = z_high
+        for level in self.dec_levels:
+            z = level(z)
+        high = self.prototype(z_high)
+        if not len(self.dec_levels):
+            return Decoded(None, None, high)
+        return Decoded(z, self.prototype(z), high)
+
+
+def shuffled_sentences(n_sent: torch.Tensor, N: int, seed: int) -> torch.Tensor:
+    """(B,) sentence counts -> (B, N) a permutation of each video's own sentences that differs from
+    their order when it has two or more (a cyclic shift by a random amount), padding left in place."""
+    g = torch.Generator().manual_seed(seed)
+    idx = torch.arange(N).repeat(len(n_sent), 1)
+    for b, n in enumerate(n_sent.tolist()):
+        if n > 1:
+            shift = int(torch.randint(1, n, (1,), generator=g))
+            idx[b, :n] = (torch.arange(n) + shift) % n
+    return idx.to(n_sent.device)
+
+
+def expand_children(order: torch.Tensor, c: int) -> torch.Tensor:
+    """(B, N) sentence order -> (B, N * c) the order of their children (each sentence's c in a row)."""
+    return (order[..., None] * c + torch.arange(c, device=order.device)).flatten(1)
+
+
 @dataclass
 class Encoded:
     """One modality's encoding: events z_low (B, n_low, d), z_high (B, n_high, d), and its items as
@@ -298,11 +371,21 @@ def _pad_mask(x: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
 
 
 class Sherlock(nn.Module):
+    """The event model. With commentary and cross-decoding (the default) the frame prototypes come
+    from the transcript alone (TranscriptBranch); without cross-decoding the video's own events
+    decode them and the transcript's events are aligned to the video's in training only (the
+    public code's readout); without commentary only the video branch exists."""
+
     def __init__(self, cfg: SherlockConfig):
         super().__init__()
+        if cfg.n_low % cfg.n_high or (cfg.n_mid and (cfg.n_low % cfg.n_mid or cfg.n_mid % cfg.n_high)):
+            raise ValueError(
+                f"n_low {cfg.n_low}, n_mid {cfg.n_mid}, n_high {cfg.n_high}: each level must divide the one below"
+            )
         self.cfg = cfg
-        self.video = ModalityBranch(cfg.frame_dim, cfg)
-        self.text = ModalityBranch(cfg.word_dim, cfg) if cfg.with_comment else None
+        self.transcript_readout = cfg.with_comment and cfg.cross_decoding
+        self.video = None if self.transcript_readout else ModalityBranch(cfg.frame_dim, cfg)
+        self.text = TranscriptBranch(cfg.word_dim, cfg.frame_dim, cfg) if cfg.with_comment else None
 
     def _div(self, a, b, la=None, lb=None):
         """Soft-DTW divergence on costs scaled by 1/dim, divided by a's lengths (per item), mean over
@@ -317,69 +400,86 @@ class Sherlock(nn.Module):
             aa = soft_dtw(a, a, g, la, la)
         return ((soft_dtw(a, b, g, la, lb) - 0.5 * (aa + soft_dtw(b, b, g, lb, lb))) / n).mean()
 
-    def _reconstruction(
-        self, terms: dict, name: str, x: torch.Tensor, lengths: torch.Tensor, dec: Decoded
-    ) -> None:
+    def _reconstruction(self, terms: dict, x, lengths, dec: Decoded, n_high=None, n_low=None) -> None:
         """sdtw(x, P^H) and, with a low level, sdtw(x, P^L): every level's prototypes reconstruct x."""
-        terms[f"sdtw_{name}"] = self._div(x, dec.high, lengths, None)
+        terms["sdtw_S"] = self._div(x, dec.high, lengths, n_high)
         if dec.low is not None:
-            terms[f"sdtw_{name}_low"] = self._div(x, dec.low, lengths, None)
+            terms["sdtw_S_low"] = self._div(x, dec.low, lengths, n_low)
+
+    def _discriminative(self, S, ls, P, lp, n_sent, c: int, seed: int) -> torch.Tensor:
+        """Cross-entropy of the video's own transcript against two negatives, its sentences in a
+        shifted order and the next video's transcript, with logits -1/(2T) sum_t ||x_t - p||^2 along
+        the soft alignment (a unit-variance Gaussian's log-likelihood per frame): the own transcript
+        must explain the frames better (D3TW's discriminative term)."""
+        s = 1.0 / math.sqrt(S.shape[-1])
+        g, D = self.cfg.gamma, S.shape[-1]
+        order = expand_children(shuffled_sentences(n_sent, P.shape[1] // c, seed), c)  # (B, N*c)
+        P_shuf = torch.gather(P, 1, order[..., None].expand(-1, -1, P.shape[-1]))
+        k = -0.5 * D / ls  # (B,) per frame
+        logits = [k * soft_dtw(S * s, P * s, g, ls, lp)]  # (B,) each
+        logits.append((k * soft_dtw(S * s, P_shuf * s, g, ls, lp)).masked_fill(n_sent < 2, float("-inf")))
+        if len(S) > 1:
+            logits.append(k * soft_dtw(S * s, P.roll(1, 0) * s, g, ls, lp.roll(1, 0)))
+        lg = torch.stack(logits, 1)  # (B, 1 + negatives)
+        return torch.nn.functional.cross_entropy(lg, torch.zeros(len(S), dtype=torch.long, device=S.device))
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
-        """batch: frames (B, T, Df), frame_len (B,), words (B, L, Dw), word_len (B,)."""
+        """batch: frames (B, T, Df), frame_len (B,), words (B, L, Dw), word_len (B,), sent_ids (B, L)
+        (-1: padding), n_sent (B,); optional "seed" (int) for the shifted-order negatives."""
         cfg = self.cfg
         S, ls = batch["frames"], batch["frame_len"]
-        es = self.video.encode(S, ls, _pad_mask(S, ls))
-        zl_s, zh_s = es.z_low, es.z_high
         terms: dict[str, torch.Tensor] = {}
-        if self.text is None:
-            ds = self.video.decode(zh_s, es)
-            self._reconstruction(terms, "S", S, ls, ds)
-            if cfg.use_low_align and ds.z_low is not None:
-                terms["sdtw_ZLs"] = self._div(zl_s, ds.z_low)
+        if self.transcript_readout:
+            n = batch["n_sent"]
+            d = self.text.decode(self.text.events(batch["words"], batch["sent_ids"], n))
+            c = self.text.children_
+            self._reconstruction(terms, S, ls, d, n, None if d.low is None else n * c)
+            if cfg.disc_weight > 0:
+                P, lp = (d.high, n) if d.low is None else (d.low, n * c)
+                disc = self._discriminative(S, ls, P, lp, n, 1 if d.low is None else c, batch.get("seed", 0))
+                terms["disc"] = cfg.disc_weight * disc
         else:
-            W, lw = batch["words"], batch["word_len"]
-            ew = self.text.encode(W, lw, _pad_mask(W, lw))
-            zl_w, zh_w = ew.z_low, ew.z_high
-            src_s, src_w = (zh_w, zh_s) if cfg.cross_decoding else (zh_s, zh_w)
-            ds, dw = self.video.decode(src_s, es), self.text.decode(src_w, ew)
-            self._reconstruction(terms, "S", S, ls, ds)
-            self._reconstruction(terms, "W", W, lw, dw)
-            terms["sdtw_ZH"] = self._div(zh_s, zh_w)
+            es = self.video.encode(S, ls, _pad_mask(S, ls))
+            ds = self.video.decode(es.z_high, es)
+            self._reconstruction(terms, S, ls, ds)
             if cfg.use_low_align and ds.z_low is not None:
-                terms["sdtw_ZLs"] = self._div(zl_s, ds.z_low)
-                terms["sdtw_ZLw"] = self._div(zl_w, dw.z_low)
-            if cfg.use_l2:
-                terms["l2_ZH"] = cfg.beta * (zh_s - zh_w).pow(2).mean()
-                if ds.z_low is not None:
-                    terms["l2_ZL"] = cfg.beta * (ds.z_low - dw.z_low).pow(2).mean()
+                terms["sdtw_ZLs"] = self._div(es.z_low, ds.z_low)
+            if self.text is not None:  # the transcript's sentence events, aligned to the video's events
+                n = batch["n_sent"]
+                zw = self.text.events(batch["words"], batch["sent_ids"], n)  # (B, N, d)
+                terms["sdtw_ZH"] = cfg.beta * self._div(es.z_high, zw, None, n)
         loss = sum(terms.values())
         return loss, {k: float(v.detach()) for k, v in terms.items()}
 
     @torch.no_grad()
-    def prototypes(self, frames: torch.Tensor, length: int, words=None, word_len=None) -> Decoded:
-        """The decoded frame prototypes a video is read with: from the commentary's events (with
-        commentary and cross-decoding), else from the video's own; batch dimension dropped."""
+    def prototypes(self, frames: torch.Tensor, length: int, words=None, sent_ids=None) -> Decoded:
+        """The decoded frame prototypes a video is read with, batch dimension dropped: from the
+        transcript (words (L, Dw) and their sentence ids (L,)) under the transcript readout, else from
+        the video's own events."""
         self.eval()
+        if self.transcript_readout:
+            if words is None or sent_ids is None:
+                raise ValueError("the transcript readout needs the video's words and sentence ids")
+            n = torch.tensor([int(sent_ids.max()) + 1], device=words.device)
+            d = self.text.decode(self.text.events(words[None], sent_ids[None], n))
+            return Decoded(None, None if d.low is None else d.low[0], d.high[0])
         S = frames[None, :length]
         ls = torch.tensor([length], device=S.device)
         es = self.video.encode(S, ls, _pad_mask(S, ls))
-        if self.text is not None and self.cfg.cross_decoding and words is not None:
-            W = words[None, :word_len]
-            lw = torch.tensor([W.shape[1]], device=W.device)
-            d = self.video.decode(self.text.encode(W, lw, _pad_mask(W, lw)).z_high, es)
-        else:
-            d = self.video.decode(es.z_high, es)
+        d = self.video.decode(es.z_high, es)
         return Decoded(None, None if d.low is None else d.low[0], d.high[0])
 
     @torch.no_grad()
     def segment(
-        self, frames: torch.Tensor, length: int, words=None, word_len=None
-    ) -> tuple[dict[str, list[int]], float]:
-        """({"high": ends, "low": ends}, alpha) of one video: exclusive end frame indices per level (the
-        monotone Viterbi of the module docstring over that level's prototypes) and the high-level
-        prototypes' share of the frames' variation."""
-        d = self.prototypes(frames, length, words, word_len)
+        self, frames: torch.Tensor, length: int, words=None, sent_ids=None, ks=()
+    ) -> tuple[dict, float]:
+        """({"high": ends, "low": ends, k: ends for k in ks}, alpha) of one video: exclusive end frame
+        indices per level, from the monotone Viterbi of the module docstring over the low-level
+        prototypes. "high": under the transcript readout, where each sentence's last child ends (one
+        event per sentence); otherwise the model's n_high least-squares groups of the low-level
+        events. Each k in ks: the k least-squares groups of the low-level events (any K from one
+        model). alpha: the decoded sequence's share of the frames' variation."""
+        d = self.prototypes(frames, length, words, sent_ids)
         S = frames[:length].double().cpu().numpy()  # (T, Df)
 
         def read(P: torch.Tensor) -> tuple[list[int], np.ndarray]:
@@ -387,12 +487,22 @@ class Sherlock(nn.Module):
             ends = monotone_segmentation(((S[:, None, :] - P[None]) ** 2).sum(-1))  # cost (T, K)
             return ends, P[np.repeat(np.arange(len(ends)), np.diff(np.concatenate([[0], ends])))]  # (T, Df)
 
+        out: dict = {}
         if d.low is None:
             high, decoded = read(d.high)
             low = high
-        else:  # the high-level events: the n_high contiguous groups of low-level events that best
-            low, decoded = read(d.low)  # explain the decoded sequence (least squares)
-            high = change_point_ends(decoded, self.cfg.n_high)
+        else:
+            low, decoded = read(d.low)
+            if self.transcript_readout:
+                c = self.text.children_
+                high = [low[i] for i in range(c - 1, len(low), c)] if len(low) == len(d.low) else None
+                if high is None:  # fewer frames than children: the sentences' own prototypes
+                    high = read(d.high)[0]
+            else:
+                high = change_point_ends(decoded, self.cfg.n_high)
+        out.update(high=high, low=low)
+        for k in ks:
+            out[int(k)] = change_point_ends(decoded, int(k))
         mu = S.mean(0)
         alpha = float(np.linalg.norm(decoded - mu) / max(np.linalg.norm(S - mu), 1e-12))
-        return {"high": high, "low": low}, alpha
+        return out, alpha

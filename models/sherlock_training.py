@@ -26,10 +26,13 @@ log = logging.getLogger(__name__)
 
 
 class FrameSpace:
-    """PCA (fitted on training frames) then per-dimension standardisation: (T, D) -> (T, k)."""
+    """PCA (fitted on training frames) then per-dimension standardisation: (T, D) -> (T, k); with
+    `centre`, each video's mean frame is removed first (a per-video offset, such as a kitchen's
+    light, then moves no boundary)."""
 
-    def __init__(self, videos: list[EventVideo], dim: int, seed: int = 0):
-        X = np.concatenate([v.frames for v in videos]).astype(np.float64)
+    def __init__(self, videos: list[EventVideo], dim: int, seed: int = 0, centre: bool = False):
+        self.centre = centre
+        X = np.concatenate([self._own(v.frames) for v in videos]).astype(np.float64)
         self.mean = X.mean(0)
         k = min(dim, X.shape[1], len(X))
         self.components = pca_basis(X, k, seed)  # (k, D)
@@ -38,8 +41,11 @@ class FrameSpace:
         self.word_mean = np.concatenate([v.words for v in videos]).mean(0)
         self.word_std = np.concatenate([v.words for v in videos]).std(0) + 1e-6
 
+    def _own(self, frames: np.ndarray) -> np.ndarray:
+        return frames - frames.mean(0, keepdims=True) if self.centre else frames
+
     def frames(self, v: EventVideo, n_frames: int | None = None) -> np.ndarray:
-        x = ((v.frames - self.mean) @ self.components.T / self.std).astype(np.float32)
+        x = ((self._own(v.frames) - self.mean) @ self.components.T / self.std).astype(np.float32)
         if n_frames is not None and n_frames < len(x):  # the frame-count ablation: even subsampling
             x = x[np.linspace(0, len(x) - 1, n_frames).round().astype(int)]
         return x
@@ -51,18 +57,24 @@ class FrameSpace:
 def make_batch(
     videos: list[EventVideo], space: FrameSpace, n_frames: int | None = None
 ) -> dict[str, torch.Tensor]:
+    """Padded frames (B, T, Df), frame_len (B,), words (B, L, Dw), word_len (B,), sent_ids (B, L)
+    (each word's sentence, -1 on padding) and n_sent (B,)."""
     fr = [space.frames(v, n_frames) for v in videos]
     wd = [space.words(v) for v in videos]
     T, L = max(len(f) for f in fr), max(len(w) for w in wd)
     frames = np.zeros((len(videos), T, fr[0].shape[1]), np.float32)
     words = np.zeros((len(videos), L, wd[0].shape[1]), np.float32)
-    for i, (f, w) in enumerate(zip(fr, wd, strict=True)):
+    sent_ids = np.full((len(videos), L), -1, np.int64)
+    for i, (f, w, v) in enumerate(zip(fr, wd, videos, strict=True)):
         frames[i, : len(f)], words[i, : len(w)] = f, w
+        sent_ids[i, : len(w)] = v.sentence_ids()
     return {
         "frames": torch.from_numpy(frames),
         "frame_len": torch.tensor([len(f) for f in fr]),
         "words": torch.from_numpy(words),
         "word_len": torch.tensor([len(w) for w in wd]),
+        "sent_ids": torch.from_numpy(sent_ids),
+        "n_sent": torch.tensor([v.n_sentences for v in videos]),
     }
 
 
@@ -118,7 +130,8 @@ def train_sherlock(
         for b in range(0, len(order), run.batch_size):
             videos = [train[i] for i in order[b : b + run.batch_size]]  # the global batch, on every process
             part = engine.part(len(videos))
-            loss, _ = net(engine.to_device(make_batch(videos[part.slice], space, run.n_frames)))
+            batch = engine.to_device(make_batch(videos[part.slice], space, run.n_frames))
+            loss, _ = net({**batch, "seed": run.seed * 100003 + epoch * 1009 + b})
             losses.append(engine.step(loss, opt, part, model.parameters(), clip=1.0))
         return {"train_loss": float(np.mean(losses))}
 
@@ -154,12 +167,14 @@ def train_sherlock(
     return load_sherlock(Path(ckpt_dir) / "best"), history
 
 
-def predict_ends(model: Sherlock, video: EventVideo, space: FrameSpace, n_frames: int | None = None) -> dict:
-    """Predicted event end frames per level ("high", "low"), on the video's own frame indices, and the
-    readout's "alpha" (models.sherlock.Sherlock.segment)."""
+def predict_ends(
+    model: Sherlock, video: EventVideo, space: FrameSpace, n_frames: int | None = None, ks=()
+) -> dict:
+    """Predicted event end frames per level ("high", "low") and at each K in ks, on the video's own
+    frame indices, and the readout's "alpha" (models.sherlock.Sherlock.segment)."""
     b = make_batch([video], space, n_frames)
-    L = int(b["frame_len"][0])
-    seg, alpha = model.segment(b["frames"][0], L, b["words"][0], int(b["word_len"][0]))
+    L, nw = int(b["frame_len"][0]), int(b["word_len"][0])
+    seg, alpha = model.segment(b["frames"][0], L, b["words"][0, :nw], b["sent_ids"][0, :nw], ks)
     scale = video.length / L  # back to full-length frame indices when frames were subsampled
     out: dict = {
         k: sorted({min(video.length, max(1, int(round(e * scale)))) for e in v} | {video.length})
@@ -194,95 +209,86 @@ def model_config(
 @dataclass
 class SherlockSegmentation:
     """SHERLock as a segmentation method (the `SegmentationBaseline` protocol of
-    models/segmentation_baselines.py): `fit` trains one model per high-level event count in
-    `n_high_set` (early stopping on the validation loss) and keeps the count whose high-level events
-    score the best mean TW-IoU on the VALIDATION videos (ties: the smaller); `predict_ends` uses it and
-    `predict(video, n_high)` any other. The defaults are the shipped ones (conf/sherlock.yaml; a test
-    checks they agree)."""
+    models/segmentation_baselines.py): `fit` trains one model (early stopping on the validation frame
+    loss); `predict_ends` gives its events at K = the video's number of commentary sentences (with
+    commentary: one event per sentence; without: the least-squares grouping of the low-level events)
+    and `predict(video, ks)` at any other K too. The defaults are the shipped ones (conf/sherlock.yaml;
+    a test checks they agree)."""
 
     with_comment: bool = True
-    n_high_set: tuple[int, ...] = (2, 3, 4, 5, 6, 8)  # = the baselines' K candidates (conf `ks`)
-    lows_per_high: int = 4  # low-level events per high-level event
-    epochs: int = 40  # at most; stops when the validation loss has not improved for `patience` epochs
-    patience: int = 4
+    n_high: int | None = (
+        None  # video events of a model that reads its own (None: a training video's most sentences)
+    )
+    lows_per_high: int = 4  # low-level events per high-level event (children per sentence)
+    epochs: int = 80  # at most; stops when the validation loss has not improved for `patience` epochs
+    patience: int = 6
     batch_size: int = 16
     lr: float = 0.01  # Adam
     pca_dim: int = 64  # frames are PCA-reduced (fitted on the training frames) and standardised
+    centre: bool = True  # each video's mean frame removed first (FrameSpace)
     model: dict = field(default_factory=dict)  # SherlockConfig overrides (Table 5.1 variants, ablations)
     n_frames: int | None = None  # frames per video (the frame-count ablation; None: all)
-    ckpt_dir: str | Path | None = None  # checkpoints per n_high (None: kept in memory)
-    curves: CurveLog | None = None  # per-epoch curves, one run per n_high
+    ckpt_dir: str | Path | None = None  # the checkpoint folder (None: kept in memory)
+    curves: CurveLog | None = None  # per-epoch curves
     name: str = ""
 
     def __post_init__(self):
         if not self.name:
             self.name = "sherlock_with_comment" if self.with_comment else "sherlock_without_comment"
-        self.models: dict[int, Sherlock] = {}
-        self.n_high: int | None = None
+        self.net: Sherlock | None = None
         self.space: FrameSpace | None = None
 
     def fit(self, train: list[EventVideo], val: list[EventVideo], level: int, seed: int) -> dict:
-        """Train every n_high, choose one on the validation videos; returns {"n_high", "val_tw_iou":
-        {n: score}, "runs": {n: {epochs_run, best_epoch, best_val_loss, stopped, train_seconds}}}."""
+        """Train the model; returns {"n_high", "epochs_run", "best_epoch", "best_val_loss",
+        "best_val_frame_loss", "stopped", "train_seconds"} (level: unused, the protocol's signature)."""
         import time
 
-        from models.segmentation_metrics import tw_iou
-
-        labelled = [v for v in val if v.gt_ends.get(level)]
-        if not labelled:
-            raise ValueError(
-                f"{self.name}: choosing n_high needs validation videos with level-{level} ground truth"
-            )
-        self.space = FrameSpace(train, self.pca_dim, seed)
+        self.space = FrameSpace(train, self.pca_dim, seed, self.centre)
+        n_high = self.n_high or max(v.n_sentences for v in train)
         base = replace(SherlockConfig(), with_comment=self.with_comment)
-        runs, scores = {}, {}
-        for n_high in self.n_high_set:
-            cfg = model_config(train, self.space, n_high, self.lows_per_high, base, self.model)
-            tag = f"n_high{n_high}"
-            t0 = time.time()
-            model, hist = train_sherlock(
-                cfg,
-                train,
-                val,
-                self.space,
-                None if self.ckpt_dir is None else Path(self.ckpt_dir) / tag,
-                SherlockTraining(
-                    self.epochs,
-                    self.batch_size,
-                    self.lr,
-                    seed,
-                    self.n_frames,
-                    patience=self.patience,
-                    desc=f"{self.name}/{tag}/seed{seed}",
-                    curves=None
-                    if self.curves is None
-                    else replace(self.curves, run=f"{self.curves.run}/{tag}".strip("/")),
-                ),
-            )
-            self.models[n_high] = model
-            best = int(np.argmin(hist["val_frame_loss"]))
-            epochs_run = len(hist["val_loss"])
-            runs[n_high] = {
-                "epochs_run": epochs_run,
-                "best_epoch": best + 1,
-                "best_val_loss": round(float(hist["val_loss"][best]), 4),
-                "best_val_frame_loss": round(float(hist["val_frame_loss"][best]), 4),
-                "stopped": "plateau" if epochs_run < self.epochs else "epoch_cap",
-                "train_seconds": round(time.time() - t0, 1),
-            }
-            scores[n_high] = float(
-                np.mean([tw_iou(self.predict(v, n_high)["high"], v.gt_ends[level]) for v in labelled])
-            )
-        self.n_high = max(scores, key=lambda n: (scores[n], -n))
-        return {"n_high": self.n_high, "val_tw_iou": scores, "runs": runs}
+        cfg = model_config(train, self.space, n_high, self.lows_per_high, base, self.model)
+        t0 = time.time()
+        self.net, hist = train_sherlock(
+            cfg,
+            train,
+            val,
+            self.space,
+            self.ckpt_dir,
+            SherlockTraining(
+                self.epochs,
+                self.batch_size,
+                self.lr,
+                seed,
+                self.n_frames,
+                patience=self.patience,
+                desc=f"{self.name}/seed{seed}",
+                curves=self.curves,
+            ),
+        )
+        best = int(np.argmin(hist["val_frame_loss"]))
+        epochs_run = len(hist["val_loss"])
+        return {
+            "n_high": n_high,
+            "epochs_run": epochs_run,
+            "best_epoch": best + 1,
+            "best_val_loss": round(float(hist["val_loss"][best]), 4),
+            "best_val_frame_loss": round(float(hist["val_frame_loss"][best]), 4),
+            "stopped": "plateau" if epochs_run < self.epochs else "epoch_cap",
+            "train_seconds": round(time.time() - t0, 1),
+        }
 
-    def predict(self, video: EventVideo, n_high: int) -> dict:
-        """{"high": ends, "low": ends, "alpha": float} of the model trained with `n_high` events."""
-        if n_high not in self.models:
-            raise ValueError(f"{self.name}: no model with n_high = {n_high} (fitted: {sorted(self.models)})")
-        return predict_ends(self.models[n_high], video, self.space, self.n_frames)
+    def predict(self, video: EventVideo, ks=()) -> dict:
+        """{"high": ends at K = the video's sentences, "low": ends, k: ends for each k in ks, "alpha"}."""
+        if self.net is None:
+            raise ValueError(f"{self.name} must be fitted first")
+        k_sent = video.n_sentences
+        transcript = self.net.transcript_readout
+        out = predict_ends(
+            self.net, video, self.space, self.n_frames, tuple(ks) + (() if transcript else (k_sent,))
+        )
+        if not transcript:
+            out["high"] = out[k_sent] if k_sent in ks else out.pop(k_sent)
+        return out
 
     def predict_ends(self, video: EventVideo) -> list[int]:
-        if self.n_high is None:
-            raise ValueError(f"{self.name} must be fitted first")
-        return self.predict(video, self.n_high)["high"]
+        return self.predict(video)["high"]

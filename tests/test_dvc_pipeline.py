@@ -66,7 +66,16 @@ def test_dvc_repro_smoke_profile(tmp_path):
             "gru_change_point",
             "gru_supervised_segments",
         ):
-            for key in ("tw_iou", "tw_iou_k4", "mof", "f1_boundary", "f1_at_50", "edit"):
+            for key in (
+                "tw_iou_ksent",
+                "mof_ksent",
+                "tw_iou",
+                "tw_iou_k4",
+                "mof",
+                "f1_boundary",
+                "f1_at_50",
+                "edit",
+            ):
                 entry = metrics[key][corpus][method]
                 assert entry["ci95_low"] <= entry["mean"] <= entry["ci95_high"] and entry["n_seeds"] == 2, (
                     key,
@@ -74,18 +83,25 @@ def test_dvc_repro_smoke_profile(tmp_path):
                     method,
                     entry,
                 )
-        assert set(metrics["tw_iou_ksent"][corpus]) == {"uniform", "kmeans", "change_point"}
-        diff = metrics["tw_iou_diff"][corpus]["sherlock_with_comment_vs_best_unsupervised"]
-        assert diff["ci95_low"] <= diff["mean"] <= diff["ci95_high"]
-        assert set(metrics["corpus_gate"][corpus]) >= {"oracle_minus_uniform", "supervised_minus_uniform"}
+        for key in ("tw_iou_ksent_diff", "mof_ksent_diff", "tw_iou_diff"):
+            diff = metrics[key][corpus]["sherlock_with_comment_vs_best_unsupervised"]
+            assert diff["ci95_low"] <= diff["mean"] <= diff["ci95_high"]
+        assert set(metrics["corpus_gate"][corpus]) >= {
+            "oracle_minus_uniform",
+            "supervised_minus_uniform",
+            "holds",
+        }
+    assert "family_median" in metrics["tw_iou_ksent"]["chess_openings"]  # chess's reported-only reference
     ablations = json.loads((proj / "reports" / "sherlock_ablations" / "metrics.json").read_text())
     assert {
         "sherlock_with_comment",
-        "sherlock_without_l2",
+        "sherlock_without_cross_decoding",
         "sherlock_three_levels",
         "sherlock_with_comment_16_frames",
     } == set(ablations["tw_iou"]["human_corpus"])
-    assert "sherlock_without_l2_vs_sherlock_with_comment" in ablations["tw_iou_diff"]["human_corpus"]
+    assert (
+        "sherlock_without_cross_decoding_vs_sherlock_with_comment" in ablations["tw_iou_diff"]["human_corpus"]
+    )
     bench = json.loads((proj / "reports" / "soft_dtw_bench.json").read_text())["b4_n50_m40_d8"]
     assert {"efm", "pysdtw", "tslearn"} <= set(bench) and bench["speedup_vs_fastest_peer"] > 0
     assert all(0 < bench[i]["fwd_s"] <= bench[i]["total_s"] for i in ("efm", "pysdtw", "tslearn"))

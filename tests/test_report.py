@@ -165,9 +165,10 @@ def write_fixtures(root: Path) -> None:
                 "supervised": 79.1,
                 "uniform": 60.54,
                 "supervised_minus_uniform": 18.56,
+                "holds": True,
             }
         },
-        "tw_iou": {
+        "tw_iou_ksent": {
             "human_corpus": {
                 "sherlock_with_comment": entry,
                 "uniform": {"mean": 50.0, "std": 0.0, "ci95_low": 48.0, "ci95_high": 52.0, "n_seeds": 3},
@@ -182,7 +183,7 @@ def write_fixtures(root: Path) -> None:
                 }
             },
         },
-        "tw_iou_diff": {
+        "tw_iou_ksent_diff": {
             "human_corpus": {
                 "sherlock_with_comment_vs_best_unsupervised": {
                     "mean": -3.21,
@@ -191,8 +192,14 @@ def write_fixtures(root: Path) -> None:
                 }
             }
         },
-        "best_unsupervised": {"human_corpus": {"val": "change_point (val)", "k4": "kmeans (k4)"}},
-        "mof": {
+        "best_unsupervised": {
+            "human_corpus": {
+                "sentences": "change_point (sentences)",
+                "val": "kmeans (val)",
+                "k4": "kmeans (k4)",
+            }
+        },
+        "mof_ksent": {
             "human_corpus": {"uniform": {"mean": 61.5, "ci95_low": 60.0, "ci95_high": 63.0, "n_seeds": 3}}
         },
         "chosen_k": {"human_corpus": {"uniform": [8, 8, 6]}},
@@ -205,12 +212,17 @@ def write_fixtures(root: Path) -> None:
             {
                 "tw_iou": {
                     "human_corpus": {
-                        "sherlock_without_l2": {"mean": 7.77, "ci95_low": 7.0, "ci95_high": 8.5, "n_seeds": 2}
+                        "sherlock_without_cross_decoding": {
+                            "mean": 7.77,
+                            "ci95_low": 7.0,
+                            "ci95_high": 8.5,
+                            "n_seeds": 2,
+                        }
                     }
                 },
                 "tw_iou_diff": {
                     "human_corpus": {
-                        "sherlock_without_l2_vs_sherlock_with_comment": {
+                        "sherlock_without_cross_decoding_vs_sherlock_with_comment": {
                             "mean": -4.57,
                             "ci95_low": -6.0,
                             "ci95_high": -3.1,
@@ -384,7 +396,9 @@ def test_fixture_values_appear_in_tables(fixture_report):
     assert "12.34 [11.00, 13.50]" in s["sherlock"] and "45.67 [44.00, 47.00]" in s["sherlock"]
     assert "7.77 [7.00, 8.50]" in s["sherlock"] and "-4.57 [-6.00, -3.10]" in s["sherlock"]  # ablations
     assert "9.72" in s["sherlock"] and "18.56" in s["sherlock"] and "holds" in s["sherlock"]  # the gate
-    assert "-3.21 [-4.50, -1.90]" in s["sherlock"] and "change_point (val)" in s["sherlock"]  # paired diff
+    assert (
+        "-3.21 [-4.50, -1.90]" in s["sherlock"] and "change_point (sentences)" in s["sherlock"]
+    )  # paired diff
     assert (
         "47.44 ± 1.64" in s["sherlock"] and "paper, reported (not this run)" in s["sherlock"]
     )  # conf paper_reference
@@ -492,14 +506,14 @@ def test_compare_highlights_a_changed_value(cfg, tmp_path):
     write_fixtures(a)
     shutil.copytree(a / "reports", b)
     m = json.loads((b / "sherlock" / "metrics.json").read_text())
-    m["tw_iou"]["human_corpus"]["uniform"]["mean"] = 55.0
+    m["tw_iou_ksent"]["human_corpus"]["uniform"]["mean"] = 55.0
     (b / "sherlock" / "metrics.json").write_text(json.dumps(m))
     files = list(cfg["compare_files"])
     ra, rb = read_folder(a, files), read_folder(b, files)  # a checkout root and a reports/ copy
     assert flatten({"x": {"y": [1, {"z": 2}]}}) == {"x.y.0": 1, "x.y.1.z": 2}
     rows = compare(ra, rb)
     changed = [r for r in rows if r.status == "changed"]
-    assert [(r.key, r.delta) for r in changed] == [("tw_iou.human_corpus.uniform.mean", 5.0)]
+    assert [(r.key, r.delta) for r in changed] == [("tw_iou_ksent.human_corpus.uniform.mean", 5.0)]
     page = Page(render(rows, "a", "b"))
     cells = [a_ for t, a_ in page.attrs if t == "tr" and a_.get("class") == "changed"]
     assert len(cells) == 1 + 2  # the summary's "changed" row, the key in Differences and in its file's table
@@ -507,7 +521,9 @@ def test_compare_highlights_a_changed_value(cfg, tmp_path):
     from pipelines.cli import main
 
     assert main(["report", "compare", str(a), str(b), "--out", str(out)]) == 0
-    assert "tw_iou.human_corpus.uniform.mean" in out.read_text() and 'class="changed"' in out.read_text()
+    assert (
+        "tw_iou_ksent.human_corpus.uniform.mean" in out.read_text() and 'class="changed"' in out.read_text()
+    )
     assert main(["report", "compare", str(a), str(tmp_path / "missing"), "--out", str(out)]) == 2
 
 

@@ -29,7 +29,12 @@ def synthetic_videos(n=24, seed=0):
         words = np.concatenate([word_means[t] + rng.normal(size=(3, 8)) * 0.3 for t in types])
         videos.append(
             EventVideo(
-                i, frames.astype(np.float32), words.astype(np.float32), {0: np.cumsum(lengths).tolist()}, None
+                i,
+                frames.astype(np.float32),
+                words.astype(np.float32),
+                {0: np.cumsum(lengths).tolist()},
+                None,
+                sentence_lengths=(3,) * int(k),
             )
         )
     return videos
@@ -156,7 +161,7 @@ def test_each_high_event_decodes_its_own_group():
     from models.sherlock import _pad_mask
 
     torch.manual_seed(0)
-    cfg = SherlockConfig(**{**CFG, "dropout": 0.0})
+    cfg = SherlockConfig(**{**CFG, "dropout": 0.0, "with_comment": False})
     branch = Sherlock(cfg).video.eval()
     x, lengths = torch.randn(1, 20, cfg.frame_dim), torch.tensor([20])
     z = torch.randn(1, cfg.n_high, cfg.d_model)
@@ -182,7 +187,10 @@ def test_monotone_segmentation_is_the_least_cost_ordered_assignment():
     for T, K in ((7, 3), (9, 4), (6, 1), (5, 5)):
         cost = rng.normal(size=(T, K))
         best = min(
-            (sum(cost[a:e, k].sum() for k, (a, e) in enumerate(zip((0, *cuts), (*cuts, T), strict=True))), list(cuts) + [T])
+            (
+                sum(cost[a:e, k].sum() for k, (a, e) in enumerate(zip((0, *cuts), (*cuts, T), strict=True))),
+                list(cuts) + [T],
+            )
             for cuts in combinations(range(1, T), K - 1)
         )
         ends = monotone_segmentation(cost)
@@ -204,3 +212,37 @@ def test_readout_ignores_a_cost_common_to_every_prototype():
 def test_levels_must_nest():
     with pytest.raises(ValueError, match="divide"):
         Sherlock(SherlockConfig(**{**CFG, "n_low": 10, "n_high": 4}))
+
+
+def test_transcript_templates_are_keyed_by_their_sentence():
+    """Under the transcript readout a sentence's frame templates depend on its own words only:
+    changing sentence 1's words changes its children's prototypes and no other sentence's."""
+    torch.manual_seed(0)
+    model = Sherlock(SherlockConfig(**CFG)).eval()
+    words = torch.randn(1, 9, CFG["word_dim"])
+    ids = torch.tensor([[0, 0, 0, 1, 1, 1, 2, 2, 2]])
+    n = torch.tensor([3])
+    w2 = words.clone()
+    w2[0, 4] += 1.0
+    with torch.no_grad():
+        a = model.text.decode(model.text.events(words, ids, n))
+        b = model.text.decode(model.text.events(w2, ids, n))
+    c = model.text.children_
+    changed = (a.low - b.low).abs().amax(-1)[0] > 1e-6  # (3 * c,)
+    assert changed.tolist() == [k // c == 1 for k in range(3 * c)]
+
+
+def test_transcript_readout_gives_one_event_per_sentence():
+    videos = synthetic_videos(6, seed=3)
+    space = FrameSpace(videos, 8)
+    model = Sherlock(SherlockConfig(**CFG))
+    for v in videos:
+        ends = predict_ends(model, v, space)["high"]
+        assert len(ends) == v.n_sentences and ends[-1] == v.length
+
+
+def test_sentence_lengths_must_cut_the_words():
+    v = synthetic_videos(1)[0]
+    v.sentence_lengths = (2, 2)
+    with pytest.raises(ValueError, match="episode 0: sentence lengths"):
+        v.sentence_ids()

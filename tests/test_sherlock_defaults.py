@@ -15,9 +15,9 @@ CONF = yaml.safe_load((Path(__file__).resolve().parent.parent / "conf" / "sherlo
 def test_segmentation_defaults_are_the_shipped_ones():
     m = SherlockSegmentation()
     assert m.name == "sherlock_with_comment" and m.with_comment
-    assert list(m.n_high_set) == CONF["ks"]  # protocol (b): the baselines' K set
     for key in ("lows_per_high", "epochs", "patience", "batch_size", "lr", "pca_dim"):
         assert getattr(m, key) == CONF[key], key
+    assert m.centre == CONF["centre_frames"]
     assert SherlockSegmentation(with_comment=False).name == "sherlock_without_comment"
 
 

@@ -1,13 +1,13 @@
 """SHERLock's gate: on planted-events videos (models/planted_events.py) it finds the events it is given.
 
-SherlockSegmentation with the shipped defaults (conf/sherlock.yaml), K = 4 high-level events, scored
-on held-out planted videos against an exact least-squares change point at the same K and uniform:
+SherlockSegmentation with the shipped defaults (conf/sherlock.yaml), K = the video's commentary
+sentences (one per planted event), scored on held-out planted videos against an exact least-squares
+change point at the same K and uniform:
   * 4 events in every video: TW-IoU >= 90 with commentary, boundaries that move with the input
     (spread >= 0.7 x the truth's);
-  * 3-5 events: within 5 points of the change point at K = 4;
+  * 3-5 events: within 5 points of the change point at the same K;
   * frames alone ambiguous (prototypes scaled down until the change point falls to uniform's level)
-    while the words are distinct: with commentary beats without by >= 5 points, paired interval > 0
-    (not reached yet: marked xfail with the measured figures).
+    while the words are distinct: with commentary beats without by >= 5 points, paired interval > 0.
 """
 
 import numpy as np
@@ -42,11 +42,21 @@ def _change_point(corpus):
     return cp
 
 
+def _at_sentences(cp):
+    """The change point at K = the video's sentences."""
+
+    def predict(v):
+        cp.k = v.n_sentences
+        return cp.predict_ends(v)
+
+    return predict
+
+
 def _sherlock(corpus, with_comment: bool) -> tuple[np.ndarray, list[list[int]]]:
-    model = SherlockSegmentation(with_comment=with_comment, n_high_set=(K,))
+    model = SherlockSegmentation(with_comment=with_comment)
     info = model.fit(corpus.train, corpus.val, 0, 0)
-    assert info["runs"][K]["stopped"] == "plateau", info  # at convergence, not at the epoch cap
-    ends = [model.predict(v, K)["high"] for v in corpus.test]
+    assert info["stopped"] == "plateau", info  # at convergence, not at the epoch cap
+    ends = [model.predict_ends(v) for v in corpus.test]  # K = the video's sentences
     return np.array([tw_iou(e, v.gt_ends[0]) for e, v in zip(ends, corpus.test, strict=True)]), ends
 
 
@@ -65,7 +75,7 @@ def test_planted_four_events():
 def test_planted_three_to_five_events():
     corpus = planted_corpus(PlantedSpec(k_range=(3, 5)), seed=1)
     scores, _ = _sherlock(corpus, with_comment=True)
-    cp = _scores(_change_point(corpus).predict_ends, corpus.test)
+    cp = _scores(_at_sentences(_change_point(corpus)), corpus.test)
     assert scores.mean() >= cp.mean() - 0.05, (scores.mean(), cp.mean())
 
 
@@ -84,12 +94,6 @@ def test_planted_ambiguous_variant_is_what_it_says():
     assert oracle.mean() >= uniform.mean() + 0.15, (oracle.mean(), uniform.mean())
 
 
-@pytest.mark.xfail(
-    reason="not reached (issue 25 blocked): measured TW-IoU x100 with / without commentary 60.2 / 57.3 "
-    "(uniform 63.6, change point 56.3, template oracle 84.9); the commentary's events do not yet "
-    "decide which prototypes the readout aligns",
-    strict=False,
-)
 def test_planted_ambiguous_frames_need_the_words():
     corpus = _ambiguous()
     with_c, _ = _sherlock(corpus, with_comment=True)

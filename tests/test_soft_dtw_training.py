@@ -76,6 +76,7 @@ def test_sherlock_loss_curve_equals_the_reference_kernels(monkeypatch):
         n_high=4,
         frames_per_event=6,
         dropout=0.0,
+        disc_weight=1.0,  # the discriminative term's soft-DTW calls too
     )
     g = torch.Generator().manual_seed(0)
     batch = {
@@ -83,6 +84,16 @@ def test_sherlock_loss_curve_equals_the_reference_kernels(monkeypatch):
         "frame_len": torch.tensor([48, 40, 31, 48]),
         "words": torch.randn(4, 10, 12, generator=g),
         "word_len": torch.tensor([10, 7, 10, 4]),
+        "sent_ids": torch.tensor(
+            [
+                [0, 0, 0, 1, 1, 1, 2, 2, 3, 3],
+                [0, 0, 1, 1, 2, 3, 3, -1, -1, -1],
+                [0] * 5 + [1] * 5,
+                [0, 1, 2, 3] + [-1] * 6,
+            ]
+        ),
+        "n_sent": torch.tensor([4, 4, 2, 4]),
+        "seed": 0,
     }
     new, ref = _both(monkeypatch, sherlock_mod, lambda: Sherlock(cfg), batch)
     np.testing.assert_allclose(new, ref, rtol=1e-6)

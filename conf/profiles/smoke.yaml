@@ -34,7 +34,7 @@ sherlock:
   methods: [sherlock_with_comment, sherlock_without_comment]
 sherlock_ablations:
   seeds: 1
-  ablations: [sherlock_without_l2, sherlock_three_levels]
+  ablations: [sherlock_without_cross_decoding, sherlock_three_levels]
   frame_ablation: [16]
 soft_dtw_bench:
   cases: [[4, 50, 40, 8]]

@@ -9,6 +9,7 @@ metadata, segment table) with its embedding stage output into `EventVideo`s:
               sorted and unique (a segment starts where the previous ends, as TW-IoU assumes)
   subset      "training" / "validation" (YouCook2 subsets) or None
   meta        the episode's metadata row, plus n_sentences (the commentary sentences read into words)
+  sentence_lengths  the words of each sentence (those the `max_words` cap keeps), in order
 """
 
 from __future__ import annotations
@@ -71,6 +72,8 @@ def load_event_videos(
             if words
             else np.zeros((1, text["tokens"].shape[-1]), np.float32)
         )
+        kept = np.minimum(np.cumsum([len(x) for x in words]), len(w)) if words else np.zeros(0, int)
+        sentence_lengths = tuple(int(n) for n in np.diff(np.concatenate([[0], kept])) if n > 0)
         row = meta.loc[e].to_dict() if meta is not None and e in meta.index else {}
         row["n_sentences"] = len(words)  # commentary sentences (top level), in temporal order
         label = str(row.get("recipe_type", row.get("family", row.get("task", ""))))
@@ -83,6 +86,7 @@ def load_event_videos(
                 row.get("subset"),
                 label,
                 {k: v for k, v in row.items() if isinstance(v, str | int | float)},
+                sentence_lengths,
             )
         )
     return videos

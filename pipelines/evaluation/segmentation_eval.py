@@ -8,9 +8,10 @@ with the same metrics (`METRICS`, all in [0, 1], tables print x100):
   f1_boundary    inner-boundary F1 at a tolerance of 5% of the video's length (10 frames of 200)
   f1_at_10/25/50 segmental F1 at IoU 0.10 / 0.25 / 0.50 (class-agnostic)
   edit           segmental edit score
-K protocols: (a) "k4" K = 4 (the paper's), (b) "val" K chosen on the validation videos (by mean TW-IoU)
-for every method, SHERLock's n_high included, (c) "sentences" K = the number of commentary sentences
-(baselines only: they then know what the commented model can read). Intervals: a paired bootstrap
+K protocols, for every method alike: (a) "k4" K = 4 (the paper's), (b) "val" K chosen on the
+validation videos (by mean TW-IoU) from the `ks` candidates, (c) "sentences" K = the video's number of
+commentary sentences (the headline: what the commented model is given, handed to every method;
+TW-IoU rewards over-segmentation, so (b) drifts to the largest K). Intervals: a paired bootstrap
 over training seeds, then test videos (pipelines/evaluation/bootstrap.py).
 """
 
@@ -35,6 +36,9 @@ METRICS = ("tw_iou", "tw_iou_public", "mof", "f1_boundary", "f1_at_10", "f1_at_2
 PROTOCOLS = ("k4", "val", "sentences")
 BOUNDARY_TOLERANCE = 0.05  # of the video's length
 UNSUPERVISED = ("uniform", "kmeans", "change_point")
+REPORTED_ONLY = ("family_median",)  # label-aware references, never a "best unsupervised" candidate
+# the data gate holds (claims are made on the corpus) when both differences reach these (TW-IoU x100)
+GATE_MIN = {"oracle_minus_uniform": 5.0, "supervised_minus_uniform": 15.0}
 
 
 def score_video(pred: list[int], gt: list[int], length: int) -> dict[str, float]:
@@ -81,6 +85,7 @@ def gate(
     takes the one with the better validation TW-IoU) against uniform, both with K chosen on
     validation (protocol b)."""
     o, u, s, uv = (100 * float(np.mean(x)) for x in (oracle, uniform_true_k, supervised, uniform_val))
+    diffs = {"oracle_minus_uniform": round(o - u, 2), "supervised_minus_uniform": round(s - uv, 2)}
     return {
         "oracle_change_point": round(o, 2),
         "uniform_true_k": round(u, 2),
@@ -88,6 +93,7 @@ def gate(
         "supervised": round(s, 2),
         "uniform": round(uv, 2),
         "supervised_minus_uniform": round(s - uv, 2),
+        "holds": all(diffs[k] >= v for k, v in GATE_MIN.items()),  # else the corpus is reported only
     }
 
 

@@ -28,13 +28,14 @@ SHERLOCK_METHODS: dict[str, dict[str, Any]] = {
     "non_hierarchical": {"with_comment": False, "n_levels": 1},
     "non_hierarchical_with_comment": {"n_levels": 1},
 }
-# Table 5.2's ablations of the with-comment model (the frame-count ablation is `n_frames`).
+# Table 5.2's ablations of the with-comment model, as they apply to the transcript readout (the
+# frame-count ablation is `n_frames`; docs/sherlock.md says which of the paper's have no counterpart).
 ABLATIONS: dict[str, dict[str, Any]] = {
-    "sherlock_without_l2": {"use_l2": False},
-    "sherlock_without_cross_decoding": {"cross_decoding": False},
+    "sherlock_without_cross_decoding": {"cross_decoding": False},  # the public code's readout
     "sherlock_single_level_decoding": {"single_level_decoding": True},
-    "sherlock_without_low_align_loss": {"use_low_align": False},
     "sherlock_three_levels": {"n_levels": 3},
+    "sherlock_with_discriminative": {"disc_weight": 1.0},  # D3TW's own-vs-negatives term on
+    "sherlock_sentence_context": {"sentence_context": 1},  # sentences see each other
 }
 
 _VIDEOS: dict[tuple, list] = {}  # (dataset, frame_key, centre) -> loaded videos, per process
@@ -101,9 +102,7 @@ def baseline_job(cfg: dict, corpus: str, seed: int) -> dict[str, Any]:
                 for o, k in k_options(v, level, cfg["ks"]).items()
                 if not (o == "true" and split == "val")
             }
-            cps = change_point_ends_all(
-                cp.features(v), opts.values(), cp.min_len
-            )  # one programme, every K
+            cps = change_point_ends_all(cp.features(v), opts.values(), cp.min_len)  # one programme, every K
             x = km._features(v.frames)  # once per video
             for opt, k in opts.items():
                 for name, ends in (
@@ -112,7 +111,37 @@ def baseline_job(cfg: dict, corpus: str, seed: int) -> dict[str, Any]:
                     ("change_point", cps[k]),
                 ):
                     preds[name].setdefault(opt, {"val": [], "test": []})[split].append(ends)
+    if ccfg.get("family_median"):
+        fm = family_median(train, level)
+        preds["family_median"] = {
+            o: {"val": [fm(v) for v in val], "test": [fm(v) for v in test]} for o in preds["uniform"]
+        }
     return {"preds": preds}
+
+
+def family_median(train: list[EventVideo], level: int):
+    """A video -> ends predictor that knows only the video's label (a chess opening's family): the
+    median of each inner boundary (in frames) over the training videos of that label with the most
+    common number of events (all training videos for an unseen label)."""
+
+    def medians(vids: list[EventVideo]) -> list[int]:
+        counts = [len(v.gt_ends[level]) for v in vids]
+        m = max(sorted(set(counts)), key=counts.count)
+        inner = np.array([v.gt_ends[level][:-1] for v, c in zip(vids, counts, strict=True) if c == m])
+        return [int(x) for x in np.median(inner, 0).round()] if m > 1 else []
+
+    by_label: dict[str, list[EventVideo]] = {}
+    for v in train:
+        by_label.setdefault(v.label, []).append(v)
+    table = {label: medians(vids) for label, vids in sorted(by_label.items())}
+    overall = medians(train)
+
+    def predict(video: EventVideo) -> list[int]:
+        from models.event_alignment import finish_ends
+
+        return finish_ends(table.get(video.label, overall), video.length)
+
+    return predict
 
 
 def gru_job(cfg: dict, corpus: str, name: str, seed: int, curves: CurveLog | None) -> dict[str, Any]:
@@ -146,6 +175,12 @@ def gru_job(cfg: dict, corpus: str, name: str, seed: int, curves: CurveLog | Non
             out[f"k{k}"] = {
                 split: [model.predict_ends(v) for v in vids] for split, vids in (("val", val), ("test", test))
             }
+        out["sentences"] = {}
+        for split, vids in (("val", val), ("test", test)):
+            out["sentences"][split] = []
+            for v in vids:
+                model.k = v.n_sentences
+                out["sentences"][split].append(model.predict_ends(v))
     return {"preds": {name: out}, "info": {k: info[k] for k in ("epochs_run", "best_epoch")}}
 
 
@@ -153,25 +188,24 @@ def sherlock_method(
     cfg: dict,
     corpus: str,
     name: str,
-    n_high: int,
     overrides: dict,
     ckpt_dir: Path | None,
     curves: CurveLog | None,
     n_frames: int | None = None,
 ) -> SherlockSegmentation:
-    """The SherlockSegmentation of one job: conf/sherlock.yaml's training settings and model, one
-    high-level event count, the method's (or ablation's) overrides."""
+    """The SherlockSegmentation of one job: conf/sherlock.yaml's training settings and model, the
+    method's (or ablation's) overrides."""
     ccfg = cfg["corpora"][corpus]
     model = {**cfg["model"], **overrides}
     return SherlockSegmentation(
         with_comment=model.pop("with_comment", True),
-        n_high_set=(n_high,),
         lows_per_high=cfg["lows_per_high"],
         epochs=cfg["epochs"],
         patience=cfg["patience"],
         batch_size=ccfg.get("batch_size", cfg["batch_size"]),
         lr=cfg["lr"],
         pca_dim=cfg["pca_dim"],
+        centre=cfg["centre_frames"],
         model=model,
         n_frames=n_frames,
         ckpt_dir=ckpt_dir,
@@ -185,26 +219,30 @@ def sherlock_job(
     corpus: str,
     name: str,
     seed: int,
-    n_high: int,
     overrides: dict,
     ckpt_dir: Path,
     curves: CurveLog | None,
     n_frames: int | None = None,
 ) -> dict[str, Any]:
-    """Train one SHERLock run (SherlockSegmentation, early stopping on the validation frame loss) and
-    predict its high-level events: {"preds": {name: {f"n_high{n}": {"val": [...], "test": [...]}}},
-    "info": {..., "alpha_test": mean readout alpha on the test videos}}."""
+    """Train one SHERLock model (SherlockSegmentation, early stopping on the validation frame loss)
+    and predict its high-level events under every K option: {"preds": {name: {"sentences" | "k4" |
+    ...: {"val": [...], "test": [...]}}}, "info": {..., "alpha_test": mean readout alpha on the test
+    videos}}. One model serves every K: "sentences" is its own readout, "k<K>" the least-squares
+    grouping of its low-level events into K."""
     ccfg = cfg["corpora"][corpus]
     _, videos = corpus_videos(ccfg, corpus, cfg["centre_frames"])
     train, val, test = split_videos(videos, seed)
-    method = sherlock_method(cfg, corpus, name, n_high, overrides, ckpt_dir, curves, n_frames)
-    fitted = method.fit(train, val, ccfg["level"], seed)
-    info = dict(fitted["runs"][n_high])
-    preds, alphas = {}, []
+    method = sherlock_method(cfg, corpus, name, overrides, ckpt_dir, curves, n_frames)
+    info = method.fit(train, val, ccfg["level"], seed)
+    ks = sorted({4, *cfg["ks"]})
+    preds: dict[str, dict[str, list]] = {"sentences": {}, **{f"k{k}": {} for k in ks}}
+    alphas = []
     for split, vids in (("val", val), ("test", test)):
-        out = [method.predict(v, n_high) for v in vids]
-        preds[split] = [o["high"] for o in out]
+        out = [method.predict(v, ks) for v in vids]
+        preds["sentences"][split] = [o["high"] for o in out]
+        for k in ks:
+            preds[f"k{k}"][split] = [o[k] for o in out]
         if split == "test":
             alphas = [o["alpha"] for o in out]
     info["alpha_test"] = round(float(np.mean(alphas)), 4)
-    return {"preds": {name: {f"n_high{n_high}": preds}}, "info": info}
+    return {"preds": {name: preds}, "info": info}

@@ -48,19 +48,29 @@ def timelines(videos, preds: dict[int, dict], level: int, path: Path, title: str
 @torch.no_grad()
 def tsne_low_events(model, space, videos, path: Path, title: str, max_videos: int = 60) -> None:
     """t-SNE of the decoded low-level events z'^L of up to `max_videos` videos, coloured by the
-    high-level event that unrolled them (z'^L k belongs to high-level event k // (n_low / n_high))."""
+    high-level event that unrolled them (under the transcript readout: the sentence, in order; else
+    z'^L k belongs to high-level event k // (n_low / n_high))."""
     from sklearn.manifold import TSNE
 
     plt = _plt()
     vids = videos[:max_videos]
     batch = make_batch(vids, space)
-    pad = torch.arange(batch["frames"].shape[1])[None] >= batch["frame_len"][:, None]
-    enc = model.video.encode(batch["frames"], batch["frame_len"], pad)  # events (V, n_low, d), (V, n_high, d)
-    decoded = model.video.decode(enc.z_high, enc).z_low
-    z_low = decoded if decoded is not None else enc.z_low  # (V, n_low, d): grouped by high-level event
-    n_low, n_high = z_low.shape[1], model.cfg.n_high
-    X = z_low.reshape(-1, z_low.shape[-1]).numpy()
-    group = np.tile(np.arange(n_low) // max(1, n_low // n_high), len(vids))
+    if model.transcript_readout:
+        n = batch["n_sent"]
+        d = model.text.decode(model.text.events(batch["words"], batch["sent_ids"], n))
+        c = model.text.children_
+        z = d.z_low if d.z_low is not None else model.text.events(batch["words"], batch["sent_ids"], n)
+        keep = (torch.arange(z.shape[1])[None] < (n * c)[:, None]).reshape(-1).numpy()  # (V * N * c,)
+        X = z.reshape(-1, z.shape[-1]).numpy()[keep]
+        group = np.tile(np.arange(z.shape[1]) // c, len(vids))[keep]
+    else:
+        pad = torch.arange(batch["frames"].shape[1])[None] >= batch["frame_len"][:, None]
+        enc = model.video.encode(batch["frames"], batch["frame_len"], pad)  # (V, n_low, d), (V, n_high, d)
+        decoded = model.video.decode(enc.z_high, enc).z_low
+        z_low = decoded if decoded is not None else enc.z_low  # (V, n_low, d): grouped by high-level event
+        n_low, n_high = z_low.shape[1], model.cfg.n_high
+        X = z_low.reshape(-1, z_low.shape[-1]).numpy()
+        group = np.tile(np.arange(n_low) // max(1, n_low // n_high), len(vids))
     emb = TSNE(
         n_components=2, perplexity=min(30, max(5, len(X) // 10)), random_state=0, init="pca"
     ).fit_transform(X)

@@ -42,24 +42,25 @@ SHERLOCK_ROWS = [
     "sherlock_with_comment",
     "gru_change_point",
     "gru_supervised_segments",
+    "family_median",
 ]
 ABLATION_ROWS = [
     "sherlock_with_comment",
-    "sherlock_without_l2",
     "sherlock_without_cross_decoding",
     "sherlock_single_level_decoding",
-    "sherlock_without_low_align_loss",
     "sherlock_three_levels",
+    "sherlock_with_discriminative",
+    "sherlock_sentence_context",
     "sherlock_with_comment_64_frames",
     "sherlock_with_comment_32_frames",
 ]
 CORPUS_LABELS = {"human_corpus": "generated tutorials (human_corpus)", "chess_openings": "chess openings"}
 PROTOCOL_TEXT = {
-    "": "(b) K chosen on validation for every method (SHERLock: n_high)",
+    "_ksent": "(c) K = the video's number of commentary sentences, for every method (the headline)",
+    "": "(b) K chosen on validation for every method",
     "_k4": "(a) K = 4, the paper's",
-    "_ksent": "(c) K = the number of commentary sentences (baselines only)",
 }
-GATE_MIN = {"oracle_minus_uniform": 5.0, "supervised_minus_uniform": 15.0}
+BEST_KEY = {"_ksent": "sentences", "": "val", "_k4": "k4"}
 
 
 def _best_text(e: Any, m: str) -> str:
@@ -90,9 +91,10 @@ def _gate_block(metrics: dict, md: list[str]) -> list[str | Html]:
     for c in ordered(gate, list(CORPUS_LABELS)):
         g = mapping(gate[c])
         cells = [fmt(num(g.get(k)), 2) if num(g.get(k)) is not None else "—" for k, _ in cols]
-        ok = all(num(g.get(k)) is not None and g[k] >= v for k, v in GATE_MIN.items())
-        rows.append([CORPUS_LABELS.get(c, c), *cells, "holds" if ok else "fails"])
-        mrows.append([c, *cells, "holds" if ok else "fails"])
+        ok = g.get("holds") is True  # the stage's rule (segmentation_eval.GATE_MIN)
+        verdict = "holds: claims made" if ok else "fails: reported only"
+        rows.append([CORPUS_LABELS.get(c, c), *cells, verdict])
+        mrows.append([c, *cells, verdict])
     md += [
         "Data gate (TW-IoU ×100, test videos, mean over seeds):",
         "",
@@ -111,10 +113,10 @@ def _gate_block(metrics: dict, md: list[str]) -> list[str | Html]:
 
 def _diff_block(metrics: dict, corpora: list[str], md: list[str]) -> list[str | Html]:
     rows, mrows = [], []
-    for suffix in ("", "_k4"):
-        block = mapping(dig(metrics, f"tw_iou{suffix}_diff"))
+    for metric, suffix in (("tw_iou", "_ksent"), ("mof", "_ksent"), ("tw_iou", ""), ("tw_iou", "_k4")):
+        block = mapping(dig(metrics, f"{metric}{suffix}_diff"))
         for c in corpora:
-            best = dig(metrics, "best_unsupervised", c, "val" if suffix == "" else "k4")
+            best = dig(metrics, "best_unsupervised", c, BEST_KEY[suffix])
             for name, e in mapping(block.get(c)).items():
                 label = name.replace("_vs_", " − ").replace(
                     "best_unsupervised", f"best unsupervised [{best}]"
@@ -123,26 +125,28 @@ def _diff_block(metrics: dict, corpora: list[str], md: list[str]) -> list[str | 
                 rows.append(
                     [
                         PROTOCOL_TEXT[suffix][:3],
+                        metric,
                         CORPUS_LABELS.get(c, c),
                         label,
                         text,
                         fmt(num(dig(e, "a_better")), 2),
                     ]
                 )
-                mrows.append([PROTOCOL_TEXT[suffix][:3], c, label, text])
+                mrows.append([PROTOCOL_TEXT[suffix][:3], metric, c, label, text])
     if not rows:
         return []
     md += [
-        "Paired differences, TW-IoU points [95% CI]:",
+        "Paired differences, points ×100 [95% CI]:",
         "",
-        md_table(["K", "corpus", "a − b", "difference"], mrows),
+        md_table(["K", "metric", "corpus", "a − b", "difference"], mrows),
     ]
     return [
-        "<h3>Paired differences, TW-IoU points [95% interval: bootstrap over seeds, then test videos]</h3>",
-        table(["K protocol", "corpus", "a − b", "difference", "share of videos a > b"], rows),
+        "<h3>Paired differences, points ×100 [95% interval: bootstrap over seeds, then test videos]</h3>",
+        table(["K protocol", "metric", "corpus", "a − b", "difference", "share of videos a > b"], rows),
         note(
-            "The best unsupervised baseline (of uniform, k-means, change point and uniform with K = the number "
-            "of sentences) is chosen on validation TW-IoU, never on the test videos."
+            "The best unsupervised baseline (of uniform, k-means and change point at the same protocol; under "
+            "(a) and (b) also uniform with K = the number of sentences) is chosen on validation TW-IoU, never on "
+            "the test videos. Claims are made only on corpora whose data gate holds."
         ),
     ]
 
@@ -157,10 +161,10 @@ def sherlock_section(
         md.append(f"not run ({why})")
     else:
         body += _gate_block(metrics, md)
-        tw = mapping(dig(metrics, "tw_iou"))
+        tw = mapping(dig(metrics, "tw_iou_ksent")) or mapping(dig(metrics, "tw_iou"))
         corpora = ordered(tw, list(CORPUS_LABELS))
         ref, vqa = mapping(dig(paper, "table_5_1")), mapping(dig(paper, "table_5_3"))
-        for suffix in ("", "_k4", "_ksent"):
+        for suffix in ("_ksent", "", "_k4"):
             block = mapping(dig(metrics, f"tw_iou{suffix}"))
             methods = ordered({m: 1 for c in corpora for m in mapping(block.get(c))}, SHERLOCK_ROWS)
             if not methods:
@@ -171,14 +175,14 @@ def sherlock_section(
                 cells = [_best_html(dig(block, c, m), m) for c in corpora]
                 paper_cells = (
                     [dig(ref, m, "row"), paper_pm(dig(ref, m, "tw_iou")), paper_pm(dig(vqa, m, "tw_iou"))]
-                    if suffix == ""
+                    if suffix == "_ksent"
                     else []
                 )
                 rows.append([Html(f"<code>{esc(label)}</code>"), *cells, *paper_cells])
                 mrows.append([label, *[_best_text(dig(block, c, m), m) for c in corpora]])
             n = len(corpora)
             head = ["method", *[CORPUS_LABELS.get(c, c) for c in corpora]]
-            if suffix == "":
+            if suffix == "_ksent":
                 body += [
                     f"<h3>Table 5.1 shape, {esc(PROTOCOL_TEXT[suffix])}: TW-IoU ×100, mean [95% interval]</h3>",
                     table(
@@ -202,17 +206,19 @@ def sherlock_section(
             ("f1_boundary", "boundary F1 (±5%)"),
             ("f1_at_50", "F1@50"),
             ("edit", "edit"),
+            ("f1_at_10", "F1@10"),
+            ("f1_at_25", "F1@25"),
             ("tw_iou_public", "TW-IoU, public code"),
         ]
         other = []
         methods = ordered({m: 1 for c in corpora for m in mapping(tw.get(c))}, SHERLOCK_ROWS)
         for m in methods:
-            vals = [ci_html(dig(metrics, k, c, m)) for k, _ in others for c in corpora]
+            vals = [ci_html(dig(metrics, f"{k}_ksent", c, m)) for k, _ in others for c in corpora]
             if any(vals):
                 other.append([Html(f"<code>{esc(m)}</code>"), *vals])
         if other:
             body += [
-                "<h3>Other metrics ×100, protocol (b), mean [95% interval]</h3>",
+                "<h3>Other metrics ×100, protocol (c), mean [95% interval]</h3>",
                 table(
                     ["method", *[CORPUS_LABELS.get(c, c) for _ in others for c in corpora]],
                     other,
@@ -246,7 +252,7 @@ def sherlock_section(
         if k:
             body.append(
                 note(
-                    "K (SHERLock: n_high) chosen on validation, per seed: "
+                    "K chosen on validation under protocol (b), per seed: "
                     + "; ".join(
                         f"{c}: " + ", ".join(f"{m} {v}" for m, v in mapping(k[c]).items())
                         for c in corpora
@@ -286,12 +292,12 @@ def _ablation_block(folder: Path, ref: dict, md: list[str]) -> list[str | Html]:
             )
             mrows.append([m, ci_text(dig(tw, c, m), 2), ci_text(d, 2) if d else "—"])
     md += [
-        "Table 5.2 ablations (K = 4), TW-IoU ×100:",
+        "Table 5.2 ablations (K = the sentences), TW-IoU ×100:",
         "",
         md_table(["variant", "TW-IoU", "− full model"], mrows),
     ]
     return [
-        "<h3>Table 5.2 shape: ablations of SHERLock with comment at K = 4, TW-IoU ×100 [95% interval]</h3>",
+        "<h3>Table 5.2 shape: ablations of SHERLock with comment at K = the sentences, TW-IoU ×100 [95% interval]</h3>",
         table(
             ["variant", "this run", "− full model (paired)", "paper's row", "YouCook2"],
             rows,

@@ -7,12 +7,14 @@ tsne_low_events_<corpus>.png, curves/ (DVC plots per trained run), and checkpoin
     efm stage sherlock
 metrics.json, per corpus (x100; intervals: paired bootstrap over seeds, then test videos):
   corpus_gate.<corpus>        oracle change point at the true K - uniform at the true K, and the
-                              supervised GRU - uniform (K chosen on validation)
-  <metric>.<corpus>.<method>  protocol (b), K chosen on validation: {mean, std, ci95_low, ci95_high,
-                              n_seeds, k_protocol}; <metric>_k4 protocol (a); <metric>_ksent (c)
-  <metric>[_k4]_diff.<corpus>.<a>_vs_<b>  paired differences, e.g.
-                              sherlock_with_comment_vs_best_unsupervised (the best of uniform, k-means,
-                              change point and uniform-K-sentences, chosen on VALIDATION TW-IoU)
+                              supervised GRU - uniform (K chosen on validation); `holds`: claims are
+                              made only where the oracle beats uniform (claim_corpora)
+  <metric>_ksent.<corpus>.<method>  the headline, protocol (c): K = the video's commentary sentences
+                              for every method: {mean, std, ci95_low, ci95_high, n_seeds, k_protocol};
+                              <metric> protocol (b), K chosen on validation; <metric>_k4 protocol (a)
+  <metric>[_k4|_ksent]_diff.<corpus>.<a>_vs_<b>  paired differences, e.g.
+                              sherlock_with_comment_vs_best_unsupervised (the best of uniform, k-means
+                              and change point at the same protocol, chosen on VALIDATION TW-IoU)
   boundary_spread.<corpus>    input dependence: how far boundaries move between test videos
   readout_alpha.<corpus>      SHERLock's decoded share of the frames' variation (models/sherlock.py)
 Metrics and protocols: pipelines/evaluation/segmentation_eval.py. Nothing is chosen on the test split.
@@ -45,13 +47,13 @@ log = logging.getLogger(__name__)
 
 def jobs_of(cfg: dict) -> list[dict[str, Any]]:
     """Every fit of the stage: baselines per (corpus, seed), supervised GRUs and SHERLock runs per
-    (corpus, method, seed[, n_high]); the longest (SHERLock on the tutorial corpus) first."""
+    (corpus, method, seed) (one model serves every K); the longest (SHERLock on the tutorial corpus)
+    first."""
     jobs = []
     for corpus in cfg["corpora"]:
         for method in cfg["methods"]:
-            for n_high in cfg["ks"]:
-                for seed in range(cfg["seeds"]):
-                    jobs.append(dict(kind="sherlock", corpus=corpus, name=method, seed=seed, n_high=n_high))
+            for seed in range(cfg["seeds"]):
+                jobs.append(dict(kind="sherlock", corpus=corpus, name=method, seed=seed))
         for name in cfg["gru_baselines"]:
             for seed in range(cfg["seeds"]):
                 jobs.append(dict(kind="gru", corpus=corpus, name=name, seed=seed))
@@ -75,9 +77,8 @@ def run_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
             corpus,
             name,
             seed,
-            job["n_high"],
             sj.SHERLOCK_METHODS[name],
-            ckpt_root / corpus / name / f"seed_{seed}",  # SherlockSegmentation adds n_high<N>/
+            ckpt_root / corpus / name / f"seed_{seed}",
             CurveLog(curves_root, f"{corpus}/{name}/seed_{seed}"),
         )
     return {**job, **out, "seconds": round(time.time() - t0, 1)}
@@ -102,7 +103,7 @@ class CorpusResults:
 
     def __init__(self, cfg: dict, corpus: str, results: list[dict]):
         ccfg = cfg["corpora"][corpus]
-        self.level, self.n_high_set = ccfg["level"], cfg["ks"]
+        self.level = ccfg["level"]
         _, videos = sj.corpus_videos(ccfg, corpus, cfg["centre_frames"])
         self.seeds = list(range(cfg["seeds"]))
         self.val = {s: split_videos(videos, s)[1] for s in self.seeds}
@@ -140,28 +141,32 @@ class CorpusResults:
 
 
 def protocol_rows(cfg: dict, cr: CorpusResults) -> tuple[dict, dict, dict]:
-    """({protocol: {method: option per seed}}, {protocol: best unsupervised row}, chosen K per method)."""
+    """({protocol: {method: option per seed}}, {protocol: best unsupervised row}, chosen K per method
+    under protocol (b)). Every method is run under every protocol: (a) K = 4, (b) K chosen on the
+    validation videos from `ks`, (c) K = the video's number of commentary sentences."""
     fixed = [f"k{k}" for k in cfg["ks"]]
-    nh = [f"n_high{n}" for n in cr.n_high_set]
+    S = len(cr.seeds)
     rows: dict[str, dict[str, list[str]]] = {"k4": {}, "val": {}, "sentences": {}}
-    for m in se.UNSUPERVISED:
-        rows["k4"][m] = ["k4"] * len(cr.seeds)
+    cutters = [*se.UNSUPERVISED, *cfg["methods"]]  # methods that cut at any K
+    if "gru_change_point" in cfg["gru_baselines"]:
+        cutters.append("gru_change_point")
+    for m in cutters:
+        rows["k4"][m] = ["k4"] * S
         rows["val"][m] = [cr.choose(m, fixed, s) for s in cr.seeds]
-        rows["sentences"][m] = ["sentences"] * len(cr.seeds)
+        rows["sentences"][m] = ["sentences"] * S
     for m in cfg["gru_baselines"]:
-        if m == "gru_change_point":  # boundary scores cut at any K: the protocols apply to it
-            rows["k4"][m] = ["k4"] * len(cr.seeds)
-            rows["val"][m] = [cr.choose(m, fixed, s) for s in cr.seeds]
-        else:  # the segment-index GRU decodes its own number of segments
-            for p in ("k4", "val"):
-                rows[p][m] = ["own"] * len(cr.seeds)
-    for m in cfg["methods"]:
-        if "n_high4" in nh:
-            rows["k4"][m] = ["n_high4"] * len(cr.seeds)
-        rows["val"][m] = [cr.choose(m, nh, s) for s in cr.seeds]
+        if m != "gru_change_point":  # decodes its own number of segments
+            for p in rows:
+                rows[p][m] = ["own"] * S
+    for m in se.REPORTED_ONLY:  # the same ends under every protocol
+        if m in cr.preds:
+            for p in rows:
+                rows[p][m] = ["sentences"] * S
     best = {}
-    for p in ("k4", "val"):
-        cands = [(m, rows[p][m]) for m in se.UNSUPERVISED] + [("uniform", rows["sentences"]["uniform"])]
+    for p in rows:
+        cands = [(m, rows[p][m]) for m in se.UNSUPERVISED]
+        if p != "sentences":  # uniform at the sentences' K is a candidate of the other protocols too
+            cands.append(("uniform", rows["sentences"]["uniform"]))
         val_of = [
             np.mean([cr.val_tw(m, o, s) for s, o in zip(cr.seeds, opts, strict=True)]) for m, opts in cands
         ]
@@ -169,11 +174,9 @@ def protocol_rows(cfg: dict, cr: CorpusResults) -> tuple[dict, dict, dict]:
         best[p] = {
             "method": cands[k][0],
             "opts": cands[k][1],
-            "label": f"{cands[k][0]} ({'sentences' if k == 3 else p})",
+            "label": f"{cands[k][0]} ({'sentences' if k == len(se.UNSUPERVISED) else p})",
         }
-    chosen = {
-        m: [int(re.sub(r"\D", "", o)) for o in opts] for m, opts in rows["val"].items() if opts[0] != "own"
-    }
+    chosen = {m: [int(re.sub(r"\D", "", o)) for o in rows["val"][m]] for m in cutters}
     return rows, best, chosen
 
 
@@ -196,7 +199,7 @@ def summarise(cfg: dict, corpus: str, results: list[dict]) -> tuple[dict, list[d
                 if m == "best_unsupervised":
                     entry["method"] = best[p]["label"]
             out.setdefault(f"{metric}{suffix[p]}", {})[corpus] = table
-            if p in best:
+            if p in best:  # every protocol has its best unsupervised row
                 diffs = {}
                 for a, b in cfg["comparisons"]:
                     if a in scores and b in scores:
@@ -247,15 +250,12 @@ def summarise(cfg: dict, corpus: str, results: list[dict]) -> tuple[dict, list[d
             vals.append(se.boundary_spread(p["test"], [v.length for v in cr.test]))
         spread[m] = round(float(np.mean(vals)), 4)
     out["boundary_spread"] = {corpus: spread}
-    alpha = {}  # the readout's alpha (models/sherlock.py), test videos, at protocol (b)'s n_high per seed
+    alpha = {}  # the readout's alpha (models/sherlock.py), test videos
     for m in cfg["methods"]:
         vals = [
             r["info"]["alpha_test"]
             for r in results
-            if r["corpus"] == corpus
-            and r["kind"] == "sherlock"
-            and r["name"] == m
-            and r["n_high"] == chosen[m][r["seed"]]
+            if r["corpus"] == corpus and r["kind"] == "sherlock" and r["name"] == m
         ]
         alpha[m] = round(float(np.mean(vals)), 4)
     out["readout_alpha"] = {corpus: alpha}
@@ -278,16 +278,14 @@ def _per_video_csv(rows: list[dict]) -> str:
 
 
 def _figures(cfg: dict, results: list[dict], outputs: Outputs, out: Path) -> None:
-    """Timelines and the t-SNE of the with-comment model's seed-0 run, at the n_high protocol (b)
-    chose on validation for it."""
+    """Timelines (K = the sentences) and the t-SNE of the with-comment model's seed-0 run."""
     from models.sherlock_training import FrameSpace, load_sherlock
     from pipelines.report.sherlock_figures import timelines, tsne_low_events
 
     method = "sherlock_with_comment" if "sherlock_with_comment" in cfg["methods"] else cfg["methods"][0]
     for corpus, ccfg in cfg["corpora"].items():
         cr = CorpusResults(cfg, corpus, results)
-        nh = [f"n_high{n}" for n in cfg["ks"]]
-        tag = cr.choose(method, nh, 0)
+        tag = "sentences"
         loaded, videos = sj.corpus_videos(ccfg, corpus, cfg["centre_frames"])
         preds = {
             v.episode_index: {"high": e}
@@ -297,8 +295,8 @@ def _figures(cfg: dict, results: list[dict], outputs: Outputs, out: Path) -> Non
             loaded, preds, ccfg["level"], out / f"timelines_{corpus}.png", f"{corpus} ({method}, {tag})"
         )
         train = split_videos(videos, 0)[0]
-        space = FrameSpace(train, cfg["pca_dim"], 0)
-        model = load_sherlock(outputs.checkpoints / corpus / method / "seed_0" / tag / "best")
+        space = FrameSpace(train, cfg["pca_dim"], 0, cfg["centre_frames"])
+        model = load_sherlock(outputs.checkpoints / corpus / method / "seed_0" / "best")
         tsne_low_events(model, space, cr.test, out / f"tsne_low_events_{corpus}.png", corpus)
 
 
@@ -320,7 +318,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         part, rows = summarise(cfg, corpus, results)
         _merge(metrics, part)
         per_video += rows
-    runs = [{k: r[k] for k in ("corpus", "name", "seed", "n_high", "info") if k in r} for r in results]
+    gates = metrics.get("corpus_gate", {})
+    metrics["claim_corpora"] = [c for c in cfg["corpora"] if gates.get(c, {}).get("holds", False)]
+    runs = [{k: r[k] for k in ("corpus", "name", "seed", "info") if k in r} for r in results]
     for r in runs:
         r.get("info", {}).pop("train_seconds", None)  # run times vary: they go to reports/timings
     _figures(cfg, results, outputs, out)
@@ -332,9 +332,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         "job_seconds": {
             c: round(sum(r["seconds"] for r in results if r["corpus"] == c), 1) for c in cfg["corpora"]
         },
-        "run_seconds": {
-            f"{r['corpus']}/{r['name']}/{r.get('n_high', '')}/{r['seed']}": r["seconds"] for r in results
-        },
+        "run_seconds": {f"{r['corpus']}/{r['name']}/{r['seed']}": r["seconds"] for r in results},
         "seconds": round(time.time() - t_start, 1),
         "workers": min(n_workers(cfg["workers"]), len(jobs)),
     }

@@ -3,7 +3,8 @@
 Needs: the sherlock stage's reports/sherlock/per_video.csv (the full model's per-video scores of the
 same seeds), the dataset and embeddings of conf/sherlock_ablations.yaml's corpus, conf/sherlock.yaml
 (the training settings). Writes reports/sherlock_ablations/: metrics.json
-  <metric>.<corpus>.<ablation>   {mean, std, ci95_low, ci95_high, n_seeds} x100 at n_high = 4
+  <metric>.<corpus>.<ablation>   {mean, std, ci95_low, ci95_high, n_seeds} x100 at K = the video's
+                                 commentary sentences (protocol c, the headline)
   <metric>_diff.<corpus>.<ablation>_vs_sherlock_with_comment   paired difference (bootstrap over
                                  seeds, then test videos)
 per_video.csv, runs.json, curves/ and checkpoints/sherlock_ablations/.
@@ -32,7 +33,7 @@ from pipelines.evaluation import segmentation_jobs as sj
 
 log = logging.getLogger(__name__)
 FULL = "sherlock_with_comment"
-N_HIGH = 4
+PROTOCOL = "sentences"  # the sherlock stage's protocol (c): K = the video's commentary sentences
 
 
 def jobs_of(cfg: dict) -> list[dict[str, Any]]:
@@ -50,7 +51,6 @@ def run_job(args: tuple[dict, dict, dict, Path, Path]) -> dict[str, Any]:
         corpus,
         name,
         seed,
-        N_HIGH,
         job["overrides"],
         ckpt_root / corpus / name / f"seed_{seed}",
         CurveLog(curves_root, f"{corpus}/{name}/seed_{seed}"),
@@ -60,20 +60,20 @@ def run_job(args: tuple[dict, dict, dict, Path, Path]) -> dict[str, Any]:
 
 
 def full_model_scores(per_video: Path, corpus: str, seeds: int, episodes: list[int]) -> dict[str, np.ndarray]:
-    """{metric: (S, V)} of the full model at n_high = 4 (protocol a) from the sherlock stage's per-video
+    """{metric: (S, V)} of the full model under protocol (c) from the sherlock stage's per-video
     scores, in the order of `episodes`; a clear error when a seed or a video is missing."""
     if not per_video.is_file():
         raise ConfigError(f"{per_video}: missing; run the sherlock stage first (dvc repro sherlock)")
     df = pd.read_csv(per_video)
-    df = df[(df["corpus"] == corpus) & (df["method"] == FULL) & (df["protocol"] == "k4")]
+    df = df[(df["corpus"] == corpus) & (df["method"] == FULL) & (df["protocol"] == PROTOCOL)]
     out = {m: np.zeros((seeds, len(episodes))) for m in se.METRICS}
     for s in range(seeds):
         rows = df[df["seed"] == s].set_index("episode_index")
         missing = sorted(set(episodes) - set(rows.index))
         if missing:
             raise ConfigError(
-                f"{per_video}: {FULL} (k4) seed {s} has no scores for test episodes {missing[:5]}; "
-                "the sherlock stage needs at least as many seeds as the ablations, and n_high 4"
+                f"{per_video}: {FULL} ({PROTOCOL}) seed {s} has no scores for test episodes {missing[:5]}; "
+                "the sherlock stage needs at least as many seeds as the ablations"
             )
         for m in se.METRICS:
             out[m][s] = rows.loc[episodes, m].to_numpy()
@@ -93,10 +93,10 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         raise ConfigError(
             f"conf/sherlock_ablations.yaml: corpus {corpus!r} is not in conf/sherlock.yaml corpora"
         )
-    if cfg["seeds"] > scfg["seeds"] or N_HIGH not in scfg["ks"]:
+    if cfg["seeds"] > scfg["seeds"] or FULL not in scfg["methods"]:
         raise ConfigError(
-            f"conf/sherlock_ablations.yaml: seeds {cfg['seeds']} needs the sherlock stage to train at least "
-            f"as many seeds (it has {scfg['seeds']}) at n_high {N_HIGH} (its ks: {scfg['ks']})"
+            f"conf/sherlock_ablations.yaml: seeds {cfg['seeds']} needs the sherlock stage to train {FULL} "
+            f"for at least as many seeds (it has {scfg['seeds']}; methods {scfg['methods']})"
         )
     curves_root = out / "curves"
     shutil.rmtree(curves_root, ignore_errors=True)
@@ -121,9 +121,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         per_seed = [
             next(r for r in results if r["name"] == name and r["seed"] == s) for s in range(cfg["seeds"])
         ]
-        mats = [
-            se.score_all(r["preds"][name][f"n_high{N_HIGH}"]["test"], test, ccfg["level"]) for r in per_seed
-        ]
+        mats = [se.score_all(r["preds"][name][PROTOCOL]["test"], test, ccfg["level"]) for r in per_seed]
         scores[name] = {m: np.stack([x[m] for x in mats]) for m in se.METRICS}
     metrics: dict[str, Any] = {}
     for metric in se.METRICS:
@@ -131,7 +129,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             {k: v[metric] for k, v in scores.items()}, scfg["bootstrap"], scfg["bootstrap_seed"]
         )
         for entry in table.values():
-            entry.update(n_seeds=cfg["seeds"], k_protocol="k4")
+            entry.update(n_seeds=cfg["seeds"], k_protocol=PROTOCOL)
         metrics.setdefault(metric, {})[corpus] = table
         metrics.setdefault(f"{metric}_diff", {})[corpus] = {
             f"{n}_vs_{FULL}": se.paired_difference(
