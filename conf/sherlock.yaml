@@ -43,6 +43,9 @@ model:                        # SherlockConfig (models/sherlock.py); n_low and n
   n_heads: 4                  # SherlockSegmentation's defaults (tests/test_sherlock_defaults.py)
   disc_weight: 0.0            # D3TW's own-vs-negatives term (an ablation turns it on)
   sentence_context: 0         # self-attention layers over a transcript's sentence events
+  sentence_children: 1        # templates per sentence (chosen on validation videos: 1 beat 4)
+  viterbi_weight: 0.0         # NN-Viterbi's pseudo-label term (an ablation turns it on)
+  viterbi_prior: 2.0
   n_layers: 1
   beta: 1.0
   gamma: 0.1                  # soft-DTW smoothing against costs of ~2 between unrelated standardised

@@ -6,9 +6,9 @@ corpus: human_corpus
 seeds: 3                      # training seeds (0 .. seeds-1; the full model's are the sherlock stage's)
 ablations:                    # pipelines/evaluation/segmentation_jobs.py ABLATIONS
   - sherlock_without_cross_decoding
-  - sherlock_single_level_decoding
+  - sherlock_hierarchical_transcript
   - sherlock_three_levels
   - sherlock_with_discriminative
-  - sherlock_sentence_context
+  - sherlock_viterbi_training
 frame_ablation: [64, 32]      # frames per video of the frame-count ablation (200 is the full model)
 workers: 0                    # processes (0 = one per core)

@@ -41,6 +41,29 @@ def monotone_segmentation(cost: np.ndarray) -> list[int]:
     return sorted(ends) + [T]
 
 
+def adapted_segmentation(x: np.ndarray, P0: np.ndarray, prior: float | None, iters: int = 10):
+    """x (T, D) frames, P0 (K, D) ordered templates -> (ends, P (K, D) the templates it ended with):
+    monotone_segmentation under squared distance, then (unless `prior` is None) the templates are
+    re-estimated from the frames assigned to them, each shrunk to its starting template as if it had
+    `prior` frames of its own (a MAP estimate), and the frames re-assigned, until nothing moves or
+    `iters` rounds. The starting templates decide which local optimum a video reaches; the video's
+    own frames say where exactly its events are."""
+    x, P0 = np.asarray(x, np.float64), np.asarray(P0, np.float64)
+    P = P0
+    ends = monotone_segmentation(((x[:, None, :] - P[None]) ** 2).sum(-1))
+    for _ in range(iters if prior is not None else 0):
+        e = np.concatenate([[0], ends])
+        sums = np.stack([x[a:b].sum(0) for a, b in zip(e[:-1], e[1:], strict=True)])  # (K', D)
+        P = P0.copy()
+        n = np.diff(e)[:, None]
+        P[: len(n)] = (prior * P0[: len(n)] + sums) / (prior + n)
+        new = monotone_segmentation(((x[:, None, :] - P[None]) ** 2).sum(-1))
+        if new == ends:
+            break
+        ends = new
+    return ends, P
+
+
 def finish_ends(ends, T: int) -> list[int]:
     """Sorted unique ends clipped to 1..T with the last == T."""
     if T < 1:

@@ -37,7 +37,7 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from models.event_alignment import change_point_ends, monotone_segmentation
+from models.event_alignment import adapted_segmentation, change_point_ends
 from models.soft_dtw import soft_dtw, soft_dtw_divergence
 
 
@@ -67,6 +67,9 @@ class SherlockConfig:
     position_scale: float = 64.0  # relative places run over 0..position_scale in the sinusoids
     disc_weight: float = 0.0  # the discriminative alignment term (own transcript against negatives)
     sentence_context: int = 0  # self-attention layers over a transcript's sentence events (0: none)
+    sentence_children: int = 1  # low-level events (templates) per sentence under the transcript readout
+    viterbi_weight: float = 0.0  # NN-Viterbi term: templates regressed to the frames the readout gives them
+    viterbi_prior: float = 2.0  # the readout adaptation's prior weight inside that term
 
 
 def _sinusoid(n: int, d: int, device) -> torch.Tensor:
@@ -215,7 +218,8 @@ class ChildDecoder(nn.Module):
 class TranscriptBranch(nn.Module):
     """Commentary as an ordered transcript: one high-level event per sentence, decoded into frame
     templates. words (B, L, Dw) + sentence ids (B, L) (-1: padding) -> sentence events (B, N, d), their
-    children (B, N * c, d) and frame prototypes of both levels. A word's projection does not see the
+    children (B, N * c, d) (c = `sentence_children`; 1: the sentence's own template only) and frame
+    prototypes of both levels. A word's projection does not see the
     other words or any place (no positions, no read of the frames), so a sentence's template is a
     function of what it says, shared by every video that says it; `sentence_context` > 0 lets the
     sentence events of a transcript attend to each other."""
@@ -229,8 +233,11 @@ class TranscriptBranch(nn.Module):
         if cfg.sentence_context:
             layer = nn.TransformerEncoderLayer(d, cfg.n_heads, 2 * d, cfg.dropout, batch_first=True)
             self.context = nn.TransformerEncoder(layer, cfg.sentence_context, enable_nested_tensor=False)
-        counts = [1] + ([cfg.n_mid // cfg.n_high] if cfg.n_mid else []) + [cfg.n_low // cfg.n_high]
-        direct = cfg.single_level_decoding or cfg.n_levels == 1
+        if cfg.n_mid:  # three levels: a sentence, 2 middle events, 4 children
+            counts = [1, cfg.n_mid // cfg.n_high, cfg.n_low // cfg.n_high]
+        else:
+            counts = [1, cfg.sentence_children]
+        direct = cfg.single_level_decoding or cfg.n_levels == 1 or counts[-1] == 1
         self.children_ = 1 if direct else counts[-1]
         self.dec_levels = nn.ModuleList(
             []
@@ -423,6 +430,24 @@ class Sherlock(nn.Module):
         lg = torch.stack(logits, 1)  # (B, 1 + negatives)
         return torch.nn.functional.cross_entropy(lg, torch.zeros(len(S), dtype=torch.long, device=S.device))
 
+    def _viterbi_term(self, S, ls, P, lp) -> torch.Tensor:
+        """NN-Viterbi's pseudo-label loss: each frame's squared distance / feature size to the template
+        that the readout (the adapted monotone Viterbi, no gradient through it) assigns it, mean over
+        frames."""
+        labels = torch.zeros(S.shape[:2], dtype=torch.long, device=S.device)  # (B, T)
+        x = S.detach().double().cpu().numpy()
+        p = P.detach().double().cpu().numpy()
+        for b in range(len(S)):
+            T, K = int(ls[b]), int(lp[b])
+            ends = adapted_segmentation(x[b, :T], p[b, :K], self.cfg.viterbi_prior)[0]
+            labels[b, :T] = torch.from_numpy(
+                np.repeat(np.arange(len(ends)), np.diff(np.concatenate([[0], ends])))
+            )
+        target = torch.gather(P, 1, labels[..., None].expand(-1, -1, P.shape[-1]))  # (B, T, D)
+        mask = (torch.arange(S.shape[1], device=S.device)[None] < ls[:, None]).float()  # (B, T)
+        err = (S - target).pow(2).mean(-1)  # (B, T)
+        return (err * mask).sum() / mask.sum()
+
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: frames (B, T, Df), frame_len (B,), words (B, L, Dw), word_len (B,), sent_ids (B, L)
         (-1: padding), n_sent (B,); optional "seed" (int) for the shifted-order negatives."""
@@ -434,6 +459,9 @@ class Sherlock(nn.Module):
             d = self.text.decode(self.text.events(batch["words"], batch["sent_ids"], n))
             c = self.text.children_
             self._reconstruction(terms, S, ls, d, n, None if d.low is None else n * c)
+            if cfg.viterbi_weight > 0:
+                P, lp = (d.high, n) if d.low is None else (d.low, n * c)
+                terms["viterbi"] = cfg.viterbi_weight * self._viterbi_term(S, ls, P, lp)
             if cfg.disc_weight > 0:
                 P, lp = (d.high, n) if d.low is None else (d.low, n * c)
                 disc = self._discriminative(S, ls, P, lp, n, 1 if d.low is None else c, batch.get("seed", 0))
@@ -471,28 +499,29 @@ class Sherlock(nn.Module):
 
     @torch.no_grad()
     def segment(
-        self, frames: torch.Tensor, length: int, words=None, sent_ids=None, ks=()
+        self, frames: torch.Tensor, length: int, words=None, sent_ids=None, ks=(), adapt: float | None = None
     ) -> tuple[dict, float]:
         """({"high": ends, "low": ends, k: ends for k in ks}, alpha) of one video: exclusive end frame
         indices per level, from the monotone Viterbi of the module docstring over the low-level
         prototypes. "high": under the transcript readout, where each sentence's last child ends (one
         event per sentence); otherwise the model's n_high least-squares groups of the low-level
         events. Each k in ks: the k least-squares groups of the low-level events (any K from one
-        model). alpha: the decoded sequence's share of the frames' variation."""
+        model). `adapt`: the low-level templates are adapted to the video's own frames with that prior
+        weight (models/event_alignment.adapted_segmentation; None: read as decoded). alpha: the
+        decoded sequence's share of the frames' variation."""
         d = self.prototypes(frames, length, words, sent_ids)
         S = frames[:length].double().cpu().numpy()  # (T, Df)
 
-        def read(P: torch.Tensor) -> tuple[list[int], np.ndarray]:
-            P = P.double().cpu().numpy()  # (K, Df)
-            ends = monotone_segmentation(((S[:, None, :] - P[None]) ** 2).sum(-1))  # cost (T, K)
+        def read(P: torch.Tensor, prior: float | None = None) -> tuple[list[int], np.ndarray]:
+            ends, P = adapted_segmentation(S, P.double().cpu().numpy(), prior)  # (K,), (K, Df)
             return ends, P[np.repeat(np.arange(len(ends)), np.diff(np.concatenate([[0], ends])))]  # (T, Df)
 
         out: dict = {}
         if d.low is None:
-            high, decoded = read(d.high)
+            high, decoded = read(d.high, adapt)
             low = high
         else:
-            low, decoded = read(d.low)
+            low, decoded = read(d.low, adapt)
             if self.transcript_readout:
                 c = self.text.children_
                 high = [low[i] for i in range(c - 1, len(low), c)] if len(low) == len(d.low) else None

@@ -168,13 +168,13 @@ def train_sherlock(
 
 
 def predict_ends(
-    model: Sherlock, video: EventVideo, space: FrameSpace, n_frames: int | None = None, ks=()
+    model: Sherlock, video: EventVideo, space: FrameSpace, n_frames: int | None = None, ks=(), adapt=None
 ) -> dict:
     """Predicted event end frames per level ("high", "low") and at each K in ks, on the video's own
     frame indices, and the readout's "alpha" (models.sherlock.Sherlock.segment)."""
     b = make_batch([video], space, n_frames)
     L, nw = int(b["frame_len"][0]), int(b["word_len"][0])
-    seg, alpha = model.segment(b["frames"][0], L, b["words"][0, :nw], b["sent_ids"][0, :nw], ks)
+    seg, alpha = model.segment(b["frames"][0], L, b["words"][0, :nw], b["sent_ids"][0, :nw], ks, adapt)
     scale = video.length / L  # back to full-length frame indices when frames were subsampled
     out: dict = {
         k: sorted({min(video.length, max(1, int(round(e * scale)))) for e in v} | {video.length})
@@ -226,6 +226,9 @@ class SherlockSegmentation:
     lr: float = 0.01  # Adam
     pca_dim: int = 64  # frames are PCA-reduced (fitted on the training frames) and standardised
     centre: bool = True  # each video's mean frame removed first (FrameSpace)
+    # prior weights (frames) of the readout's adaptation of the templates to each video's own frames,
+    # chosen on the validation videos (models/event_alignment.adapted_segmentation); None: as decoded
+    adapt_priors: tuple[float | None, ...] = (None, 0.0, 2.0, 8.0, 32.0)
     model: dict = field(default_factory=dict)  # SherlockConfig overrides (Table 5.1 variants, ablations)
     n_frames: int | None = None  # frames per video (the frame-count ablation; None: all)
     ckpt_dir: str | Path | None = None  # the checkpoint folder (None: kept in memory)
@@ -237,11 +240,16 @@ class SherlockSegmentation:
             self.name = "sherlock_with_comment" if self.with_comment else "sherlock_without_comment"
         self.net: Sherlock | None = None
         self.space: FrameSpace | None = None
+        self.adapt: float | None = None
 
     def fit(self, train: list[EventVideo], val: list[EventVideo], level: int, seed: int) -> dict:
-        """Train the model; returns {"n_high", "epochs_run", "best_epoch", "best_val_loss",
-        "best_val_frame_loss", "stopped", "train_seconds"} (level: unused, the protocol's signature)."""
+        """Train the model, then choose the readout's adaptation prior on the validation videos' level
+        `level` events (K = the sentences, best mean TW-IoU; ties: the first); returns {"n_high",
+        "epochs_run", "best_epoch", "best_val_loss", "best_val_frame_loss", "stopped",
+        "train_seconds", "adapt", "val_tw_iou": {prior: score}}."""
         import time
+
+        from models.segmentation_metrics import tw_iou
 
         self.space = FrameSpace(train, self.pca_dim, seed, self.centre)
         n_high = self.n_high or max(v.n_sentences for v in train)
@@ -267,7 +275,17 @@ class SherlockSegmentation:
         )
         best = int(np.argmin(hist["val_frame_loss"]))
         epochs_run = len(hist["val_loss"])
+        labelled = [v for v in val if v.gt_ends.get(level)]
+        scores = {}
+        for prior in self.adapt_priors:
+            self.adapt = prior
+            scores[str(prior)] = float(
+                np.mean([tw_iou(self.predict_ends(v), v.gt_ends[level]) for v in labelled])
+            )
+        self.adapt = self.adapt_priors[int(np.argmax(list(scores.values())))]
         return {
+            "adapt": self.adapt,
+            "val_tw_iou": {k: round(v, 4) for k, v in scores.items()},
             "n_high": n_high,
             "epochs_run": epochs_run,
             "best_epoch": best + 1,
@@ -284,7 +302,12 @@ class SherlockSegmentation:
         k_sent = video.n_sentences
         transcript = self.net.transcript_readout
         out = predict_ends(
-            self.net, video, self.space, self.n_frames, tuple(ks) + (() if transcript else (k_sent,))
+            self.net,
+            video,
+            self.space,
+            self.n_frames,
+            tuple(ks) + (() if transcript else (k_sent,)),
+            self.adapt,
         )
         if not transcript:
             out["high"] = out[k_sent] if k_sent in ks else out.pop(k_sent)

@@ -218,7 +218,7 @@ def test_transcript_templates_are_keyed_by_their_sentence():
     """Under the transcript readout a sentence's frame templates depend on its own words only:
     changing sentence 1's words changes its children's prototypes and no other sentence's."""
     torch.manual_seed(0)
-    model = Sherlock(SherlockConfig(**CFG)).eval()
+    model = Sherlock(SherlockConfig(**CFG, sentence_children=4)).eval()
     words = torch.randn(1, 9, CFG["word_dim"])
     ids = torch.tensor([[0, 0, 0, 1, 1, 1, 2, 2, 2]])
     n = torch.tensor([3])
@@ -229,7 +229,8 @@ def test_transcript_templates_are_keyed_by_their_sentence():
         b = model.text.decode(model.text.events(w2, ids, n))
     c = model.text.children_
     changed = (a.low - b.low).abs().amax(-1)[0] > 1e-6  # (3 * c,)
-    assert changed.tolist() == [k // c == 1 for k in range(3 * c)]
+    assert c == 4 and changed.tolist() == [k // c == 1 for k in range(3 * c)]
+    assert ((a.high - b.high).abs().amax(-1)[0] > 1e-6).tolist() == [False, True, False]
 
 
 def test_transcript_readout_gives_one_event_per_sentence():

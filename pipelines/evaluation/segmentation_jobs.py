@@ -32,10 +32,10 @@ SHERLOCK_METHODS: dict[str, dict[str, Any]] = {
 # frame-count ablation is `n_frames`; docs/sherlock.md says which of the paper's have no counterpart).
 ABLATIONS: dict[str, dict[str, Any]] = {
     "sherlock_without_cross_decoding": {"cross_decoding": False},  # the public code's readout
-    "sherlock_single_level_decoding": {"single_level_decoding": True},
+    "sherlock_hierarchical_transcript": {"sentence_children": 4},  # 4 templates per sentence
     "sherlock_three_levels": {"n_levels": 3},
     "sherlock_with_discriminative": {"disc_weight": 1.0},  # D3TW's own-vs-negatives term on
-    "sherlock_sentence_context": {"sentence_context": 1},  # sentences see each other
+    "sherlock_viterbi_training": {"viterbi_weight": 1.0},  # NN-Viterbi's pseudo-label term on
 }
 
 _VIDEOS: dict[tuple, list] = {}  # (dataset, frame_key, centre) -> loaded videos, per process

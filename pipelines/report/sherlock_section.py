@@ -47,10 +47,10 @@ SHERLOCK_ROWS = [
 ABLATION_ROWS = [
     "sherlock_with_comment",
     "sherlock_without_cross_decoding",
-    "sherlock_single_level_decoding",
+    "sherlock_hierarchical_transcript",
     "sherlock_three_levels",
     "sherlock_with_discriminative",
-    "sherlock_sentence_context",
+    "sherlock_viterbi_training",
     "sherlock_with_comment_64_frames",
     "sherlock_with_comment_32_frames",
 ]
