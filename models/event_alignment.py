@@ -72,6 +72,34 @@ def finish_ends(ends, T: int) -> list[int]:
     return e + [T]
 
 
+def guided_change_point_ends(x: np.ndarray, cost: np.ndarray, weight: float) -> list[int]:
+    """The K contiguous segments of x (T, D) (K = cost.shape[1], events in order, each >= 1 frame)
+    that minimise the within-segment squared error of x plus `weight` times each frame's cost
+    C[t, k] under the event k it falls in (exact dynamic programme, O(K T^2)). weight 0: the
+    least-squares change point; large: the monotone assignment under C."""
+    x, C = np.asarray(x, np.float64), np.asarray(cost, np.float64)
+    T, K = len(x), min(C.shape[1], len(x))
+    c1 = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x, 0)])  # (T + 1, D)
+    c2 = np.concatenate([[0.0], np.cumsum((x**2).sum(1))])  # (T + 1,)
+    cc = np.concatenate([np.zeros((1, C.shape[1])), np.cumsum(C, 0)])  # (T + 1, K)
+    i, j = np.arange(T + 1)[:, None], np.arange(T + 1)[None, :]  # segment [i, j)
+    n = np.maximum(j - i, 1)
+    sse = c2[None, :] - c2[:, None] - ((c1[None, :, :] - c1[:, None, :]) ** 2).sum(-1) / n  # (T+1, T+1)
+    sse = np.where(j > i, sse, np.inf)
+    best = np.full(T + 1, np.inf)
+    best[0] = 0.0
+    back = np.zeros((K + 1, T + 1), dtype=int)
+    for m in range(1, K + 1):
+        total = best[:, None] + sse + weight * (cc[None, :, m - 1] - cc[:, None, m - 1])  # (starts, ends)
+        back[m] = np.argmin(total, 0)
+        best = total[back[m], np.arange(T + 1)]
+    ends, t = [], T
+    for m in range(K, 0, -1):
+        ends.append(t)
+        t = back[m, t]
+    return finish_ends(ends[::-1], T)
+
+
 def change_point_ends(x: np.ndarray, k: int, min_len: int = 1) -> list[int]:
     """Optimal partition of x (T, D) into k contiguous segments minimising the total within-segment
     squared error (exact dynamic programme, O(k T^2)); returns the exclusive ends, the last == T.

@@ -498,6 +498,15 @@ class Sherlock(nn.Module):
         return Decoded(None, None if d.low is None else d.low[0], d.high[0])
 
     @torch.no_grad()
+    def decoded_sequence(self, frames: torch.Tensor, length: int, adapt: float | None = None) -> np.ndarray:
+        """(T, Df) the video's own decoded sequence: each frame's low-level template after the
+        readout (`segment`'s), for a model that reads the video's own events."""
+        d = self.prototypes(frames, length)
+        S = frames[:length].double().cpu().numpy()
+        ends, P = adapted_segmentation(S, (d.high if d.low is None else d.low).double().cpu().numpy(), adapt)
+        return P[np.repeat(np.arange(len(ends)), np.diff(np.concatenate([[0], ends])))]
+
+    @torch.no_grad()
     def segment(
         self, frames: torch.Tensor, length: int, words=None, sent_ids=None, ks=(), adapt: float | None = None
     ) -> tuple[dict, float]:

@@ -209,17 +209,24 @@ def model_config(
 @dataclass
 class SherlockSegmentation:
     """SHERLock as a segmentation method (the `SegmentationBaseline` protocol of
-    models/segmentation_baselines.py): `fit` trains one model (early stopping on the validation frame
-    loss); `predict_ends` gives its events at K = the video's number of commentary sentences (with
-    commentary: one event per sentence; without: the least-squares grouping of the low-level events)
-    and `predict(video, ks)` at any other K too. The defaults are the shipped ones (conf/sherlock.yaml;
-    a test checks they agree)."""
+    models/segmentation_baselines.py); `predict_ends` gives its events at K = the video's number of
+    commentary sentences and `predict(video, ks)` at other K too. The defaults are the shipped ones
+    (conf/sherlock.yaml; a test checks they agree).
+
+    Without commentary: one model of the video's own events (early stopping on the validation frame
+    loss); K events are the least-squares grouping of its decoded sequence, after the readout adapts
+    its templates to the video (the prior weight chosen on the validation videos).
+    With commentary (and cross-decoding): two experts, the same video model (same seed, same
+    training: the model without commentary, bit for bit) and the transcript model (one template per
+    sentence, decoded from the words alone). Its events are one per sentence: the K = n_sentences
+    segments that minimise the video model's within-segment squared error plus `text_weight` times
+    the frames' squared distance to their sentence's template (models/event_alignment.
+    guided_change_point_ends), `text_weight` chosen on the validation videos; 0 reads the video model
+    alone, so any difference from the model without commentary is what the words moved."""
 
     with_comment: bool = True
-    n_high: int | None = (
-        None  # video events of a model that reads its own (None: a training video's most sentences)
-    )
-    lows_per_high: int = 4  # low-level events per high-level event (children per sentence)
+    n_high: int | None = None  # the video model's events (None: a training video's most sentences)
+    lows_per_high: int = 4  # low-level events per high-level event of the video model
     epochs: int = 80  # at most; stops when the validation loss has not improved for `patience` epochs
     patience: int = 6
     batch_size: int = 16
@@ -229,6 +236,9 @@ class SherlockSegmentation:
     # prior weights (frames) of the readout's adaptation of the templates to each video's own frames,
     # chosen on the validation videos (models/event_alignment.adapted_segmentation); None: as decoded
     adapt_priors: tuple[float | None, ...] = (None, 0.0, 2.0, 8.0, 32.0)
+    # the transcript's weight against the video model's squared error, chosen on the validation videos
+    text_weights: tuple[float, ...] = (0.0, 0.1, 0.3, 1.0, 3.0, 10.0, 100.0)
+    transcript_only: bool = False  # with commentary: the transcript model alone (no video expert)
     model: dict = field(default_factory=dict)  # SherlockConfig overrides (Table 5.1 variants, ablations)
     n_frames: int | None = None  # frames per video (the frame-count ablation; None: all)
     ckpt_dir: str | Path | None = None  # the checkpoint folder (None: kept in memory)
@@ -238,30 +248,27 @@ class SherlockSegmentation:
     def __post_init__(self):
         if not self.name:
             self.name = "sherlock_with_comment" if self.with_comment else "sherlock_without_comment"
-        self.net: Sherlock | None = None
+        self.net: Sherlock | None = None  # the video model, or the only model
+        self.transcript: Sherlock | None = None  # with commentary and cross-decoding
         self.space: FrameSpace | None = None
         self.adapt: float | None = None
+        self.text_weight = 0.0
 
-    def fit(self, train: list[EventVideo], val: list[EventVideo], level: int, seed: int) -> dict:
-        """Train the model, then choose the readout's adaptation prior on the validation videos' level
-        `level` events (K = the sentences, best mean TW-IoU; ties: the first); returns {"n_high",
-        "epochs_run", "best_epoch", "best_val_loss", "best_val_frame_loss", "stopped",
-        "train_seconds", "adapt", "val_tw_iou": {prior: score}}."""
+    def _train(self, cfg: SherlockConfig, train, val, seed: int, part: str) -> tuple[Sherlock, dict]:
+        """Train one model (with two experts, `part` names its sub-folder and curves run)."""
         import time
 
-        from models.segmentation_metrics import tw_iou
-
-        self.space = FrameSpace(train, self.pca_dim, seed, self.centre)
-        n_high = self.n_high or max(v.n_sentences for v in train)
-        base = replace(SherlockConfig(), with_comment=self.with_comment)
-        cfg = model_config(train, self.space, n_high, self.lows_per_high, base, self.model)
         t0 = time.time()
-        self.net, hist = train_sherlock(
+        sub = part if self.transcript_expert and not self.transcript_only else ""
+        curves = self.curves
+        if curves is not None and sub:
+            curves = replace(curves, run=f"{curves.run}/{sub}".strip("/"))
+        net, hist = train_sherlock(
             cfg,
             train,
             val,
             self.space,
-            self.ckpt_dir,
+            None if self.ckpt_dir is None else Path(self.ckpt_dir) / sub,
             SherlockTraining(
                 self.epochs,
                 self.batch_size,
@@ -269,24 +276,13 @@ class SherlockSegmentation:
                 seed,
                 self.n_frames,
                 patience=self.patience,
-                desc=f"{self.name}/seed{seed}",
-                curves=self.curves,
+                desc="/".join(x for x in (self.name, sub, f"seed{seed}") if x),
+                curves=curves,
             ),
         )
         best = int(np.argmin(hist["val_frame_loss"]))
         epochs_run = len(hist["val_loss"])
-        labelled = [v for v in val if v.gt_ends.get(level)]
-        scores = {}
-        for prior in self.adapt_priors:
-            self.adapt = prior
-            scores[str(prior)] = float(
-                np.mean([tw_iou(self.predict_ends(v), v.gt_ends[level]) for v in labelled])
-            )
-        self.adapt = self.adapt_priors[int(np.argmax(list(scores.values())))]
-        return {
-            "adapt": self.adapt,
-            "val_tw_iou": {k: round(v, 4) for k, v in scores.items()},
-            "n_high": n_high,
+        return net, {
             "epochs_run": epochs_run,
             "best_epoch": best + 1,
             "best_val_loss": round(float(hist["val_loss"][best]), 4),
@@ -295,23 +291,93 @@ class SherlockSegmentation:
             "train_seconds": round(time.time() - t0, 1),
         }
 
+    @property
+    def transcript_expert(self) -> bool:
+        return self.with_comment and self.model.get("cross_decoding", True)
+
+    def _choose(self, attr: str, options, labelled: list[EventVideo], level: int) -> dict[str, float]:
+        """Set `attr` to the option with the best mean validation TW-IoU at K = the sentences."""
+        from models.segmentation_metrics import tw_iou
+
+        scores = {}
+        for o in options:
+            setattr(self, attr, o)
+            scores[str(o)] = round(
+                float(np.mean([tw_iou(self.predict_ends(v), v.gt_ends[level]) for v in labelled])), 4
+            )
+        setattr(self, attr, options[int(np.argmax(list(scores.values())))])
+        return scores
+
+    def fit(self, train: list[EventVideo], val: list[EventVideo], level: int, seed: int) -> dict:
+        """Train the model(s), then choose the readout's adaptation prior and (with commentary) the
+        transcript's weight on the validation videos' level-`level` events; returns {"n_high",
+        "adapt", "text_weight", "val_tw_iou": {...}, "epochs_run", "best_epoch", "best_val_loss",
+        "best_val_frame_loss", "stopped", "train_seconds"[, "transcript": the same for it]}."""
+        labelled = [v for v in val if v.gt_ends.get(level)]
+        if not labelled:
+            raise ValueError(
+                f"{self.name}: choosing the readout needs validation videos with level-{level} events"
+            )
+        self.space = FrameSpace(train, self.pca_dim, seed, self.centre)
+        n_high = self.n_high or max(v.n_sentences for v in train)
+        two = self.transcript_expert and not self.transcript_only
+        video_model = {**self.model, "with_comment": False} if two else dict(self.model)
+        base = replace(SherlockConfig(), with_comment=self.with_comment)
+        cfg = model_config(train, self.space, n_high, self.lows_per_high, base, video_model)
+        self.transcript = None
+        self.net, info = self._train(cfg, train, val, seed, "video")
+        self.text_weight = 0.0
+        info.update(
+            n_high=n_high, val_tw_iou={"adapt": self._choose("adapt", self.adapt_priors, labelled, level)}
+        )
+        info["adapt"] = self.adapt
+        if two:
+            tcfg = model_config(train, self.space, n_high, self.lows_per_high, base, self.model)
+            self.transcript, info["transcript"] = self._train(tcfg, train, val, seed, "transcript")
+            info["val_tw_iou"]["text_weight"] = self._choose(
+                "text_weight", self.text_weights, labelled, level
+            )
+        info["text_weight"] = self.text_weight
+        return info
+
     def predict(self, video: EventVideo, ks=()) -> dict:
         """{"high": ends at K = the video's sentences, "low": ends, k: ends for each k in ks, "alpha"}."""
         if self.net is None:
             raise ValueError(f"{self.name} must be fitted first")
         k_sent = video.n_sentences
-        transcript = self.net.transcript_readout
+        own = self.net.transcript_readout  # a single transcript model (no video expert)
         out = predict_ends(
-            self.net,
-            video,
-            self.space,
-            self.n_frames,
-            tuple(ks) + (() if transcript else (k_sent,)),
-            self.adapt,
+            self.net, video, self.space, self.n_frames, tuple(ks) + (() if own else (k_sent,)), self.adapt
         )
-        if not transcript:
-            out["high"] = out[k_sent] if k_sent in ks else out.pop(k_sent)
+        if own:
+            return out
+        out["high"] = out[k_sent] if k_sent in ks else out.pop(k_sent)
+        if self.transcript is not None and self.text_weight > 0:
+            out.update(self._guided(video, ks))
         return out
+
+    def _guided(self, video: EventVideo, ks) -> dict:
+        """The two experts' events: "high" (K = the sentences) and the least-squares grouping at
+        each k in ks of the decoded sequence [video model's ; sqrt(weight) x the assigned sentence
+        template]."""
+        from models.event_alignment import change_point_ends, guided_change_point_ends
+
+        b = make_batch([video], self.space, self.n_frames)
+        L, nw = int(b["frame_len"][0]), int(b["word_len"][0])
+        x = b["frames"][0, :L].double().numpy()  # (T, D)
+        decoded = self.net.decoded_sequence(b["frames"][0], L, self.adapt)  # (T, D)
+        P = self.transcript.prototypes(b["frames"][0], L, b["words"][0, :nw], b["sent_ids"][0, :nw])
+        P = P.high.double().numpy()  # (N, D) one template per sentence
+        cost = ((x[:, None, :] - P[None]) ** 2).sum(-1)  # (T, N)
+        ends = guided_change_point_ends(decoded, cost, self.text_weight)
+        labels = np.repeat(np.arange(len(ends)), np.diff(np.concatenate([[0], ends])))
+        joint = np.concatenate([decoded, np.sqrt(self.text_weight) * P[labels]], 1)  # (T, 2D)
+        scale = video.length / L
+        out = {"high": ends, **{int(k): change_point_ends(joint, int(k)) for k in ks}}
+        return {
+            k: sorted({min(video.length, max(1, int(round(e * scale)))) for e in v} | {video.length})
+            for k, v in out.items()
+        }
 
     def predict_ends(self, video: EventVideo) -> list[int]:
         return self.predict(video)["high"]

@@ -247,3 +247,50 @@ def test_sentence_lengths_must_cut_the_words():
     v.sentence_lengths = (2, 2)
     with pytest.raises(ValueError, match="episode 0: sentence lengths"):
         v.sentence_ids()
+
+
+def test_guided_change_point_is_the_least_cost_partition():
+    """Against brute force: within-segment squared error plus weight x each frame's cost under its
+    event; weight 0 is the least-squares change point."""
+    from itertools import combinations
+
+    from models.event_alignment import change_point_ends, guided_change_point_ends
+
+    rng = np.random.default_rng(2)
+    x, C = rng.normal(size=(9, 2)), rng.normal(size=(9, 3))
+
+    def total(ends, w):
+        e = [0, *ends]
+        return sum(
+            ((x[a:b] - x[a:b].mean(0)) ** 2).sum() + w * C[a:b, k].sum()
+            for k, (a, b) in enumerate(zip(e, e[1:], strict=False))
+        )
+
+    for w in (0.0, 0.7, 5.0):
+        best = min(total([*cuts, 9], w) for cuts in combinations(range(1, 9), 2))
+        assert np.isclose(total(guided_change_point_ends(x, C, w), w), best)
+    assert guided_change_point_ends(x, C, 0.0) == change_point_ends(x, 3)
+
+
+def test_with_comment_at_text_weight_zero_is_the_model_without():
+    """The commented method's video expert is the model without commentary, bit for bit (same seed,
+    same training), so at text weight 0 its events are the same: a paired difference measures what
+    the words moved."""
+    from models.sherlock_training import SherlockSegmentation
+
+    videos = synthetic_videos(16, seed=5)
+    kw = dict(
+        epochs=2,
+        batch_size=8,
+        pca_dim=8,
+        model={k: v for k, v in CFG.items() if k not in ("frame_dim", "word_dim", "n_low", "n_high")},
+    )
+    without = SherlockSegmentation(with_comment=False, **kw)
+    without.fit(videos[:10], videos[10:13], 0, 0)
+    with_c = SherlockSegmentation(with_comment=True, **kw)
+    info = with_c.fit(videos[:10], videos[10:13], 0, 0)
+    assert "transcript" in info and with_c.transcript is not None
+    with_c.text_weight = 0.0
+    assert [with_c.predict_ends(v) for v in videos[13:]] == [without.predict_ends(v) for v in videos[13:]]
+    with_c.text_weight = 100.0
+    assert all(len(with_c.predict_ends(v)) == v.n_sentences for v in videos[13:])

@@ -32,10 +32,11 @@ SHERLOCK_METHODS: dict[str, dict[str, Any]] = {
 # frame-count ablation is `n_frames`; docs/sherlock.md says which of the paper's have no counterpart).
 ABLATIONS: dict[str, dict[str, Any]] = {
     "sherlock_without_cross_decoding": {"cross_decoding": False},  # the public code's readout
-    "sherlock_hierarchical_transcript": {"sentence_children": 4},  # 4 templates per sentence
+    "sherlock_hierarchical_transcript": {"sentence_children": 4, "transcript_only": True},  # 4 per sentence
     "sherlock_three_levels": {"n_levels": 3},
-    "sherlock_with_discriminative": {"disc_weight": 1.0},  # D3TW's own-vs-negatives term on
-    "sherlock_viterbi_training": {"viterbi_weight": 1.0},  # NN-Viterbi's pseudo-label term on
+    "sherlock_with_discriminative": {"disc_weight": 1.0, "transcript_only": True},  # + D3TW's term
+    "sherlock_viterbi_training": {"viterbi_weight": 1.0, "transcript_only": True},  # + NN-Viterbi's term
+    "sherlock_transcript_only": {"transcript_only": True},  # the transcript's templates alone
 }
 
 _VIDEOS: dict[tuple, list] = {}  # (dataset, frame_key, centre) -> loaded videos, per process
@@ -199,6 +200,7 @@ def sherlock_method(
     model = {**cfg["model"], **overrides}
     return SherlockSegmentation(
         with_comment=model.pop("with_comment", True),
+        transcript_only=model.pop("transcript_only", False),
         lows_per_high=cfg["lows_per_high"],
         epochs=cfg["epochs"],
         patience=cfg["patience"],

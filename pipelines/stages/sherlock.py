@@ -296,7 +296,8 @@ def _figures(cfg: dict, results: list[dict], outputs: Outputs, out: Path) -> Non
         )
         train = split_videos(videos, 0)[0]
         space = FrameSpace(train, cfg["pca_dim"], 0, cfg["centre_frames"])
-        model = load_sherlock(outputs.checkpoints / corpus / method / "seed_0" / "best")
+        run = outputs.checkpoints / corpus / method / "seed_0"
+        model = load_sherlock(run / "transcript" / "best" if (run / "transcript").is_dir() else run / "best")
         tsne_low_events(model, space, cr.test, out / f"tsne_low_events_{corpus}.png", corpus)
 
 
