@@ -5,10 +5,11 @@
 corpus: human_corpus
 seeds: 3                      # training seeds (0 .. seeds-1; the full model's are the sherlock stage's)
 ablations:                    # pipelines/evaluation/segmentation_jobs.py ABLATIONS
-  - sherlock_without_cross_decoding
+  - sherlock_transcript_only  # the transcript's templates alone; the next three vary it
   - sherlock_hierarchical_transcript
-  - sherlock_three_levels
   - sherlock_with_discriminative
   - sherlock_viterbi_training
+  - sherlock_without_cross_decoding   # the public code's readout: the text in training only
+  - sherlock_three_levels     # both experts with three levels
 frame_ablation: [64, 32]      # frames per video of the frame-count ablation (200 is the full model)
 workers: 0                    # processes (0 = one per core)

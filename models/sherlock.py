@@ -1,29 +1,32 @@
 """SHERLock (chapter 5): hierarchical multimodal event model trained with soft-DTW losses.
 
-Per modality (video frames S, commentary words W): an encoder that knows where each item is
-(PositionalEncoder: sinusoidal positions at the item's RELATIVE place in its sequence, as the public
-code adds absolute ones, then self-attention), n_low low-level events z^L read from it by ordered
-event slots (SlotEvents: slot k carries the sinusoid of its own relative place, so event k looks
-first where the k-th share of the sequence lies, and content moves it), and n_high high-level events
-z^H read the same way from z^L; a 3-level variant adds a middle level (e.g. 16 / 8 / 4).
-Decoding is hierarchical: each z^H unrolls its own n_low / n_high low-level events z'^L
-(ChildDecoder), and each z'^L decodes one PROTOTYPE of the items it stands for (a frame, or a word).
-Cross-modal decoding: the other modality's high-level events regenerate this modality's z'^L and
-prototypes, so the commentary's events must say what the frames of each event look like.
-    L_dyn    = sdtw(Z^L_w, Z'^L_w) + sdtw(Z^L_s, Z'^L_s) + sdtw(S, P_s) + sdtw(W, P_w) + sdtw(Z^H_s, Z^H_w)
-    L_static = L2(Z^H_s, Z^H_w) + L2(Z'^L_s, Z'^L_w),        L = L_dyn + beta * L_static
+The video branch (`ModalityBranch`): an encoder that knows where each frame is (PositionalEncoder:
+sinusoids at the frame's RELATIVE place t / T, then self-attention), n_low low-level events z^L read
+from it by ordered event slots (SlotEvents: slot k carries the sinusoid of its own relative place, so
+event k looks first where the k-th share of the video lies, and content moves it), and n_high
+high-level events z^H read the same way from z^L; a 3-level variant adds a middle level. Decoding is
+hierarchical: each z^H unrolls its own children z'^L (ChildDecoder), and each event decodes one
+PROTOTYPE of the frames it stands for (its own reconstruction plus a gated read of those frames).
+    L = sdtw(S, P^H) + sdtw(S, P^L) + sdtw(Z^L_s, Z'^L_s)
+The transcript branch (`TranscriptBranch`): the commentary as an ordered list of sentences, one
+high-level event per sentence from that sentence's own words (no positions, no read of the frames),
+each decoding a frame TEMPLATE (cross-decoding: the commentary's events say what the frames of each
+event look like). With commentary and cross-decoding the model is this branch alone,
+    L = sdtw(S, P^H_w) [+ sdtw(S, P^L_w)] [+ disc_weight * D3TW term] [+ viterbi_weight * NN-Viterbi term];
+without cross-decoding both branches train and the sentence events are aligned to the video's
+high-level events (sdtw(Z^H_s, Z^H_w), the public code's readout from the video's own events).
 All sdtw terms are soft-DTW divergences (the public code's normalised form) on squared distances
 divided by the feature size: two unrelated standardised frames cost about 2, so gamma is read against
 that scale (0.1: a near-hard soft-min). sdtw(S, P) aligns the T frames to the ordered prototypes, one
 prototype covering a run of frames (an event of any duration); it is divided by T, so the loss is per
-frame whatever the length. Without commentary only the frame branch exists (decoding from its own
-events).
+frame whatever the length.
 Inference (`segment`): the frames are assigned to the prototypes in order by a monotone Viterbi
-(models/event_alignment.py) under the squared distance, each frame to one event; a high-level event's
-cost for a frame is its best child's. The readout depends on which prototype a frame is nearest, not
-on the prototypes' amplitude; `alpha` = ||P(t) - mu|| / ||S - mu|| (P(t) the prototype a frame is
-assigned, mu the video's mean frame) says how much of the frames' variation the prototypes carry.
-Deviations from the paper and why: docs/sherlock.md.
+(models/event_alignment.py) under the squared distance, each frame to one event, optionally after the
+prototypes are adapted to the video's own frames. The readout depends on which prototype a frame is
+nearest, not on the prototypes' amplitude; `alpha` = ||P(t) - mu|| / ||S - mu|| (P(t) the prototype a
+frame is assigned, mu the video's mean frame) says how much of the frames' variation the prototypes
+carry. How the two experts (the video model and the transcript's templates) are read together:
+models/sherlock_training.SherlockSegmentation. Deviations from the paper and why: docs/sherlock.md.
 The older blocks (SequenceEncoder with index positions, EventPooler with learned slots, SequenceDecoder)
 are Video2Skill's backbone (models/video2skill.py).
 """

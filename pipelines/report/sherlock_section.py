@@ -47,6 +47,7 @@ SHERLOCK_ROWS = [
 ABLATION_ROWS = [
     "sherlock_with_comment",
     "sherlock_without_cross_decoding",
+    "sherlock_transcript_only",
     "sherlock_hierarchical_transcript",
     "sherlock_three_levels",
     "sherlock_with_discriminative",
@@ -305,7 +306,9 @@ def _ablation_block(folder: Path, ref: dict, md: list[str]) -> list[str | Html]:
             col_class=["", "", "", "paper l", "paper"],
         ),
         note(
-            "The paper's rows name the variant it ablated (w/o comment for most); this run ablates the with-comment model."
+            "The paper's rows name the variant it ablated (w/o comment for most); this run ablates the with-comment "
+            "model. The hierarchical, discriminative and NN-Viterbi rows vary the transcript expert alone: read them "
+            "against sherlock_transcript_only."
         ),
         seconds_note(folder),
     ]
