@@ -72,7 +72,7 @@ def tsne_low_events(model, space, videos, path: Path, title: str, max_videos: in
         X = z_low.reshape(-1, z_low.shape[-1]).numpy()
         group = np.tile(np.arange(n_low) // max(1, n_low // n_high), len(vids))
     emb = TSNE(
-        n_components=2, perplexity=min(30, max(5, len(X) // 10)), random_state=0, init="pca"
+        n_components=2, perplexity=min(30, max(5, len(X) // 10), len(X) - 1), random_state=0, init="pca"
     ).fit_transform(X)
     fig, ax = plt.subplots(figsize=(6, 5))
     sc = ax.scatter(emb[:, 0], emb[:, 1], c=group, cmap="tab10", s=8)
