@@ -7,8 +7,8 @@ tsne_low_events_<corpus>.png, curves/ (DVC plots per trained run), and checkpoin
     efm stage sherlock
 metrics.json, per corpus (x100; intervals: paired bootstrap over seeds, then test videos):
   corpus_gate.<corpus>        oracle change point at the true K - uniform at the true K, and the
-                              supervised GRU - uniform (K chosen on validation); `holds`: claims are
-                              made only where the oracle beats uniform (claim_corpora)
+                              supervised GRU - uniform (K chosen on validation); `holds` when both reach
+                              segmentation_eval.GATE_MIN: claims only there (claim_corpora)
   <metric>_ksent.<corpus>.<method>  the headline, protocol (c): K = the video's commentary sentences
                               for every method: {mean, std, ci95_low, ci95_high, n_seeds, k_protocol};
                               <metric> protocol (b), K chosen on validation; <metric>_k4 protocol (a)
