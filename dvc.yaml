@@ -299,6 +299,7 @@ stages:
       - models/atomic_io.py
       - models/checkpoint_io.py
       - models/encoders.py
+      - models/image_augment.py
       - models/robogpt.py
       - models/robogpt_training.py
       - models/train_curves.py
@@ -358,6 +359,7 @@ stages:
       - models/atomic_io.py
       - models/checkpoint_io.py
       - models/encoders.py
+      - models/image_augment.py
       - models/linear_probe.py
       - models/robogpt.py
       - models/robogpt_training.py
@@ -397,6 +399,7 @@ stages:
       - models/checkpoint_io.py
       - models/encoders.py
       - models/feature_stats.py
+      - models/image_augment.py
       - models/robogpt.py
       - models/robogpt_training.py
       - models/train_curves.py
@@ -453,6 +456,7 @@ stages:
       - models/bc_training.py
       - models/checkpoint_io.py
       - models/encoders.py
+      - models/image_augment.py
       - models/robogpt.py
       - models/robogpt_training.py
       - models/train_curves.py
@@ -497,6 +501,46 @@ stages:
           x: step
           template: linear
 
+  bc_gate:
+    cmd: efm stage bc_gate
+    deps:
+      - models/atomic_io.py
+      - models/bc_policy.py
+      - models/bc_training.py
+      - models/checkpoint_io.py
+      - models/encoders.py
+      - models/feature_stats.py
+      - models/image_augment.py
+      - models/robogpt.py
+      - models/train_curves.py
+      - models/train_engine.py
+      - pipelines/config.py
+      - pipelines/data/bc_grid.py
+      - pipelines/data/demo_subsets.py
+      - pipelines/data/episode_arrays.py
+      - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
+      - pipelines/data/v3_layout.py
+      - pipelines/evaluation/bc_gate.py
+      - pipelines/evaluation/bootstrap.py
+      - pipelines/evaluation/metaworld_env.py
+      - pipelines/evaluation/policy_runner.py
+      - pipelines/stages/bc_gate.py
+      - conf/metaworld_tasks.yaml
+      - ${paths.checkpoints}/bc
+      - ${paths.checkpoints}/bc_features
+      - ${paths.datasets}/metaworld_demos
+    params:
+      - conf/profile.yaml:
+          - profile
+      - conf/bc_gate.yaml:
+      - conf/bc.yaml:
+      - conf/profiles/${profile}.yaml:
+          - bc_gate
+          - bc
+    metrics:
+      - ${paths.bc_gate}/metrics.json:
+          cache: false
   bc_eval:
     cmd: efm stage bc_eval
     deps:
@@ -630,6 +674,7 @@ stages:
       - ${paths.robogpt}/metrics.json
       - ${paths.representation_probe}/metrics.json
       - ${paths.bc_features}
+      - ${paths.bc_gate}/metrics.json
       - ${paths.robogpt}/curve_robogpt_2to1.csv
       - ${paths.robogpt}/curve_robogpt_2to18.csv
       - ${paths.eval_bench}

@@ -15,7 +15,7 @@ tasks_3_demos:                  # tasks cloned from the "3_demos" subset: the 6 
   - handle-press-v3
   - plate-slide-v3
   - window-open-v3
-seeds: [0, 1, 2]                # training seeds (every method trains on the same seeds and demos)
+seeds: [0, 1, 2, 3]             # training seeds (every method trains on the same seeds and demos)
 protocols:                      # protocol -> method -> backbone; every method sees the same demos and seeds
   frozen:                       # the field's protocol (R3M, VC-1, Voltron, MVP): the encoder frozen, its
                                 # features of every demo frame cached by stage bc_features, a head trained
@@ -30,11 +30,12 @@ protocols:                      # protocol -> method -> backbone; every method s
     proprio_only:  {backbone: none}                               # the same policy as frozen's (no image)
   # the paper profile adds imagenet_finetuned {backbone: efficientnet, finetune_from_block: 15},
   # robogpt_2to18_noproprio {..., proprio: false}: 2 cores cannot render their episodes too
-demos_methods:                  # protocol -> demo count -> methods (null = all, [] = none). The default is
-  frozen:                       # sized to the 180-minute budget of the whole `dvc repro` on 2 cores: the
-    demos_1: []                 # frozen protocol's four methods at 3 demos. The paper profile trains every
-    demos_3: [robogpt_2to18, imagenet, random, proprio_only]  # method at both demo counts (the fine-tuned
-  finetuned: {demos_1: [], demos_3: []}  # protocol, robogpt_2to1 frozen, 1 demo on 31 tasks)
+demos_methods:                  # protocol -> demo count -> methods (null = all, [] = none). The default
+  frozen:                       # clones the frozen protocol's headline methods from 1 and from 3 demos,
+    demos_1: [robogpt_2to18, imagenet, random, proprio_only]   # and RoboGPT 2->1 at 3 demos for stage
+    demos_3: [robogpt_2to18, robogpt_2to1, imagenet, random, proprio_only]  # bc_gate (not rolled out:
+  finetuned: {demos_1: [], demos_3: []}  # conf/bc_eval.yaml methods). The paper profile adds the
+                                # fine-tuned protocol (the thesis's) and more tasks
 idm:                            # the section 7.3 policy: Phi predicts h(x_{t+1}), Omega gives a_t
   enabled: false                # the paper profile (it pairs consecutive frames: RoboGPT frame_stride 1)
   demos: [3]                    # demo counts it is trained and evaluated on
@@ -48,6 +49,10 @@ cnn_frozen_stages: 4            # fine-tuned RoboGPT-CNN backbones (scratch and 
                                 # stages 3-4 (measured, batch 32); the paper profile trains all 4: 0
 proprioception: true            # append hand xyz + gripper opening (obs[:4]), as R3M/VC-1's BC (a method's
                                 # `proprio: false` drops it)
+proprio_std_floor: 0.05         # normalisation: each proprioception dimension's demo std, at least this
+                                # (5 cm of hand travel, 5% of the gripper's range). A dimension constant in
+                                # the demos (handle-press's gripper reads 1.0 throughout) would otherwise be
+                                # scaled by 1/0.01, and a held-out 0.96 would reach the head as -4
 head_hidden: 512                # backbone -> LayerNorm -> 4-layer MLP (512) -> 4-D action
 head_layers: 4
 steps:                          # gradient steps per policy: at most `max`, stopping at the training-loss

@@ -1,18 +1,19 @@
 # Rendered Metaworld evaluation of the BC checkpoints (pipelines/stages/bc_eval.py).
 env_seed: 0               # MT1 seed (the demonstrations' placement list)
 first_placement: 10       # evaluation placements first_placement..+episodes-1, disjoint from the demos'
-episodes: 10              # evaluation placements per task: every (method, training seed) runs all of them.
-                          # Sized to the 180-minute budget of the whole default `dvc repro` on 2 cores:
-                          # 6 tasks x 3 seeds x 10 = 180 paired episodes per method, ~20 min of renders
-                          # (30 placements, 540 episodes, took 93 min with the fine-tuned protocol and gave
-                          # half-widths 0.056-0.092; 180 episodes widen them by sqrt(3) to ~0.10-0.16).
-                          # The paper profile runs 25 placements of 500 steps
+episodes: 21              # evaluation placements per task: every (method, training seed) runs all of them:
+                          # 6 tasks x 4 seeds (conf/bc.yaml) x 21 = 504 paired episodes per difference and
+                          # demo count, sized by `power` below (the paper profile: 25 placements of 500 steps)
+power:                    # the sizing, computed and logged before any rollout (metrics.json protocol.power)
+  planning_sd: 0.68       # sd of a paired per-episode success difference as the hierarchical bootstrap sees
+                          # it, from the last 180-episode run (half-widths 0.083-0.100: 0.100 * sqrt(180) / 1.96)
+  target_half_width: 0.06 # 1.96 * 0.68 / sqrt(504) = 0.059
 max_steps: 500            # Metaworld's episode limit
 time_limit_factor: 1.5    # end an episode at this x the task's longest expert demonstration (capped at
                           # max_steps); null = always max_steps (the paper profile). 2 cores render
                           # ~48 frames/s per process, so 500-step failures would dominate the stage
 methods:                  # protocol -> the trained methods (conf/bc.yaml protocols) that are evaluated; null = all
-  frozen: null            # that stage bc trains (conf/bc.yaml demos_methods); a list evaluates some of them
+  frozen: [robogpt_2to18, imagenet, random, proprio_only]   # (robogpt_2to1 is trained for stage bc_gate only)
   finetuned: null
 lockstep: 10              # episodes of one job stepped together (the policy sees a batch)
 workers: 0                # processes; 0 = one per core
@@ -22,6 +23,11 @@ ci_level: 0.95
 comparisons:              # paired differences a - b per protocol and demo count (a protocol with no trained
                           # method is skipped): bc_success_diff.demos_<n>.<a>_vs_<b>
   frozen:                 # (fine-tuned), bc_success_diff.frozen.demos_<n>.<a>_vs_<b> (frozen)
+    demos_1:
+      - [robogpt_2to18, imagenet]
+      - [robogpt_2to18, random]
+      - [robogpt_2to18, proprio_only]
+      - [random, proprio_only]
     demos_3:
       - [robogpt_2to18, imagenet]       # does pretraining on robot video beat ImageNet features?
       - [robogpt_2to18, random]         # ... beat the same network at random init?

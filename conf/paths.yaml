@@ -13,6 +13,7 @@ paths:
   representation_probe: reports/representation_probe   # linear probes of the frozen backbones
   bc_features: reports/bc_features.json        # the frozen protocol's feature cache (shapes)
   bc: reports/bc                               # behaviour-cloning training summaries
+  bc_gate: reports/bc_gate                     # the frozen backbones' gate (held-out demos, probes)
   bc_eval: reports/bc_eval                     # Metaworld evaluation metrics, plots, rollout videos
   eval_bench: reports/eval_bench.json          # evaluation-harness throughput
   video2skill: reports/video2skill             # Video2Skill metrics and figures

@@ -75,4 +75,4 @@ def build_policy(
         )
     )
     policy.cnn.load_state_dict(predictor.encoder.state_dict())
-    return policy, {"checkpoint": folder, "variant": spec["init"], "best_val_mse": rmeta["best_val_mse"]}
+    return policy, {"checkpoint": folder, "variant": spec["init"], "best_epoch": rmeta.get("best_epoch")}

@@ -15,6 +15,7 @@ import torch
 import torch.nn.functional as F
 
 from models.bc_policy import BCPolicy
+from models.image_augment import random_shift
 from models.robogpt import InverseDynamics, RoboGPT
 from models.train_curves import CurveLog
 from models.train_engine import TrainConfig, TrainEngine, fit
@@ -43,17 +44,6 @@ def normalise(x: np.ndarray, stats: dict) -> torch.Tensor:
 def to_float(frames: np.ndarray) -> torch.Tensor:
     """(N, S, S, 3) uint8 -> (N, 3, S, S) float in [0, 1]."""
     return torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2).float().div_(255.0)
-
-
-def random_shift(x: torch.Tensor, pad: int, gen: torch.Generator) -> torch.Tensor:
-    """DrQ-style augmentation: replicate-pad by `pad` and crop back at a random offset per image."""
-    if pad <= 0:
-        return x
-    n, _, h, w = x.shape
-    padded = F.pad(x, (pad, pad, pad, pad), mode="replicate")  # (N, 3, H+2p, W+2p)
-    dx = torch.randint(0, 2 * pad + 1, (n,), generator=gen)
-    dy = torch.randint(0, 2 * pad + 1, (n,), generator=gen)
-    return torch.stack([padded[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
 
 
 @torch.no_grad()

@@ -4,11 +4,14 @@
 
 `FrameEncoder` is the backbone h (the representation behaviour cloning reuses); `RoboGPT` is Phi
 with a pixel decoder, trained with a pixel-space loss (the experiments) or an embedding-space loss
-(eq. 7.1); `InverseDynamics` is Omega: (h(x_t), h(x_{t+1})) -> a_t.
+(eq. 7.1), or a latent loss that cannot collapse (`loss: latent`: eq. 7.1's embedding targets taken
+from a slowly moving EMA copy of h, with a variance/covariance floor on the h the policy reads, as
+SPR/BYOL/VICReg/V-JEPA); `InverseDynamics` is Omega: (h(x_t), h(x_{t+1})) -> a_t.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import torch
@@ -28,7 +31,12 @@ class RoboGPTConfig:
     n_heads: int = 4
     n_layers: int = 2
     dropout: float = 0.0
-    loss: str = "pixel"  # pixel (the experiments) | embedding (eq. 7.1, stop-gradient targets)
+    # pixel (the experiments) | embedding (eq. 7.1, stop-gradient targets from h itself) | latent (eq.
+    # 7.1 with targets from an EMA copy of h, cosine loss, and a variance/covariance floor on h)
+    loss: str = "pixel"
+    ema: float = 0.99  # latent: target encoder <- ema * target + (1 - ema) * h after every step
+    var_weight: float = 1.0  # latent: weight of mean(relu(1 - std(h_d))) over the batch (VICReg's floor)
+    cov_weight: float = 0.04  # latent: weight of the squared off-diagonal covariance of h / emb_dim
     # frame: decode the future frame | residual: decode its change from the last input frame (zero at
     # initialisation, so the model starts as copy-last-frame and the static scene costs nothing)
     target: str = "frame"
@@ -111,12 +119,20 @@ class RoboGPT(nn.Module):
         )
         self.transformer = nn.TransformerEncoder(layer, cfg.n_layers, enable_nested_tensor=False)
         self.out = nn.Sequential(nn.LayerNorm(cfg.d_model), nn.Linear(cfg.d_model, cfg.emb_dim))
+        if cfg.loss not in ("pixel", "embedding", "latent"):
+            raise ValueError(f"unknown RoboGPT loss {cfg.loss!r} (pixel | embedding | latent)")
+        if cfg.loss == "latent":  # the stop-gradient target: a slowly moving copy of h, never trained
+            self.target_encoder = copy.deepcopy(self.encoder).requires_grad_(False)
 
     def predict(self, past: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
         """past (B, K, 3, S, S), text (B, text_dim) -> predicted future embeddings (B, H, emb_dim)."""
         b, k = past.shape[:2]
-        z = self.encoder(past.flatten(0, 1)).view(b, k, -1)  # (B, K, emb)
-        queries = torch.zeros(b, self.cfg.n_future, self.cfg.d_model, device=past.device)
+        return self.predict_from(self.encoder(past.flatten(0, 1)).view(b, k, -1), text)
+
+    def predict_from(self, z: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+        """z (B, K, emb) past embeddings, text (B, text_dim) -> future embeddings (B, H, emb)."""
+        b, k = z.shape[:2]
+        queries = torch.zeros(b, self.cfg.n_future, self.cfg.d_model, device=z.device)
         tokens = (
             torch.cat([self.frame_in(z), self.text_in(text)[:, None], queries], 1) + self.pos
         )  # (B, K+1+H, d)
@@ -132,6 +148,8 @@ class RoboGPT(nn.Module):
         """batch: past (B, K, 3, S, S), future (B, H', 3, S, S), future_index (B, H') long in 0..H-1
         (which of the H predicted frames each target is), text (B, text_dim), and optionally weight
         (B, H'): each target frame's weight in the pixel loss (the reported "mse" is unweighted)."""
+        if self.cfg.loss == "latent":
+            return self._latent_loss(batch)
         pred = self.predict(batch["past"], batch["text"])  # (B, H, emb)
         idx = batch["future_index"]  # (B, H')
         z_hat = torch.gather(pred, 1, idx[..., None].expand(-1, -1, pred.shape[-1]))  # (B, H', emb)
@@ -150,7 +168,38 @@ class RoboGPT(nn.Module):
             frames = self.frames(z_hat.detach(), last)
             rec = F.mse_loss(frames, future)  # trains the decoder only (for monitoring/inference)
             return loss + rec, {"mse": float(rec.detach()), "embedding_mse": float(loss.detach())}
-        raise ValueError(f"unknown RoboGPT loss {self.cfg.loss!r} (pixel | embedding)")
+        raise ValueError(f"unknown RoboGPT loss {self.cfg.loss!r} (pixel | embedding | latent)")
+
+    def _latent_loss(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        """Predicted h of the future frames against the EMA encoder's (cosine), plus the floor on the
+        spread of the online h of the past frames; the pixel decoder learns from the detached
+        predictions only (it is the monitor, never a gradient into h or Phi)."""
+        past, future, idx = batch["past"], batch["future"], batch["future_index"]
+        b, k = past.shape[:2]
+        h = self.encoder(past.flatten(0, 1))  # (B*K, emb): the representation the policy reads
+        pred = self.predict_from(h.view(b, k, -1), batch["text"])  # (B, H, emb)
+        z_hat = torch.gather(pred, 1, idx[..., None].expand(-1, -1, pred.shape[-1]))  # (B, H', emb)
+        with torch.no_grad():
+            target = self.target_encoder(future.flatten(0, 1)).view_as(z_hat)  # (B, H', emb)
+        align = (2.0 - 2.0 * F.cosine_similarity(z_hat, target, dim=-1)).mean()
+        var, cov = spread_penalties(h)
+        rec = F.mse_loss(self.frames(z_hat.detach(), past[:, -1]), future)
+        loss = align + self.cfg.var_weight * var + self.cfg.cov_weight * cov + rec
+        return loss, {
+            "mse": float(rec.detach()),
+            "align": float(align.detach()),
+            "var": float(var.detach()),
+            "cov": float(cov.detach()),
+        }
+
+    @torch.no_grad()
+    def update_target(self) -> None:
+        """The EMA step of the latent loss's target encoder (after every optimiser step)."""
+        if self.cfg.loss != "latent":
+            return
+        m = self.cfg.ema
+        for t, o in zip(self.target_encoder.parameters(), self.encoder.parameters(), strict=True):
+            t.mul_(m).add_(o.detach(), alpha=1.0 - m)
 
     @torch.no_grad()
     def next_embedding(self, past: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
@@ -158,6 +207,16 @@ class RoboGPT(nn.Module):
         the predicted embedding itself under the embedding loss."""
         z = self.predict(past, text)[:, :1]  # (B, 1, emb)
         return self.encoder(self.frames(z, past[:, -1])[:, 0]) if self.cfg.loss == "pixel" else z[:, 0]
+
+
+def spread_penalties(h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """VICReg's floor on a batch of embeddings h (N, D): mean(relu(1 - std_d)) and the sum of squared
+    off-diagonal covariances / D. Both are zero for unit-variance, decorrelated dimensions."""
+    h = h - h.mean(0)
+    std = torch.sqrt(h.var(0) + 1e-4)  # (D,)
+    c = (h.T @ h) / max(len(h) - 1, 1)  # (D, D)
+    off = c - torch.diag(torch.diagonal(c))
+    return F.relu(1.0 - std).mean(), off.pow(2).sum() / h.shape[1]
 
 
 class InverseDynamics(nn.Module):

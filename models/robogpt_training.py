@@ -12,6 +12,7 @@ import torch
 from tqdm import tqdm
 
 from models.checkpoint_io import load_checkpoint
+from models.image_augment import random_shift
 from models.robogpt import RoboGPT, RoboGPTConfig
 from models.train_curves import CurveLog
 from models.train_engine import TrainConfig, TrainEngine, fit
@@ -81,8 +82,19 @@ class WindowSampler:
             "text": torch.from_numpy(np.stack(text)).float(),
         }
         if self.horizon_weights is not None:
-            out["weight"] = torch.from_numpy(np.asarray(self.horizon_weights, np.float32))[out["future_index"]]
+            out["weight"] = torch.from_numpy(np.asarray(self.horizon_weights, np.float32))[
+                out["future_index"]
+            ]
         return out
+
+
+def shifted(batch: dict[str, torch.Tensor], pad: int, gen: torch.Generator) -> dict[str, torch.Tensor]:
+    """The batch with every past and future frame random-shifted by up to `pad` pixels, each its own."""
+    out = dict(batch)
+    for key in ("past", "future"):
+        x = batch[key]  # (B, N, 3, S, S)
+        out[key] = random_shift(x.flatten(0, 1), pad, gen).view_as(x)
+    return out
 
 
 def copy_last_weights(sampler: WindowSampler, seed: int, n: int = 512) -> np.ndarray:
@@ -111,6 +123,7 @@ class RoboGPTTraining:
     horizon_weighting: str | None = None  # None: plain MSE | "copy_last": weights from copy_last_weights
     desc: str = "robogpt"
     curves: CurveLog | None = None  # per-epoch train_mse / val_mse as DVC plot files
+    shift: int = 0  # random-shift augmentation of every training frame (pixels, each frame its own)
 
 
 def train_robogpt(
@@ -136,6 +149,7 @@ def train_robogpt(
         "n_val_windows": len(val.starts),
         "frame_stride": train.stride,
         "horizon_weighting": run.horizon_weighting,
+        "shift": run.shift,
     }
     if run.horizon_weighting not in (None, "copy_last"):
         raise ValueError(f"unknown horizon_weighting {run.horizon_weighting!r} (null | copy_last)")
@@ -148,6 +162,7 @@ def train_robogpt(
 
     def train_epoch(epoch, net, opt, engine):
         rng = np.random.default_rng([run.seed, epoch])  # resuming gives the same windows as an unbroken run
+        gen = torch.Generator().manual_seed(int(rng.integers(2**31)))  # the shifts of this epoch
         part = engine.part(run.batch_size)
         losses = []
         bar = tqdm(
@@ -161,23 +176,30 @@ def train_robogpt(
             batch = train.batch(
                 rng, run.batch_size, run.max_decoded_frames
             )  # the same global batch on every process
+            if run.shift:
+                batch = shifted(batch, run.shift, gen)
             loss, metrics = net(engine.to_device({k: v[part.slice] for k, v in batch.items()}))
             engine.step(loss, opt, part, model.parameters(), clip=1.0)
+            model.update_target()  # the latent loss's EMA target (a no-op for the other losses)
             losses.append(engine.mean(metrics["mse"], part))
             bar.set_postfix(mse=f"{np.mean(losses[-20:]):.4f}")
         return {"train_mse": float(np.mean(losses))}
 
+    latent = cfg.loss == "latent"
+
     def validate(model, engine):
-        val_mse = evaluate_mse(model, val, val_picks, run.batch_size, engine)
-        log.info("%s: val mse %.5f", run.desc, val_mse)
-        return {"val_mse": val_mse}
+        out = {"val_mse": evaluate_mse(model, val, val_picks, run.batch_size, engine)}
+        if latent:  # the objective itself on the validation windows: the decoder is only a monitor
+            out["val_align"] = evaluate_align(model, val, val_picks, run.batch_size, engine)
+        log.info("%s: %s", run.desc, " ".join(f"{k} {v:.5f}" for k, v in out.items()))
+        return out
 
     result = fit(
         model,
         opt,
         TrainConfig(
             run.epochs,
-            monitor="val_mse",
+            monitor=monitor_of(cfg),
             patience=run.patience,
             ckpt_dir=ckpt_dir,
             desc=run.desc,
@@ -197,7 +219,33 @@ def train_robogpt(
     )
     if result.start_epoch:
         log.info("%s: resumed after epoch %d", run.desc, result.start_epoch)
-    return {"history": result.history, "best_val_mse": result.best}
+    return {"history": result.history, "best_val_mse": result.best, "monitor": monitor_of(cfg)}
+
+
+def monitor_of(cfg: RoboGPTConfig) -> str:
+    """The validation quantity that picks the best epoch and stops training: the latent loss's own
+    alignment term under `latent`, the decoded frames' pixel MSE otherwise."""
+    return "val_align" if cfg.loss == "latent" else "val_mse"
+
+
+@torch.no_grad()
+def evaluate_align(
+    model: RoboGPT, val: WindowSampler, picks: np.ndarray, batch_size: int, engine: TrainEngine | None = None
+) -> float:
+    """The latent loss's alignment (2 - 2 cos between predicted and EMA-target embeddings), over all
+    H future frames of fixed validation windows."""
+    model.eval()
+    rng = np.random.default_rng(0)
+    total, n = 0.0, 0
+    for i in range(0, len(picks), batch_size):
+        b = val.batch(rng, 0, None, picks=picks[i : i + batch_size])
+        if engine is not None:
+            b = engine.to_device(b)
+        pred = model.predict(b["past"], b["text"])  # (B, H, emb)
+        target = model.target_encoder(b["future"].flatten(0, 1)).view_as(pred)
+        total += float((2.0 - 2.0 * torch.nn.functional.cosine_similarity(pred, target, dim=-1)).sum())
+        n += pred.shape[0] * pred.shape[1]
+    return total / max(n, 1)
 
 
 def validation_picks(val: WindowSampler, seed: int, n: int) -> np.ndarray:

@@ -36,6 +36,7 @@ STAGES = {
     "representation_probe": "pipelines.stages.representation_probe",
     "bc_features": "pipelines.stages.bc_features",
     "bc": "pipelines.stages.bc",
+    "bc_gate": "pipelines.stages.bc_gate",
     "bc_eval": "pipelines.stages.bc_eval",
     "eval_bench": "pipelines.stages.eval_bench",
     "video2skill": "pipelines.stages.video2skill",

@@ -47,7 +47,7 @@ def test_windows_hold_the_right_frames():
         WindowSampler([eps[0][:4]], [np.zeros(8)], n_past=2, n_future=3)
 
 
-@pytest.mark.parametrize("loss", ["pixel", "embedding"])
+@pytest.mark.parametrize("loss", ["pixel", "embedding", "latent"])
 def test_robogpt_shapes_and_losses(loss):
     torch.manual_seed(0)
     model = RoboGPT(RoboGPTConfig(**TINY, n_future=18, loss=loss))

@@ -13,6 +13,7 @@ metaworld_videos: {}
 robogpt: {}
 representation_probe: {}
 bc_features: {}
+bc_gate: {}
 bc: {}
 bc_eval: {}
 eval_bench: {}

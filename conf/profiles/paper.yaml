@@ -62,6 +62,8 @@ robogpt:                      # the paper pretrains on Something-Something-v2: s
   batch_size: 64
   max_decoded_frames: null
   frame_stride: 1          # the inverse-dynamics policy (bc.idm) pairs consecutive frames
+  variants:                # (merged into conf/robogpt.yaml's) the earlier pixel objective, on the gate
+    robogpt_2to18_pixel: {n_future: 18, loss: pixel}
   threads: 0
   workers: 1               # one variant after another, each on the whole GPU (or data-parallel under
                            # `accelerate launch`); a process per variant would copy the decoded video
@@ -75,10 +77,12 @@ bc:                           # 1 demo on 31 tasks, 3 demos on 6 tasks, 3 traini
                  handle-press-v3, handle-pull-v3, lever-pull-v3, pick-place-v3, plate-slide-v3,
                  plate-slide-side-v3, push-v3, reach-v3, stick-push-v3, window-close-v3, window-open-v3]
   tasks_3_demos: [assembly-v3, bin-picking-v3, button-press-topdown-v3, drawer-open-v3, hammer-v3, door-open-v3]
-  seeds: [0, 1, 2]
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]   # 6 tasks x 10 seeds x 25 placements = 1500 paired episodes
   image_size: 128
   efficientnet_input: 224
   protocols:                   # (merged into conf/bc.yaml's)
+    frozen:
+      robogpt_2to18_pixel: {backbone: robogpt_cnn, init: robogpt_2to18_pixel}
     finetuned:
       imagenet_finetuned: {backbone: efficientnet, finetune_from_block: 0}
       robogpt_2to1:       {backbone: robogpt_cnn, init: robogpt_2to1}
@@ -93,13 +97,20 @@ bc:                           # 1 demo on 31 tasks, 3 demos on 6 tasks, 3 traini
     finetuned: {max: 20000, block: 500}
   aug_copies: 1
 bc_features: {}
+bc_gate: {}
 bc_eval:                      # 25 evaluation placements (25-49; the demos use 0-24), 500 steps
   first_placement: 25
   episodes: 25
   time_limit_factor: null
   methods: {frozen: null}     # every trained method, robogpt_2to1 frozen too
+  power: {target_half_width: 0.04}   # 1.96 * 0.68 / sqrt(1500) = 0.034
   comparisons:
     frozen:
+      demos_1:
+        - [robogpt_2to18, imagenet]
+        - [robogpt_2to18, random]
+        - [robogpt_2to18, proprio_only]
+        - [random, proprio_only]
       demos_3:
         - [robogpt_2to18, imagenet]
         - [robogpt_2to18, random]

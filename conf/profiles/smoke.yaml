@@ -84,6 +84,9 @@ bc_eval:
   time_limit_factor: null
   bootstrap: 50
   methods: {frozen: null}     # every trained method (robogpt_2to1 frozen too)
+  comparisons: {frozen: {demos_1: [[robogpt_2to18, proprio_only]]}}   # the two methods trained at 1 demo
+bc_gate:
+  threads: 1
 bc_features:
   threads: 1
 eval_bench:

@@ -53,6 +53,7 @@ def bc_section(
     max_videos: int,
     probe: Path | None = None,
     features: Path | None = None,
+    gate: Path | None = None,
 ) -> Section:
     body, md = [], ["## RoboGPT / behaviour cloning"]
     metrics, why = load_json(bc_eval / "metrics.json")
@@ -161,6 +162,8 @@ def bc_section(
         figures(bc_eval, ("*.png", "*.gif")),
         videos(rollouts, budget, max_videos),
     ]  # expert's video first
+    if gate is not None:
+        body += ["<h3>Gate before rollouts: the heads on held-out demonstrations</h3>", gate_block(gate, md)]
     body += ["<h3>RoboGPT pretraining</h3>", robogpt_block(robogpt, md)]
     if probe is not None:
         body += ["<h3>Representation probe (linear, held-out demonstrations)</h3>", probe_block(probe, md)]
@@ -290,12 +293,65 @@ def probe_block(folder: Path, md: list[str]) -> Html:
     )
 
 
+def gate_block(folder: Path, md: list[str]) -> Html:
+    """Stage bc_gate: held-out-demo action error of each frozen backbone's head, paired differences,
+    the placement probe and the effective rank."""
+    data, why = load_json(folder / "metrics.json")
+    mse = dig(data, "heldout_action_mse")
+    if not isinstance(mse, dict) or not mse:
+        return not_run("stage bc_gate", why or "no heldout_action_mse in metrics.json")
+    targets = sorted({t for m in mse for t in mapping(dig(data, "probe_r2", m))})
+    rows = [
+        [
+            m,
+            fmt(num(mse[m]), 3),
+            *[fmt(num(dig(data, "probe_r2", m, t)), 2) for t in targets],
+            fmt(num(dig(data, "effective_rank", m)), 1),
+        ]
+        for m in ordered(mse, BC_METHODS)
+    ]
+    head = ["backbone", "held-out action MSE", *[f"{t} probe R²" for t in targets], "effective rank"]
+
+    def ci(e: Any) -> str:
+        m, lo, hi = (num(dig(e, k)) for k in ("mean", "ci95_low", "ci95_high"))
+        return "—" if m is None else f"{m:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+
+    diffs = [
+        [k.replace("_vs_", " − "), ci(e)] for k, e in mapping(dig(data, "heldout_action_mse_diff")).items()
+    ]
+    p = dig(data, "protocol") or {}
+    md += [
+        "",
+        f"Gate (stage bc_gate, {p.get('demos', '?')}-demo heads on held-out demonstrations):",
+        "",
+        md_table(head, rows),
+        "",
+        md_table(["a − b", "held-out MSE difference [95% CI]"], diffs),
+    ]
+    return Html(
+        table(head, rows)
+        + table(
+            ["a − b", "held-out MSE difference [95% CI] (below 0: a's features serve the head better)"], diffs
+        )
+        + note(
+            f"Each task's {p.get('demos', '?')}-demo frozen heads (stage bc, seeds {p.get('seeds', '?')}) scored on "
+            f"its {p.get('heldout_episodes_per_task', '?')} held-out demonstrations (other placements), in the "
+            "normalised action units the head was fitted in; paired by task, seed and episode (hierarchical "
+            "bootstrap). Probe: ridge from a frame's features to the object / goal position, within a task, "
+            "one placement held out at a time (R² > 0: better than the mean of the placements seen)."
+        )
+    )
+
+
 def feature_rank_block(path: Path, md: list[str]) -> Html:
     """Per frozen backbone: the effective rank of its features over a task's demo frames (stage bc_features)."""
     data, why = load_json(path)
     per = dig(data, "features")
     if not isinstance(per, dict) or not any(
-        isinstance(t, dict) and "effective_rank" in t for m in per.values() if isinstance(m, dict) for t in m.values()
+        isinstance(t, dict) and "effective_rank" in t
+        for m in per.values()
+        if isinstance(m, dict)
+        for t in m.values()
     ):
         return not_run("feature statistics of stage bc_features", why or f"no effective_rank in {path}")
     tasks = sorted({t for m in per.values() for t in m})

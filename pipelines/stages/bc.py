@@ -130,7 +130,7 @@ def train_job(args: tuple[dict, dict, Path, Path]) -> dict[str, Any]:
     actions = np.concatenate([e.action for e in eps])
     a_stats = norm_stats(actions, 0.05)
     proprio = [e.state[:, :PROPRIO_DIMS] for e in eps] if proprio_on else None
-    p_stats = norm_stats(np.concatenate(proprio), 0.01) if proprio else None
+    p_stats = norm_stats(np.concatenate(proprio), cfg["proprio_std_floor"]) if proprio else None
     plan = steps_of(cfg, protocol)
     meta = {
         "protocol": protocol,

@@ -145,6 +145,13 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
         placements,
         limits,
     )
+    power = planned_power(
+        cfg["power"],
+        {n: len(bc["tasks_1_demo" if n == 1 else "tasks_3_demos"]) for n in demo_counts(bc)},
+        len(bc["seeds"]),
+        len(placements),
+    )
+    log.info("bc_eval: planned 95%% half-widths of the paired differences (before any rollout): %s", power)
     evaluator = MetaworldEvaluator(cfg["env_seed"], cfg["workers"])
     if shard is not None:
         folder = evaluator.run_shard(jobs, shard, shards_dir(output), desc="metaworld rollouts")
@@ -169,6 +176,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
         "tasks": tasks,
         "seeds": bc["seeds"],
         "ci_half_width": metrics.pop("ci_half_width"),  # per configured difference
+        "power": power,  # what the sizing planned before the run
         "ci": (
             f"hierarchical bootstrap, {cfg['bootstrap']} resamples: training seeds, then placements within "
             "each task, the same draw for every method (differences are paired)"
@@ -185,6 +193,34 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path, shard: Shard | None 
     shutil.rmtree(shards_dir(output), ignore_errors=True)
     log.info("bc_eval: %s (%s)", json.dumps(metrics["bc_success"]), timings)
     return {**metrics, "timings": timings}
+
+
+def planned_power(
+    power: dict, tasks_per_count: dict[int, int], seeds: int, placements: int
+) -> dict[str, Any]:
+    """The evaluation's size, planned before it runs: per demo count, the paired episodes behind
+    each difference (tasks x seeds x placements) and the 95% half-width they give at the planning
+    standard deviation of a paired per-episode difference, 1.96 sd / sqrt(n), beside the target."""
+    sd, target = float(power["planning_sd"]), float(power["target_half_width"])
+    out: dict[str, Any] = {"planning_sd": sd, "target_half_width": target}
+    for n, t in tasks_per_count.items():
+        pairs = t * seeds * placements
+        planned = 1.96 * sd / math.sqrt(pairs)
+        out[f"demos_{n}"] = {
+            "paired_episodes": pairs,
+            "planned_half_width": round(planned, 4),
+            "meets_target": planned <= target,
+        }
+        if planned > target:
+            log.warning(
+                "bc_eval: demos_%d: %d paired episodes plan a half-width of %.3f, above the "
+                "target %.3f (conf/bc_eval.yaml episodes, conf/bc.yaml seeds)",
+                n,
+                pairs,
+                planned,
+                target,
+            )
+    return out
 
 
 def evaluated_methods(bc: dict, cfg: dict, protocol: str, demos: int) -> list[str]:

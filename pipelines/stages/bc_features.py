@@ -2,7 +2,8 @@
 
 Needs: datasets/metaworld_demos (demo subsets), checkpoints/robogpt (stage robogpt), conf/bc.yaml
 (`protocols.frozen`), conf/bc_features.yaml. Writes checkpoints/bc_features/<method>/<task>/<init>/
-(weights.safetensors: `episode_<i>` = (copies, T, D) features of every frame of demo episode i,
+(weights.safetensors: `episode_<i>` = (copies, T, D) features of every frame of demo episode i (the
+demo subsets' episodes and the `held_out` ones, which stage bc_gate scores the heads on),
 copy 0 unshifted, copies 1.. random-shifted by `random_shift` pixels; a random-init backbone's
 `encoder.*` weights, one initialisation per training seed) and reports/bc_features.json (shapes, and
 how many directions each backbone's features of a task's demo frames spread over: effective rank and
@@ -71,6 +72,7 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     ]
     log.info("bc_features: %d backbone(s) x %d task(s): %d feature sets", len(methods), len(tasks), len(jobs))
     decoded: dict[tuple, list] = {}
+    demo_of: dict[tuple, set[int]] = {}
     for method, task, seed in tqdm(jobs, desc="frozen features", unit="set"):
         spec = bc["protocols"]["frozen"][method]
         if seed is not None:
@@ -80,8 +82,10 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         size = policy.cfg.image_size
         key = (task, size)
         if key not in decoded:
-            episodes = sorted({e for n in counts for e in load_subset(root, subset_name(n), [task])})
+            demo_eps = sorted({e for n in counts for e in load_subset(root, subset_name(n), [task])})
+            episodes = sorted({*demo_eps, *load_subset(root, "held_out", [task])})  # held out: stage bc_gate
             decoded[key] = load_episodes(root, bc["camera"], size, episodes, desc=f"{task} demos")
+            demo_of[key] = set(demo_eps)
         tensors = {}
         for ep in decoded[key]:
             gen = torch.Generator().manual_seed(shift_seed(task, ep.index, bc["seed_offset"]))
@@ -100,16 +104,21 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
             "episodes": [ep.index for ep in decoded[key]],
         }
         save_checkpoint(outputs.checkpoints / method / task / init_name(spec, seed or 0), tensors, meta)
-        unshifted = torch.cat([tensors[f"episode_{ep.index}"][0] for ep in decoded[key]]).numpy()  # (N, D)
-        entry = summary["features"].setdefault(method, {}).setdefault(
-            task,
-            {
-                "episodes": len(decoded[key]),
-                "frames": int(len(unshifted)),
-                "dim": int(unshifted.shape[1]),
-                "effective_rank": [],
-                "top5_variance": [],
-            },
+        demo_eps = [ep for ep in decoded[key] if ep.index in demo_of[key]]
+        unshifted = torch.cat([tensors[f"episode_{ep.index}"][0] for ep in demo_eps]).numpy()  # (N, D)
+        entry = (
+            summary["features"]
+            .setdefault(method, {})
+            .setdefault(
+                task,
+                {
+                    "episodes": len(demo_eps),
+                    "frames": int(len(unshifted)),
+                    "dim": int(unshifted.shape[1]),
+                    "effective_rank": [],
+                    "top5_variance": [],
+                },
+            )
         )  # the spread per initialisation (one, or one per training seed at random init)
         entry["effective_rank"].append(round(effective_rank(unshifted), 3))
         entry["top5_variance"].append(round(top_variance(unshifted, 5), 4))

@@ -62,6 +62,7 @@ class ReportInputs:
     eval_bench: Path
     representation_probe: Path
     bc_features: Path
+    bc_gate: Path
 
     @classmethod
     def under(cls, root: Path, datasets: list[str], conf_dir: Path = CONF_DIR) -> ReportInputs:
@@ -78,6 +79,7 @@ class ReportInputs:
                 "eval_bench",
                 "representation_probe",
                 "bc_features",
+                "bc_gate",
             )
         }
         return cls(root=root, datasets={d: stage_output(d, conf_dir, root) for d in datasets}, **out)
@@ -110,6 +112,7 @@ def build_report(cfg: dict, output: Path, inputs: ReportInputs) -> dict[str, Any
             n_vid,
             inputs.representation_probe,
             inputs.bc_features,
+            inputs.bc_gate,
         ),
     ]
     sections.append(provenance_section(cfg, inputs))
@@ -353,8 +356,15 @@ def stage_seconds(inputs: ReportInputs, budget_min: float | None = None) -> list
         )
     if not rows:
         return [["(none recorded)", "", "", "", ""]]
-    verdict = "" if budget_min is None else f" ({'within' if total <= 60 * budget_min else 'over'} {budget_min:g} min)"
-    return [*rows, [f"sum of {len(rows)} (the report not timed)", f"{fmt(total / 60, 1)} min{verdict}", "", "", ""]]
+    verdict = (
+        ""
+        if budget_min is None
+        else f" ({'within' if total <= 60 * budget_min else 'over'} {budget_min:g} min)"
+    )
+    return [
+        *rows,
+        [f"sum of {len(rows)} (the report not timed)", f"{fmt(total / 60, 1)} min{verdict}", "", "", ""],
+    ]
 
 
 def machine() -> list[list[Any]]:

@@ -128,17 +128,22 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         hist = result["history"]
         if main:
             with open(output / f"curve_{name}.csv", "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=["epoch", "train_mse", "val_mse"], extrasaction="ignore")
+                fields = ["epoch", "train_mse", "val_mse", *(["val_align"] if "val_align" in hist[0] else [])]
+                w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
                 w.writeheader()
                 w.writerows(hist)
-        best_epoch = int(np.argmin([h["val_mse"] for h in hist])) + 1
+        monitor = result["monitor"]
+        best_epoch = int(np.argmin([h[monitor] for h in hist])) + 1
         metrics[name] = {
-            "best_val_mse": round(result["best_val_mse"], 6),
+            "monitor": monitor,  # what picked the best epoch (val_align under the latent loss)
+            "best_monitor": round(result["best_val_mse"], 6),
+            "best_val_mse": round(hist[best_epoch - 1]["val_mse"], 6),
             "best_epoch": best_epoch,
             "final_train_mse": round(hist[-1]["train_mse"], 6),
             "epochs": len(hist),
             "stopped_early": len(hist) < cfg["epochs"],
             "n_future": mcfg.n_future,
+            "loss": mcfg.loss,
             "target": mcfg.target,
             "frame_stride": cfg["frame_stride"],
             "horizon_weighting": cfg["horizon_weighting"],
@@ -191,6 +196,7 @@ def _train_variant(job: tuple) -> tuple[str, dict]:
         cfg["seed"],
         patience=cfg.get("patience"),
         horizon_weighting=cfg["horizon_weighting"],
+        shift=int(cfg["random_shift"]),
         desc=name,
         curves=CurveLog(curves_root, name),
     )
