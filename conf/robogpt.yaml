@@ -32,8 +32,8 @@ frame_stride: 2             # frames between the K inputs and between the H targ
 horizon_weighting: copy_last  # each horizon's loss divided by copy-last-frame's MSE there (mean weight
                             # 1): the near horizons, where copying is hard to beat, are not outweighed by
                             # the far ones, whose raw errors are ~10x larger | null: plain MSE
-epochs: 25                  # at most; training stops after `patience` epochs without a lower validation
-patience: 4                 # monitor (val_align under the latent loss, the pixel MSE otherwise)
+epochs: 25                  # latent: every epoch, the last weights kept (the count chosen on stage bc_gate);
+patience: 4                 # pixel: at most, stopping after `patience` epochs without a lower val MSE
 steps_per_epoch: 40         # windows are drawn at random, uniformly over all valid starts
 batch_size: 32
 lr: 0.0005

@@ -11,11 +11,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from models.checkpoint_io import load_checkpoint
+from models.checkpoint_io import load_checkpoint, save_checkpoint
 from models.image_augment import random_shift
 from models.robogpt import RoboGPT, RoboGPTConfig
 from models.train_curves import CurveLog
-from models.train_engine import TrainConfig, TrainEngine, fit
+from models.train_engine import TrainConfig, TrainEngine, fit, is_main_process
 
 log = logging.getLogger(__name__)
 
@@ -219,13 +219,20 @@ def train_robogpt(
     )
     if result.start_epoch:
         log.info("%s: resumed after epoch %d", run.desc, result.start_epoch)
-    return {"history": result.history, "best_val_mse": result.best, "monitor": monitor_of(cfg)}
+    if monitor_of(cfg) is None and is_main_process():  # no validation choice: the final weights are used
+        tensors, meta, _ = load_checkpoint(Path(ckpt_dir) / "last")
+        save_checkpoint(Path(ckpt_dir) / "best", tensors, {**meta, "best_epoch": meta["epoch"]})
+    best = result.best if monitor_of(cfg) else None
+    return {"history": result.history, "best_val_mse": best, "monitor": monitor_of(cfg)}
 
 
-def monitor_of(cfg: RoboGPTConfig) -> str:
-    """The validation quantity that picks the best epoch and stops training: the latent loss's own
-    alignment term under `latent`, the decoded frames' pixel MSE otherwise."""
-    return "val_align" if cfg.loss == "latent" else "val_mse"
+def monitor_of(cfg: RoboGPTConfig) -> str | None:
+    """The validation quantity that picks the best epoch and stops training: the decoded frames' pixel
+    MSE, or None under `latent` (all epochs, the last weights kept). The latent loss has no fixed
+    validation target: its alignment to the moving EMA target rises as h spreads (0.15 after one
+    epoch, 0.42 after five, measured), and the monitoring decoder's MSE stays flat at copy-last-frame's,
+    so neither says when h is best; the epoch count was chosen on the gate (stage bc_gate)."""
+    return None if cfg.loss == "latent" else "val_mse"
 
 
 @torch.no_grad()

@@ -588,3 +588,29 @@ def test_residual_target_starts_as_copy_last_frame_and_learns_to_beat_it(tmp_pat
     assert (after["model"] < after["copy_last_frame"]).all(), after
     with pytest.raises(ValueError, match="target"):
         RoboGPT(RoboGPTConfig(**TINY, target="delta"))
+
+
+def test_latent_training_keeps_the_last_epoch_and_spreads_h(tmp_path):
+    eps = _episodes(n=4, length=20)
+    texts = [np.ones(8, np.float32)] * 4
+    cfg = RoboGPTConfig(**TINY, n_future=2, loss="latent")
+    train, val = WindowSampler(eps[:3], texts[:3], 2, 2), WindowSampler(eps[3:], texts[3:], 2, 2)
+    run = RoboGPTTraining(
+        epochs=2,
+        steps_per_epoch=5,
+        batch_size=8,
+        lr=3e-3,
+        weight_decay=0.0,
+        max_decoded_frames=None,
+        val_windows=8,
+        seed=0,
+        desc="t",
+        shift=2,
+    )
+    out = train_robogpt(cfg, train, val, tmp_path / "r", run)
+    assert out["monitor"] is None and len(out["history"]) == 2 and "val_align" in out["history"][0]
+    best, meta_b, _ = load_checkpoint(tmp_path / "r" / "best")
+    last, _, _ = load_checkpoint(tmp_path / "r" / "last")
+    assert meta_b["best_epoch"] == 2 and all(torch.equal(best[k], last[k]) for k in best)
+    model, _ = load_robogpt(tmp_path / "r" / "best")  # the EMA target comes back with the weights
+    assert any(k.startswith("target_encoder.") for k in model.state_dict())

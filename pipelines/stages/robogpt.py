@@ -132,12 +132,11 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
                 w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
                 w.writeheader()
                 w.writerows(hist)
-        monitor = result["monitor"]
-        best_epoch = int(np.argmin([h[monitor] for h in hist])) + 1
+        monitor = result["monitor"]  # None: every epoch, the last kept (the latent loss)
+        best_epoch = int(np.argmin([h[monitor] for h in hist])) + 1 if monitor else len(hist)
         metrics[name] = {
-            "monitor": monitor,  # what picked the best epoch (val_align under the latent loss)
-            "best_monitor": round(result["best_val_mse"], 6),
-            "best_val_mse": round(hist[best_epoch - 1]["val_mse"], 6),
+            "monitor": monitor or "none (last epoch kept)",
+            "best_val_mse": round(hist[best_epoch - 1]["val_mse"], 6),  # of the kept epoch
             "best_epoch": best_epoch,
             "final_train_mse": round(hist[-1]["train_mse"], 6),
             "epochs": len(hist),
