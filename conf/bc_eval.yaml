@@ -1,13 +1,15 @@
 # Rendered Metaworld evaluation of the BC checkpoints (pipelines/stages/bc_eval.py).
 env_seed: 0               # MT1 seed (the demonstrations' placement list)
 first_placement: 10       # evaluation placements first_placement..+episodes-1, disjoint from the demos'
-episodes: 21              # evaluation placements per task: every (method, training seed) runs all of them:
-                          # 6 tasks x 4 seeds (conf/bc.yaml) x 21 = 504 paired episodes per difference and
-                          # demo count, sized by `power` below (the paper profile: 25 placements of 500 steps)
+episodes: 14              # evaluation placements per task: every (method, training seed) runs all of them:
+                          # 6 tasks x 4 seeds (conf/bc.yaml) x 14 = 336 paired episodes per difference and
+                          # demo count. `power` plans a half-width of 0.073 for that, above its 0.06 target:
+                          # 21 placements (504 pairs, 0.059) cost ~47 min of renders on 2 cores against ~31
+                          # (the paper profile: 25 placements of 500 steps, 10 seeds)
 power:                    # the sizing, computed and logged before any rollout (metrics.json protocol.power)
   planning_sd: 0.68       # sd of a paired per-episode success difference as the hierarchical bootstrap sees
                           # it, from the last 180-episode run (half-widths 0.083-0.100: 0.100 * sqrt(180) / 1.96)
-  target_half_width: 0.06 # 1.96 * 0.68 / sqrt(504) = 0.059
+  target_half_width: 0.06 # the default's target; 1.96 * 0.68 / sqrt(n) <= 0.06 needs n >= 494 paired episodes
 max_steps: 500            # Metaworld's episode limit
 time_limit_factor: 1.5    # end an episode at this x the task's longest expert demonstration (capped at
                           # max_steps); null = always max_steps (the paper profile). 2 cores render

@@ -61,21 +61,22 @@ def test_robogpt_shapes_and_losses(loss):
     assert model.next_embedding(b["past"], b["text"]).shape == (4, 16)
 
 
-def test_robogpt_learns_and_resume_equals_unbroken_run(tmp_path):
+def _tiny_run(n_future: int) -> tuple[WindowSampler, WindowSampler, dict]:
+    """Three training episodes, one validation episode, and RoboGPTTraining's other arguments."""
     eps = _episodes(n=4, length=20)
     texts = [np.ones(8, np.float32)] * 4
-    cfg = RoboGPTConfig(**TINY, n_future=1)
-    train, val = WindowSampler(eps[:3], texts[:3], 2, 1), WindowSampler(eps[3:], texts[3:], 2, 1)
+    train = WindowSampler(eps[:3], texts[:3], 2, n_future)
+    val = WindowSampler(eps[3:], texts[3:], 2, n_future)
     args = dict(
-        steps_per_epoch=15,
-        batch_size=8,
-        lr=3e-3,
-        weight_decay=0.0,
-        max_decoded_frames=None,
-        val_windows=8,
-        seed=0,
-        desc="t",
+        batch_size=8, lr=3e-3, weight_decay=0.0, max_decoded_frames=None, val_windows=8, seed=0, desc="t"
     )
+    return train, val, args
+
+
+def test_robogpt_learns_and_resume_equals_unbroken_run(tmp_path):
+    cfg = RoboGPTConfig(**TINY, n_future=1)
+    train, val, args = _tiny_run(1)
+    args["steps_per_epoch"] = 15
     full = train_robogpt(cfg, train, val, tmp_path / "a", RoboGPTTraining(epochs=3, **args))
     first = train_robogpt(
         cfg, train, val, tmp_path / "b", RoboGPTTraining(epochs=2, **args)
@@ -591,22 +592,9 @@ def test_residual_target_starts_as_copy_last_frame_and_learns_to_beat_it(tmp_pat
 
 
 def test_latent_training_keeps_the_last_epoch_and_spreads_h(tmp_path):
-    eps = _episodes(n=4, length=20)
-    texts = [np.ones(8, np.float32)] * 4
     cfg = RoboGPTConfig(**TINY, n_future=2, loss="latent")
-    train, val = WindowSampler(eps[:3], texts[:3], 2, 2), WindowSampler(eps[3:], texts[3:], 2, 2)
-    run = RoboGPTTraining(
-        epochs=2,
-        steps_per_epoch=5,
-        batch_size=8,
-        lr=3e-3,
-        weight_decay=0.0,
-        max_decoded_frames=None,
-        val_windows=8,
-        seed=0,
-        desc="t",
-        shift=2,
-    )
+    train, val, args = _tiny_run(2)
+    run = RoboGPTTraining(epochs=2, steps_per_epoch=5, shift=2, **args)
     out = train_robogpt(cfg, train, val, tmp_path / "r", run)
     assert out["monitor"] is None and len(out["history"]) == 2 and "val_align" in out["history"][0]
     best, meta_b, _ = load_checkpoint(tmp_path / "r" / "best")
