@@ -55,16 +55,12 @@ def _ridge_predict(model: tuple[np.ndarray, ...], x: np.ndarray) -> np.ndarray:
     return ((x - mu) / sd) @ w + y_mu
 
 
-def _loo_sse(xs: list[np.ndarray], ys: list[np.ndarray], alpha: float) -> tuple[float, float]:
-    """Leave-one-episode-out (sum of squared errors, sum of squares about the training mean)."""
-    sse = sst = 0.0
-    for i in range(len(xs)):
-        xt = np.concatenate([x for j, x in enumerate(xs) if j != i])
-        yt = np.concatenate([y for j, y in enumerate(ys) if j != i])
-        pred = _ridge_predict(_ridge_fit(xt, yt, alpha), xs[i])
-        sse += float(((pred - ys[i]) ** 2).sum())
-        sst += float(((ys[i] - yt.mean(0)) ** 2).sum())
-    return sse, sst
+def _fold(xs: list[np.ndarray], ys: list[np.ndarray], i: int, alpha: float) -> tuple[float, float]:
+    """Episode i held out: (sum of squared errors of a fit on the others, sum of squares about their mean)."""
+    xt = np.concatenate([x for j, x in enumerate(xs) if j != i])
+    yt = np.concatenate([y for j, y in enumerate(ys) if j != i])
+    pred = _ridge_predict(_ridge_fit(xt, yt, alpha), xs[i])
+    return float(((pred - ys[i]) ** 2).sum()), float(((ys[i] - yt.mean(0)) ** 2).sum())
 
 
 def placement_probe_r2(xs: list[np.ndarray], ys: list[np.ndarray], alphas=ALPHAS) -> float:
@@ -76,12 +72,8 @@ def placement_probe_r2(xs: list[np.ndarray], ys: list[np.ndarray], alphas=ALPHAS
         raise ValueError(f"a placement probe needs at least 3 episodes, got {len(xs)}")
     sse = sst = 0.0
     for i in range(len(xs)):
-        train_x = [x for j, x in enumerate(xs) if j != i]
-        train_y = [y for j, y in enumerate(ys) if j != i]
-        inner = [_loo_sse(train_x, train_y, a) for a in alphas]
-        alpha = alphas[int(np.argmin([s for s, _ in inner]))]
-        xt, yt = np.concatenate(train_x), np.concatenate(train_y)
-        pred = _ridge_predict(_ridge_fit(xt, yt, alpha), xs[i])
-        sse += float(((pred - ys[i]) ** 2).sum())
-        sst += float(((ys[i] - yt.mean(0)) ** 2).sum())
+        train_x, train_y = xs[:i] + xs[i + 1 :], ys[:i] + ys[i + 1 :]
+        inner = [sum(_fold(train_x, train_y, j, a)[0] for j in range(len(train_x))) for a in alphas]
+        e, t = _fold(xs, ys, i, alphas[int(np.argmin(inner))])
+        sse, sst = sse + e, sst + t
     return 1.0 - sse / max(sst, 1e-12)
