@@ -680,6 +680,7 @@ stages:
       - ${paths.eval_bench}
       - ${paths.video2skill}/metrics.json
       - ${paths.video2skill}/dynamics_rmse.png
+      - ${paths.video2skill}/data_sweep.png
       - ${paths.video2skill}/tsne.png
       - ${paths.video2skill}/videos
     params:
@@ -718,6 +719,7 @@ stages:
       - pipelines/evaluation/perturbed_windows.py
       - pipelines/evaluation/video2skill_eval.py
       - pipelines/evaluation/video2skill_probe.py
+      - pipelines/evaluation/video2skill_protocol.py
       - pipelines/evaluation/video2skill_zero_shot.py
       - pipelines/job_pool.py
       - pipelines/stages/video2skill.py
@@ -752,6 +754,8 @@ stages:
           x: step
           template: linear
       - ${paths.video2skill}/dynamics_rmse.png:
+          cache: false
+      - ${paths.video2skill}/data_sweep.png:
           cache: false
       - ${paths.video2skill}/tsne.png:
           cache: false

@@ -12,6 +12,8 @@ robot:
   stride: 8                   # frames between window starts (overlapping windows; 8 for the 25-min budget)
   test_fraction: 0.1          # share of EPISODES held out (seeded per training seed); 90/10 as the paper
   val_fraction: 0.15          # share of the remaining episodes held out for every choice (the epoch kept)
+  fit_windows: [16, 64, all]   # robot-data sweep: fitting windows per size (nested, seeded per seed;
+                              #   "all" = every fitting window); every method trains on the same windows
 backbone:                     # models/video2skill.py BackboneConfig
   d_model: 64                 # event size (paper: 768; 2 CPU cores here)
   n_heads: 4
@@ -39,15 +41,22 @@ adapters:                     # AdapterConfig + training of f_s, f_a, g_s, g_a (
   gamma: 0.1                  # soft-DTW smoothing of L_distil
   band: 0                     # Sakoe-Chiba half-width in steps (< 1: the diagonal only, i.e. squared error);
                               #   0 = unconstrained soft-DTW, as the paper
-  skip: true                  # g_s / g_a also read f_a(A) / f_s(S) beside the decoded sequence (the backbone
-                              #   adds skill context instead of being the only path). Chosen on the VALIDATION
-                              #   windows, seeds 0-2, full-horizon RMSE: without skip pretrained .1056, random
-                              #   .0989, no backbone .1010; with skip .0890, .0943 (no backbone unchanged)
-  batch_size: 16
+  skip: false                 # g_s / g_a also read f_a(A) / f_s(S) beside the decoded sequence: a side path
+                              #   that learns the dynamics without the backbone (excludes pointwise)
+  pointwise: false            # true: g_s / g_a map each decoded step with s_0 alone (no recurrence); false:
+                              #   a GRU over the decoded sequence only (it never reads the actions)
+  decoder_lr_scale: 0.0       # > 0: the backbone's decoders train too, at this x lr (encoders stay frozen)
+                              # These three were chosen on the VALIDATION windows (causal, seeds 0-1, best
+                              #   epoch, stride 3; 16 / 64 / all fitting windows): GRU over the decoded sequence
+                              #   .393/.313, .221/.154, .167/.133; pointwise .394/.320, .314/.219, .264/.196;
+                              #   pointwise + decoders at 0.1 x lr .392/.322, .310/.206 (all not run)
+  batch_size: 32
   lr: 0.006
 epochs: 20                    # at most, for every dynamics model; `converged` = its best validation epoch
+min_updates_per_epoch: 10     # an epoch repeats passes over small fitting sets until this many updates
+validation_stride: 4          # validation RMSE (the epoch kept) reads every 4th predicted state and the last
 eval_epochs: [1, 5, 10]       # also score after these epochs (Table 6.1's budget)
-equal_updates: 250            # and after exactly this many optimiser updates, for every model alike
+equal_updates: 200            # and after exactly this many optimiser updates, for every model alike
 horizons: {step_2: 2, step_5: 5, full: 0}   # RMSE over the first h predicted states; 0 = whole window
 seeds: 10                     # training seeds (episode splits, init, batches); differences paired by seed
 workers: 0                    # processes the seeds run over (0 = one per core); results do not depend on it

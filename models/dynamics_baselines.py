@@ -119,8 +119,9 @@ def train_epochs(
     curves=None,
     validate=None,
     on_update=None,
+    passes: int = 1,
 ) -> list[float]:
-    """Train for `epochs` passes over the N transitions; member k sees its own bootstrap resample
+    """Train for `epochs` epochs of `passes` passes each over the N transitions; member k sees its own bootstrap resample
     (ensembles only; one network sees the data as it is). `on_epoch(epoch, model)` runs after each
     epoch (1-based); `curves` (a models.train_curves.CurveLog) gets the per-epoch train_loss.
     `validate(model) -> float` (lower is better) runs after each epoch, and the model ends with the
@@ -134,6 +135,12 @@ def train_epochs(
     from models.train_engine import TrainConfig, fit
 
     def train_epoch(epoch, net, opt, engine):
+        losses = []
+        for _ in range(passes):
+            losses += train_pass(engine, net, opt)
+        return {"train_loss": float(np.mean(losses))}
+
+    def train_pass(engine, net, opt) -> list[float]:
         perm = boot[:, g.permutation(N)]  # (E, N): each member's bootstrap in a new order
         losses = []
         for b in range(0, N, batch_size):
@@ -145,7 +152,7 @@ def train_epochs(
             updates[0] += 1
             if on_update is not None:
                 on_update(updates[0], model)
-        return {"train_loss": float(np.mean(losses))}
+        return losses
 
     updates = [0]
     opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)

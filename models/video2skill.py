@@ -24,6 +24,7 @@ optionally inside a Sakoe-Chiba band (`band`, in steps) limiting how far in time
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -66,6 +67,10 @@ class AdapterConfig:
     band: float = 0.0  # Sakoe-Chiba half-width in steps (models/soft_dtw.py); 0 = none
     skip: bool = False  # g_s / g_a also read the adapted input itself (f_a(A) / f_s(S)) beside the
     #                     backbone's decoded sequence: the backbone adds skill context, not a bottleneck
+    pointwise: bool = False  # g_s / g_a map each decoded step on its own (with s_0): no recurrence or side
+    #                          path of their own, so the dynamics can only come through the backbone
+    decoder_lr_scale: float = 0.0  # > 0: the backbone's two sequence decoders are trained too, at this
+    #                                times the adapters' learning rate (the encoders stay frozen)
 
 
 def _blocks_cfg(cfg: BackboneConfig) -> SherlockConfig:
@@ -111,7 +116,9 @@ class Backbone(nn.Module):
         super().__init__()
         self.cfg = cfg
         b = _blocks_cfg(cfg)
-        enc, events = (PositionalEncoder, SlotEvents) if cfg.relative_places else (SequenceEncoder, EventPooler)
+        enc, events = (
+            (PositionalEncoder, SlotEvents) if cfg.relative_places else (SequenceEncoder, EventPooler)
+        )
         self.video_enc, self.video_events = enc(cfg.frame_dim, b), events(cfg.n_events, b)
         self.text_enc, self.text_events = enc(cfg.word_dim, b), events(cfg.n_events, b)
         self.video_dec = SequenceDecoder(cfg.frame_dim, cfg.frames_per_event, b)
@@ -139,6 +146,13 @@ class Backbone(nn.Module):
 
     def decode_video(self, Z: torch.Tensor) -> torch.Tensor:
         return self.video_dec(Z)  # (B, K*F, frame_dim)
+
+    def decode_video_ends(self, Z: torch.Tensor) -> torch.Tensor:
+        """The first and last decoded frames only (B, 2, frame_dim): decode_video(Z)[:, [0, -1]], from
+        the first and last events alone (each event decodes its own steps)."""
+        first = self.video_dec(Z[:, :1])[:, :1]  # (B, 1, fd): the first event's first step
+        last = self.video_dec(Z[:, -1:])[:, -1:]  # (B, 1, fd): the last event's last step
+        return torch.cat([first, last], 1)
 
     def decode_text(self, Z: torch.Tensor) -> torch.Tensor:
         return self.text_dec(Z)  # (B, K*F, word_dim)
@@ -183,26 +197,56 @@ class InverseAdapter(nn.Module):
         return y - y[:, :1] + s0.unsqueeze(1) if self.residual else y  # states: the path starts at s_0
 
 
+class PointwiseAdapter(nn.Module):
+    """g without memory: a decoded embedding sequence (B, T, D) and the start state (B, ds) -> (B, T, out),
+    each step mapped on its own from (x_t, s_0); with `residual`, s_0 + g(x_t) - g(x_0) (exactly s_0 at t = 0)."""
+
+    def __init__(self, in_dim: int, state_dim: int, out_dim: int, hidden: int, residual: bool):
+        super().__init__()
+        self.net = _mlp(in_dim + state_dim, hidden, out_dim)
+        self.residual = residual
+
+    def forward(self, x: torch.Tensor, s0: torch.Tensor) -> torch.Tensor:
+        y = self.net(torch.cat([x, s0.unsqueeze(1).expand(-1, x.shape[1], -1)], -1))  # (B, T, out)
+        return y - y[:, :1] + s0.unsqueeze(1) if self.residual else y
+
+
 class CyclicHomomorphism(nn.Module):
     """Frozen backbone + adapters f_s, f_a, g_s, g_a (Fig. 6.2 / 6.3).
 
     `backbone=None` is the no-backbone control: the same four adapters with the backbone taken out,
     g_s reading f_a(a_{t-1}) at step t (a GRU sequence model from (s_0, A) to S, causal) and g_a reading
-    f_s(S) resampled to T-1 steps; `frame_dim` / `word_dim` give the adapters' embedding sizes."""
+    f_s(S) resampled to T-1 steps; `frame_dim` / `word_dim` give the adapters' embedding sizes.
+    `cfg.pointwise` (with a backbone): g_s / g_a are PointwiseAdapters, so the backbone is the only
+    sequence model between the actions and the states."""
 
-    def __init__(self, backbone: Backbone | None, cfg: AdapterConfig, frame_dim: int = 64, word_dim: int = 384):
+    def __init__(
+        self, backbone: Backbone | None, cfg: AdapterConfig, frame_dim: int = 64, word_dim: int = 384
+    ):
         super().__init__()
         self.cfg = cfg
+        if backbone is not None and cfg.decoder_lr_scale > 0:
+            backbone = copy.deepcopy(backbone)  # its decoders are trained: never the caller's backbone
         self.backbone = backbone.freeze() if backbone is not None else None
-        fd, wd = (backbone.cfg.frame_dim, backbone.cfg.word_dim) if backbone is not None else (frame_dim, word_dim)
+        if self.backbone is not None and cfg.decoder_lr_scale > 0:
+            for p in (*self.backbone.video_dec.parameters(), *self.backbone.text_dec.parameters()):
+                p.requires_grad_(True)
+        fd, wd = (
+            (backbone.cfg.frame_dim, backbone.cfg.word_dim) if backbone is not None else (frame_dim, word_dim)
+        )
         self.f_s = _mlp(cfg.state_dim, cfg.hidden, fd)
         self.f_a = _mlp(cfg.action_dim, cfg.hidden, wd)
         # g_s reads decoded frames (backbone) or the action embeddings themselves (no backbone)
         gs_in, ga_in = (fd, wd) if backbone is not None else (wd, fd)
         if backbone is not None and cfg.skip:
+            if cfg.pointwise:
+                raise ValueError(
+                    "AdapterConfig: skip and pointwise exclude each other (a side path goes around)"
+                )
             gs_in, ga_in = fd + wd, wd + fd
-        self.g_s = InverseAdapter(gs_in, cfg.state_dim, cfg.state_dim, cfg.hidden, residual=True)
-        self.g_a = InverseAdapter(ga_in, cfg.state_dim, cfg.action_dim, cfg.hidden, residual=False)
+        inverse = PointwiseAdapter if cfg.pointwise and backbone is not None else InverseAdapter
+        self.g_s = inverse(gs_in, cfg.state_dim, cfg.state_dim, cfg.hidden, residual=True)
+        self.g_a = inverse(ga_in, cfg.state_dim, cfg.action_dim, cfg.hidden, residual=False)
 
     def train(self, mode: bool = True) -> CyclicHomomorphism:
         super().train(mode)
@@ -210,8 +254,15 @@ class CyclicHomomorphism(nn.Module):
             self.backbone.eval()  # frozen: never in training mode
         return self
 
-    def adapter_parameters(self):  # everything but the frozen backbone
-        return [p for n, p in self.named_parameters() if not n.startswith("backbone.")]
+    def adapter_parameters(self):  # everything trained: the adapters (and decoders with decoder_lr_scale)
+        return [p for p in self.parameters() if p.requires_grad]
+
+    def param_groups(self, lr: float) -> list[dict]:
+        """Optimiser groups: the adapters at lr, the backbone's decoders (if trained) at lr * decoder_lr_scale."""
+        adapters = [p for n, p in self.named_parameters() if not n.startswith("backbone.")]
+        decoders = [p for n, p in self.named_parameters() if n.startswith("backbone.") and p.requires_grad]
+        groups = [{"params": adapters, "lr": lr}]
+        return groups + [{"params": decoders, "lr": lr * self.cfg.decoder_lr_scale}] if decoders else groups
 
     def _with_side(self, x: torch.Tensor, side: torch.Tensor | None, dim: int) -> torch.Tensor:
         """With `skip`, the decoded sequence x (B, T, D) and the adapted input (B, T, dim) side by side;
@@ -250,20 +301,43 @@ class CyclicHomomorphism(nn.Module):
         return self.states_from_skills(self.skills_from_actions(actions), s0, actions.shape[1] + 1, side)
 
     @torch.no_grad()
-    def predict_states_causal(self, s0: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """The dynamics model without future actions: s_h from (s_0, a_0..a_{h-1}) only, one pass per
-        prefix. (B, ds), (B, H, da) -> (B, H+1, ds)."""
-        out = [s0]
-        for h in range(1, actions.shape[1] + 1):
-            out.append(self.predict_states(s0, actions[:, :h])[:, -1])
-        return torch.stack(out, 1)
+    def predict_states_causal(
+        self, s0: torch.Tensor, actions: torch.Tensor, steps: list[int] | None = None, chunk: int = 1024
+    ) -> torch.Tensor:
+        """The dynamics model without future actions: s_h from (s_0, a_0..a_{h-1}) only.
+        (B, ds), (B, H, da) -> (B, H+1, ds); with `steps` (prefix lengths h in 1..H) only those states,
+        (B, len(steps), ds). The no-backbone GRU is causal as it stands; with the backbone every prefix
+        is its own pass (pointwise adapters: all prefixes in padded batches)."""
+        B, H, _ = actions.shape
+        hs = list(range(1, H + 1)) if steps is None else [int(h) for h in steps]
+        if self.backbone is None:
+            full = self.predict_states(s0, actions)
+            return full if steps is None else full[:, hs]
+        if not isinstance(self.g_s, PointwiseAdapter):
+            out = [self.predict_states(s0, actions[:, :h])[:, -1] for h in hs]
+            return torch.stack([s0, *out] if steps is None else out, 1)
+        n = len(hs)
+        lengths = torch.tensor(hs, device=actions.device).repeat(B)  # (B*n,): row b*n + j is prefix hs[j]
+        keep = torch.arange(H, device=actions.device)[None] < lengths[:, None]  # (B*n, H)
+        A = actions.repeat_interleave(n, 0) * keep[..., None]  # (B*n, H, da): the prefix, then padding
+        S0 = s0.repeat_interleave(n, 0)  # (B*n, ds)
+        last = []
+        for c in range(0, B * n, chunk):
+            sl = slice(c, c + chunk)
+            e = self.f_a(A[sl]) * keep[sl, :, None]  # padding embeds to 0 as well as masked
+            x = self.backbone.decode_video_ends(self.backbone.encode_text(e, lengths[sl]))  # (m, 2, fd)
+            last.append(self.g_s(x, S0[sl])[:, -1])  # the resampled path's end (resample keeps it), pointwise
+        pred = torch.cat(last).view(B, n, -1)  # (B, n, ds)
+        return torch.cat([s0[:, None], pred], 1) if steps is None else pred
 
     def predict_actions(self, states: torch.Tensor) -> torch.Tensor:
         """The skill policy: a state window (B, T, ds) -> its actions (B, T-1, da)."""
         if self.backbone is None:
             return self.g_a(resample(self.f_s(states), states.shape[1] - 1), states[:, 0])
         side = resample(self.f_s(states), states.shape[1] - 1) if self.cfg.skip else None
-        return self.actions_from_skills(self.skills_from_states(states), states[:, 0], states.shape[1] - 1, side)
+        return self.actions_from_skills(
+            self.skills_from_states(states), states[:, 0], states.shape[1] - 1, side
+        )
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: states (B, T, ds), actions (B, T-1, da), normalised -> L_distil."""

@@ -91,14 +91,16 @@ def train_adapters(
     validate=None,
     on_update=None,
     prefixes: bool = False,
+    passes: int = 1,
 ) -> list[float]:
     """L_distil on normalised windows states (N, T, ds), actions (N, T-1, da), the backbone frozen.
     `on_epoch(epoch, model)` runs after each epoch (1-based); `curves` (a CurveLog) gets the
     per-epoch train_loss. `validate(model) -> float` (lower is better) runs after each epoch and the
     model ends with its best validation epoch's weights; `on_update(n, model)` runs after the n-th
     optimiser update. `prefixes`: each batch is cut to a random prefix of 1..T-1 actions (seeded), so
-    the model learns to predict from the actions so far (the causal variant). Returns the training
-    loss per epoch."""
+    the model learns to predict from the actions so far (the causal variant). An epoch is `passes`
+    passes over the windows (small robot-data sizes: enough updates between validations). Returns the
+    training loss per epoch."""
     torch.manual_seed(seed)
     g = np.random.default_rng(seed)
     S, A = torch.from_numpy(np.asarray(states, np.float32)), torch.from_numpy(np.asarray(actions, np.float32))
@@ -106,7 +108,9 @@ def train_adapters(
 
     def train_epoch(epoch, net, opt, engine):
         losses = []
-        for idx in np.array_split(g.permutation(len(S)), max(1, int(np.ceil(len(S) / batch_size)))):
+        n_batches = max(1, int(np.ceil(len(S) / batch_size)))
+        batches = [b for _ in range(passes) for b in np.array_split(g.permutation(len(S)), n_batches)]
+        for idx in batches:
             part = engine.part(len(idx))  # idx: the global batch; this process trains on its slice
             i = idx[part.slice]
             h = int(g.integers(1, A.shape[1] + 1)) if prefixes else A.shape[1]  # actions kept
@@ -119,7 +123,7 @@ def train_adapters(
 
     result = fit(
         model,
-        torch.optim.Adam(model.adapter_parameters(), lr=lr),
+        torch.optim.Adam(model.param_groups(lr)),
         TrainConfig(epochs, monitor="val" if validate else None, desc=desc, curves=curves),
         train_epoch,
         (lambda m, _engine: {"val": float(validate(m))}) if validate else None,
@@ -164,7 +168,12 @@ def save_cyclic(model: CyclicHomomorphism, path: str | Path, extra: dict | None 
     _write(
         model.state_dict(),
         Path(path),
-        {"backbone": asdict(bb.cfg) if bb is not None else None, **dims, "adapters": asdict(model.cfg), **(extra or {})},
+        {
+            "backbone": asdict(bb.cfg) if bb is not None else None,
+            **dims,
+            "adapters": asdict(model.cfg),
+            **(extra or {}),
+        },
     )
 
 

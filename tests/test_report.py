@@ -280,6 +280,24 @@ def write_fixtures(root: Path) -> None:
         },
         "best_pets": "dnn",
         "best_pets_full_rmse_ratio": 1.5,
+        "data_sweep": {
+            "16": {
+                "dynamics_rmse": {
+                    "full": {"video2skill": {"converged": {"mean": 0.3456, "se": 0.01, "n_seeds": 2}}}
+                },
+                "dynamics_rmse_diff": {
+                    "full": {
+                        "video2skill_vs_random_backbone": {
+                            "mean": -0.0567,
+                            "ci95_low": -0.08,
+                            "ci95_high": -0.03,
+                        }
+                    }
+                },
+                "best_pets": "de",
+                "best_pets_full_rmse_ratio": 0.987,
+            }
+        },
     }
     (rep / "video2skill").mkdir()
     (rep / "video2skill" / "metrics.json").write_text(json.dumps(v2s))
@@ -418,6 +436,10 @@ def test_fixture_values_appear_in_tables(fixture_report):
     assert "3.2" in s["robot"] and "22.2" in s["robot"] and "0.55" in s["robot"]  # frozen feature ranks
     assert "0.654 [0.610, 0.700]" in s["video2skill"] and "0.078 [0.010, 0.140]" in s["video2skill"]
     assert "-0.0123 [-0.0200, -0.0046]" in s["video2skill"]  # the paired difference table
+    assert (
+        "0.3456 ± 0.0100" in s["video2skill"] and "-0.0567 [-0.0800, -0.0300]" in s["video2skill"]
+    )  # the sweep
+    assert "0.987 (de)" in s["video2skill"]
     assert "not run" not in s["sherlock"] + s["video2skill"]
     md = (root / "reports" / "report" / "summary.md").read_text()
     assert "12.34 [11.00, 13.50]" in md and "0.1234 ± 0.0012" in md

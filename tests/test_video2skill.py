@@ -213,7 +213,9 @@ def test_no_backbone_and_causal_predictions_ignore_future_actions():
     A2 = A.clone()
     A2[:, 5:] += 3.0  # actions 5.. differ
     torch.manual_seed(0)
-    nb = CyclicHomomorphism(None, AdapterConfig(state_dim=6, action_dim=2, hidden=16), frame_dim=8, word_dim=12)
+    nb = CyclicHomomorphism(
+        None, AdapterConfig(state_dim=6, action_dim=2, hidden=16), frame_dim=8, word_dim=12
+    )
     full = tiny_model()
     with torch.no_grad():
         for pred in (nb.predict_states, full.predict_states_causal):
@@ -221,7 +223,9 @@ def test_no_backbone_and_causal_predictions_ignore_future_actions():
             assert p1.shape == (3, 12, 6) and torch.equal(p1[:, 0], S[:, 0])
             assert torch.allclose(p1[:, :6], p2[:, :6]) and not torch.allclose(p1[:, 6:], p2[:, 6:])
         # the non-causal Video2Skill sees the whole sequence: an early state moves with late actions
-        assert not torch.allclose(full.predict_states(S[:, 0], A)[:, 1], full.predict_states(S[:, 0], A2)[:, 1])
+        assert not torch.allclose(
+            full.predict_states(S[:, 0], A)[:, 1], full.predict_states(S[:, 0], A2)[:, 1]
+        )
         assert nb.predict_actions(S).shape == (3, 11, 2)
 
 
@@ -243,19 +247,33 @@ def test_validation_keeps_the_best_epoch_and_updates_are_counted(tmp_path):
         if epoch == 2:
             snapshot["p"] = ev.predict_video2skill(model, S, A)
 
-    train_adapters(m, ns(W.states), na(W.actions), 4, 0, 16, 3e-3, on_epoch=on_epoch, validate=validate,
-                   on_update=lambda n, _m: seen.append(n))
+    train_adapters(
+        m,
+        ns(W.states),
+        na(W.actions),
+        4,
+        0,
+        16,
+        3e-3,
+        on_epoch=on_epoch,
+        validate=validate,
+        on_update=lambda n, _m: seen.append(n),
+    )
     assert len(vals) == 4 and np.array_equal(ev.predict_video2skill(m, S, A), snapshot["p"])
     per_epoch = int(np.ceil(len(W) / 16))
     assert seen == list(range(1, 4 * per_epoch + 1))
     torch.manual_seed(0)
-    nb = CyclicHomomorphism(None, AdapterConfig(state_dim=6, action_dim=2, hidden=16), frame_dim=8, word_dim=12)
+    nb = CyclicHomomorphism(
+        None, AdapterConfig(state_dim=6, action_dim=2, hidden=16), frame_dim=8, word_dim=12
+    )
     train_adapters(nb, ns(W.states), na(W.actions), 1, 0, 16, prefixes=True)
     save_cyclic(nb, tmp_path / "nb.safetensors")
     nb2, _ = load_cyclic(tmp_path / "nb.safetensors")
     with torch.no_grad():
-        assert torch.equal(nb.predict_states(torch.from_numpy(S[:, 0]), torch.from_numpy(A)),
-                           nb2.predict_states(torch.from_numpy(S[:, 0]), torch.from_numpy(A)))
+        assert torch.equal(
+            nb.predict_states(torch.from_numpy(S[:, 0]), torch.from_numpy(A)),
+            nb2.predict_states(torch.from_numpy(S[:, 0]), torch.from_numpy(A)),
+        )
 
 
 def test_paired_interval_is_the_student_t_interval_of_seed_differences():
@@ -283,3 +301,71 @@ def test_skip_adapters_decode_skills_without_a_robot_input():
         states = model.states_from_skills(model.skills_from_actions(A), S[:, 0], 9)
     assert free.shape == fed.shape == (3, 8, 2) and states.shape == (3, 9, 5)
     assert not torch.allclose(free, fed)
+
+
+@pytest.mark.parametrize("pointwise", [True, False])
+def test_causal_prefix_batches_equal_one_pass_per_prefix(pointwise):
+    """predict_states_causal (all prefixes in padded batches for pointwise adapters, a loop for GRU
+    inverses) gives, for each h, the last state of predict_states on the first h actions; `steps`
+    picks those prefixes."""
+    torch.manual_seed(0)
+    m = CyclicHomomorphism(
+        Backbone(TINY), AdapterConfig(state_dim=6, action_dim=2, hidden=16, pointwise=pointwise)
+    )
+    s0, A = torch.randn(3, 6), torch.randn(3, 9, 2)
+    with torch.no_grad():
+        ref = torch.stack([s0, *(m.predict_states(s0, A[:, :h])[:, -1] for h in range(1, 10))], 1)
+        got = m.predict_states_causal(s0, A, chunk=7)  # chunks that cut windows' prefixes apart
+        part = m.predict_states_causal(s0, A, steps=[2, 5, 9])
+    assert torch.allclose(got, ref, atol=1e-5)
+    assert torch.allclose(part, ref[:, [2, 5, 9]], atol=1e-5)
+
+
+def test_pointwise_adapters_have_no_memory_and_exclude_skip():
+    """A pointwise g_s maps each decoded step alone: changing step 3 of its input changes only its
+    output at step 3; skip + pointwise is refused."""
+    from models.video2skill import PointwiseAdapter
+
+    torch.manual_seed(0)
+    g = PointwiseAdapter(5, 4, 4, 16, residual=True)
+    x, s0 = torch.randn(2, 7, 5), torch.randn(2, 4)
+    x2 = x.clone()
+    x2[:, 3] += 1.0
+    with torch.no_grad():
+        y, y2 = g(x, s0), g(x2, s0)
+    assert torch.equal(y[:, 0], s0) and torch.allclose(y[:, [1, 2, 4, 5, 6]], y2[:, [1, 2, 4, 5, 6]])
+    assert not torch.allclose(y[:, 3], y2[:, 3])
+    with pytest.raises(ValueError, match="exclude"):
+        CyclicHomomorphism(
+            Backbone(TINY), AdapterConfig(state_dim=6, action_dim=2, skip=True, pointwise=True)
+        )
+
+
+def test_trained_decoders_move_only_decoders_and_not_the_callers_backbone():
+    torch.manual_seed(0)
+    bb = Backbone(TINY).freeze()
+    before = {k: v.clone() for k, v in bb.state_dict().items()}
+    m = CyclicHomomorphism(bb, AdapterConfig(state_dim=6, action_dim=2, hidden=16, decoder_lr_scale=0.1))
+    groups = m.param_groups(1e-2)
+    assert [g["lr"] for g in groups] == [1e-2, pytest.approx(1e-3)]
+    W, _, ns, na, _, _ = windows_split()
+    train_adapters(m, ns(W.states), na(W.actions), 1, 0, 16, 1e-2)
+    after = m.backbone.state_dict()
+    assert all(torch.equal(v, bb.state_dict()[k]) for k, v in before.items())  # the caller's copy untouched
+    moved = {k for k in before if not torch.equal(before[k], after[k])}
+    assert moved and all(k.startswith(("video_dec.", "text_dec.")) for k in moved)
+
+
+def test_robot_data_sizes_are_nested_and_epochs_make_enough_updates():
+    from pipelines.evaluation import video2skill_protocol as protocol
+
+    W, _, _, _, _, _ = windows_split()
+    cfg = {"robot": {"fit_windows": ["all", 16, 4]}}
+    assert protocol.size_labels(cfg) == ["4", "16", "all"]
+    small, mid = protocol.subset(W, "4", 3), protocol.subset(W, "16", 3)
+    key = {(int(e), int(s)) for e, s in zip(mid.episode, mid.start, strict=True)}
+    assert len(small) == 4 and len(mid) == 16 and protocol.subset(W, "all", 3) is W
+    assert {(int(e), int(s)) for e, s in zip(small.episode, small.start, strict=True)} <= key
+    assert protocol.passes_per_epoch(16, 32, 10) == 10 and protocol.passes_per_epoch(348, 32, 10) == 1
+    with pytest.raises(Exception, match="fit_windows"):
+        protocol.size_labels({"robot": {"fit_windows": [4, 4, "all"]}})

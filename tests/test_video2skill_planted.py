@@ -5,9 +5,9 @@ RMSE over the whole window on 128 held-out windows, 2 adapter seeds, one pretrai
 
   * through the backbone alone (skip off, the chapter's design), the pretrained backbone beats the
     same architecture randomly initialised by a wide margin: what is shared is carried;
-  * the shipped design (skip on: the adapters also read the actions themselves) with the pretrained
-    backbone beats the random backbone and no backbone (not reached: marked xfail with the figures
-    measured; here the no-backbone GRU learns the planted integration from 16 windows on its own).
+  * the shipped design (the adapter settings of conf/video2skill.yaml, trained on action prefixes and
+    scored causally, as the stage does) with the pretrained backbone beats the random backbone and
+    no backbone (a GRU from (s_0, A), causal by construction, trained the same way).
 """
 
 import numpy as np
@@ -28,8 +28,13 @@ def world():
     torch.set_num_threads(1)
     data = shared_skills(SPEC, N_VIDEOS, N_FIT + N_TEST, seed=0)
     cfg = BackboneConfig(
-        frame_dim=SPEC.frame_dim, word_dim=SPEC.word_dim, d_model=32, n_heads=4, n_events=8,
-        frames_per_event=12, gamma=0.1,
+        frame_dim=SPEC.frame_dim,
+        word_dim=SPEC.word_dim,
+        d_model=32,
+        n_heads=4,
+        n_events=8,
+        frames_per_event=12,
+        gamma=0.1,
     )
     torch.manual_seed(0)
     backbone = Backbone(cfg)
@@ -48,7 +53,15 @@ def world():
     torch.set_num_threads(before)
 
 
-def _rmse(world, which: str, skip: bool) -> np.ndarray:
+def shipped_adapters() -> dict:
+    """The adapter settings the video2skill stage ships (conf/video2skill.yaml, default profile)."""
+    from pipelines.config import load_stage_config
+
+    ac = load_stage_config("video2skill")["adapters"]
+    return {k: ac[k] for k in ("skip", "pointwise", "decoder_lr_scale")}
+
+
+def _rmse(world, which: str, skip: bool = False, causal: bool = False, **adapters) -> np.ndarray:
     data, pretrained, random_backbone = world
     S, A = data.states, data.actions
     s_mu, s_sd = S[:N_FIT].reshape(-1, S.shape[-1]).mean(0), S[:N_FIT].reshape(-1, S.shape[-1]).std(0) + 1e-6
@@ -58,11 +71,15 @@ def _rmse(world, which: str, skip: bool) -> np.ndarray:
     out = []
     for seed in SEEDS:
         torch.manual_seed(seed)
-        acfg = AdapterConfig(state_dim=SPEC.state_dim, action_dim=SPEC.action_dim, hidden=64, gamma=0.1, skip=skip)
+        acfg = AdapterConfig(
+            state_dim=SPEC.state_dim, action_dim=SPEC.action_dim, hidden=64, gamma=0.1, skip=skip, **adapters
+        )
         model = CyclicHomomorphism(backbone, acfg, SPEC.frame_dim, SPEC.word_dim)
-        train_adapters(model, Sn[:N_FIT], An[:N_FIT], 60, seed, batch_size=8, lr=3e-3)
+        train_adapters(model, Sn[:N_FIT], An[:N_FIT], 60, seed, batch_size=8, lr=3e-3, prefixes=causal)
+        s0, a = torch.from_numpy(Sn[N_FIT:, 0]), torch.from_numpy(An[N_FIT:])
         with torch.no_grad():
-            pred = model.eval().predict_states(torch.from_numpy(Sn[N_FIT:, 0]), torch.from_numpy(An[N_FIT:]))
+            model.eval()
+            pred = model.predict_states_causal(s0, a) if causal else model.predict_states(s0, a)
         out.append(float(np.sqrt(np.mean((pred.numpy()[:, 1:] - Sn[N_FIT:, 1:]) ** 2))))
     return np.array(out)
 
@@ -72,10 +89,7 @@ def test_pretrained_backbone_carries_shared_dynamics(world):
     assert (pre < 0.8 * rnd).all(), (pre, rnd)  # measured 0.453 / 0.447 against 0.853 / 0.838 (seeds 0 / 1)
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="measured (seeds 0 / 1): skip on, pretrained 0.503 / 0.341, random 0.345 / 0.299, no backbone 0.272 / 0.265",
-)
 def test_shipped_design_uses_the_pretrained_backbone(world):
-    pre, rnd, none = (_rmse(world, w, skip=True) for w in ("pretrained", "random", "none"))
-    assert (pre < rnd).all() and (pre < none).all(), (pre, rnd, none)
+    design = shipped_adapters()
+    pre, rnd, none = (_rmse(world, w, causal=True, **design) for w in ("pretrained", "random", "none"))
+    assert (pre < rnd).all() and (pre < none).all(), (design, pre, rnd, none)

@@ -98,7 +98,9 @@ eval_bench:
 video2skill:
   pretrain: {epochs: 1}
   backbone: {d_model: 32, n_events: 4, frames_per_event: 4}
-  robot: {window: 16, stride: 8}
+  robot: {window: 16, stride: 8, fit_windows: [4, all]}
+  min_updates_per_epoch: 1
+  validation_stride: 2
   adapters: {hidden: 32}
   epochs: 2
   eval_epochs: [1, 2]

@@ -51,21 +51,39 @@ def predict_video2skill(model, states: np.ndarray, actions: np.ndarray, batch_si
     return np.concatenate(out)
 
 
-def predict_video2skill_causal(model, states: np.ndarray, actions: np.ndarray, batch_size: int = 128) -> np.ndarray:
-    """As predict_video2skill, but state h comes from the first h actions only (no future action)."""
+def predict_video2skill_causal(
+    model, states: np.ndarray, actions: np.ndarray, batch_size: int = 128, steps: list[int] | None = None
+) -> np.ndarray:
+    """As predict_video2skill, but state h comes from the first h actions only (no future action);
+    with `steps`, only the states at those prefix lengths (N, len(steps), ds)."""
     was_training = model.training
     model.eval()
     out = []
     with torch.no_grad():
         for b in range(0, len(states), batch_size):
             s0 = torch.from_numpy(states[b : b + batch_size, 0])
-            out.append(model.predict_states_causal(s0, torch.from_numpy(actions[b : b + batch_size])).numpy())
+            a = torch.from_numpy(actions[b : b + batch_size])
+            out.append(model.predict_states_causal(s0, a, steps).numpy())
     model.train(was_training)
     return np.concatenate(out)
 
 
-def predict_baseline(model, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    return model.rollout(torch.from_numpy(states[:, 0]), torch.from_numpy(actions)).numpy()
+def predict_baseline(
+    model, states: np.ndarray, actions: np.ndarray, steps: list[int] | None = None
+) -> np.ndarray:
+    """A one-step model rolled out from s_0 over the actions: (N, T, ds), or (N, len(steps), ds)."""
+    full = model.rollout(torch.from_numpy(states[:, 0]), torch.from_numpy(actions)).numpy()
+    return full if steps is None else full[:, steps]
+
+
+def validation_steps(horizon: int, stride: int) -> list[int]:
+    """The prefix lengths a validation score reads: every `stride`-th of 1..horizon and the last."""
+    return sorted({*range(stride, horizon + 1, stride), horizon})
+
+
+def steps_rmse(pred: np.ndarray, true: np.ndarray, steps: list[int]) -> float:
+    """pred (N, len(steps), ds) against the true states at those steps of true (N, H+1, ds)."""
+    return float(np.sqrt(np.mean((pred - true[:, steps]) ** 2)))
 
 
 def aggregate(values: list[float]) -> dict[str, float]:
@@ -84,7 +102,12 @@ def paired_interval(a: list[float], b: list[float]) -> dict[str, float]:
     if n < 2:  # no interval from one seed
         return {"mean": round(m, 5), "ci95_low": None, "ci95_high": None, "n_seeds": n}
     half = float(t.ppf(0.975, n - 1) * d.std(ddof=1) / np.sqrt(n))
-    return {"mean": round(m, 5), "ci95_low": round(m - half, 5), "ci95_high": round(m + half, 5), "n_seeds": n}
+    return {
+        "mean": round(m, 5),
+        "ci95_low": round(m - half, 5),
+        "ci95_high": round(m + half, 5),
+        "n_seeds": n,
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,6 +279,34 @@ def rmse_figure(metrics: dict, horizons: list[str], methods: list[str], budget: 
     ax.set_yscale("log")
     ax.set_ylabel("RMSE (normalised state space)")
     ax.set_title(f"Long-horizon dynamics on unseen windows ({budget.replace('_', ' ')})")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def sweep_figure(sweep: dict, sizes: list[str], methods: list[str], path) -> None:
+    """Full-horizon test RMSE (mean +- 95% interval of the seed mean) against the robot fitting windows."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = [sweep[s]["fit_windows"]["mean"] for s in sizes]
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for m in methods:
+        if not all(m in sweep[s]["dynamics_rmse"]["full"] for s in sizes):
+            continue  # trained at some sizes only (the non-causal variant)
+        r = [sweep[s]["dynamics_rmse"]["full"][m]["converged"] for s in sizes]
+        ax.errorbar(
+            x, [v["mean"] for v in r], yerr=[1.96 * v["se"] for v in r], marker="o", capsize=3, label=m
+        )
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xticks(x, [f"{s}\n({v:.0f})" if s == "all" else s for s, v in zip(sizes, x, strict=True)])
+    ax.set_xlabel("robot fitting windows")
+    ax.set_ylabel("full-horizon RMSE (normalised state)")
+    ax.set_title("Causal dynamics on unseen windows against robot data")
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -40,7 +40,7 @@ V2S_METHODS = [
     "video2skill",
     "video2skill_random_backbone",
     "no_backbone",
-    "causal",
+    "video2skill_noncausal",
 ]
 HORIZONS = ["step_2", "step_5", "full"]
 
@@ -106,6 +106,7 @@ def video2skill_section(folder: Path, paper: dict, budget: MediaBudget, max_vide
     else:
         body.append(not_run("dynamics RMSE", "no dynamics_rmse entries"))
     body.append(v2s_gate_block(metrics, md))
+    body.append(v2s_sweep_block(metrics, md))
     body.append(v2s_diff_block(metrics, horizons, md))
     for key, title in (
         ("analogy_score", "Unsupervised analogies"),
@@ -161,6 +162,83 @@ def v2s_gate_block(metrics: dict, md: list[str]) -> Html:
             f"{dig(probe, 'measures') or ''}; {dig(probe, 'n_test_videos')} test videos. Gate: the pretrained "
             f"backbone's interval against the random backbone's above zero for both targets. Soft-DTW gamma "
             f"{g.get('gamma', '?')} = {g.get('relative', '?')} x frame cost scale {g.get('frame_cost_scale', '?')}."
+        )
+    )
+
+
+def v2s_sweep_block(metrics: dict, md: list[str]) -> Html:
+    """The robot-data sweep: full-horizon causal RMSE per method and the paired differences at each
+    number of fitting windows (the smaller sizes from data_sweep, the largest from the main tables)."""
+    sweep = dict(mapping(dig(metrics, "data_sweep")))
+    if not sweep:
+        return Html("")
+    sweep["all"] = {
+        "dynamics_rmse": dig(metrics, "dynamics_rmse"),
+        "dynamics_rmse_diff": dig(metrics, "dynamics_rmse_diff"),
+        "best_pets": dig(metrics, "best_pets"),
+        "best_pets_full_rmse_ratio": dig(metrics, "best_pets_full_rmse_ratio"),
+    }
+    sizes = list(sweep)
+    methods = ordered(
+        {m: 1 for s in sizes for m in mapping(dig(sweep, s, "dynamics_rmse", "full"))}, V2S_METHODS
+    )
+    rows = [
+        [
+            Html(f"<code>{esc(m)}</code>"),
+            *[
+                pm_html(dig(sweep, s, "dynamics_rmse", "full", m, "converged"), err="se", digits=4) or "—"
+                for s in sizes
+            ],
+        ]
+        for m in methods
+    ]
+    pairs = ordered({p: 1 for s in sizes for p in mapping(dig(sweep, s, "dynamics_rmse_diff", "full"))}, [])
+    drows = [
+        [
+            p.replace("_vs_", " − "),
+            *[ci_text(dig(sweep, s, "dynamics_rmse_diff", "full", p), 4) for s in sizes],
+        ]
+        for p in pairs
+    ]
+    drows.append(
+        [
+            "best PETS / video2skill",
+            *[
+                f"{fmt(dig(sweep, s, 'best_pets_full_rmse_ratio'), 3)} ({esc(dig(sweep, s, 'best_pets'))})"
+                for s in sizes
+            ],
+        ]
+    )
+    head = ["", *[f"{s} windows" for s in sizes]]
+    md += [
+        "",
+        "Robot-data sweep, causal full-horizon RMSE (mean ± se) and paired differences [95% CI]:",
+        "",
+        md_table(
+            ["method", *head[1:]],
+            [
+                [
+                    m,
+                    *[
+                        pm_text(dig(sweep, s, "dynamics_rmse", "full", m, "converged"), err="se", digits=4)
+                        or "—"
+                        for s in sizes
+                    ],
+                ]
+                for m in methods
+            ],
+        ),
+        "",
+        md_table(["pair", *head[1:]], drows),
+    ]
+    return Html(
+        "<h3>Robot-data sweep: causal full-horizon test RMSE against the number of fitting windows</h3>"
+        + table(["method", *head[1:]], rows)
+        + table(["video2skill − control (full horizon)", *head[1:]], drows)
+        + note(
+            "Every model at a size trains on the same fitting windows (nested, seeded per seed) and is scored on the "
+            "same test windows; causal: the state at t comes from s_0 and a_0..a_{t-1} only. &lt; 0: Video2Skill "
+            "better. best PETS is chosen on validation at each size."
         )
     )
 

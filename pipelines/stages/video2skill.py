@@ -5,22 +5,18 @@ dataset (default datasets/metaworld_demos), conf/video2skill.yaml (+ profile).
     efm stage video2skill
     efm stage video2skill --profile smoke --output /tmp/v2s
 Writes reports/video2skill/: metrics.json (backbone_probe + backbone_gate_holds: the probe gate;
-dynamics_rmse.<horizon>.<method>.<budget> = {mean, se, n_seeds} with budget converged | equal_updates |
-epochs_<k>; dynamics_rmse_diff[_equal_updates|_perturbed].<horizon>.video2skill_vs_<control> = paired
-{mean, ci95_low, ci95_high, n_seeds}; dynamics_rmse_perturbed; validation; analogy_score; zero_shot_dtw),
-dynamics_rmse.png, tsne.png, analogies.csv, videos/*.mp4, curves/ (DVC plots: backbone train/val loss,
-every model's train_loss and val per epoch, the mean test RMSE after each of eval_epochs);
-checkpoints/video2skill/{backbone,random_backbone}.safetensors and <method>/seed_<k>/model.safetensors.
+headline: the acceptance rows at the smallest robot-data size; dynamics_rmse.<horizon>.<method>.<budget>
+= {mean, se, n_seeds} at the largest size, budget converged | equal_updates | epochs_<k>;
+dynamics_rmse_diff[_equal_updates|_perturbed].<horizon>.video2skill_vs_<control> = paired {mean,
+ci95_low, ci95_high, n_seeds}; data_sweep.<size>: the same rows at each smaller size; validation;
+analogy_score; zero_shot_dtw), dynamics_rmse.png, data_sweep.png, tsne.png, analogies.csv,
+videos/*.mp4, curves/ (DVC plots of the largest size); checkpoints/video2skill/{backbone,
+random_backbone}.safetensors and <method>/fit_<size>/seed_<k>/model.safetensors.
 Protocol: ONE backbone is pretrained (pretrain.seed; soft-DTW gamma relative to the frame cost scale,
-decoded length K * F = the human videos' length, early-stopped on the validation videos) and frozen;
-the probe gate scores its events against a random backbone's on the held-out human videos. Per training
-seed the robot episodes are split into test (test_fraction), validation (val_fraction of the rest) and
-fitting episodes; states/actions are standardised with fitting-window statistics; every model (PETS
-baselines; Video2Skill with the pretrained, a random or no backbone; a causal Video2Skill trained on
-action prefixes and scored without future actions) trains for `epochs`, keeps its best validation epoch
-(`converged`), and is also scored after exactly `equal_updates` updates and after each of eval_epochs.
-The test windows, and the perturbed-action windows replayed in Metaworld, are scored at those budgets
-only. No setting in conf/video2skill.yaml was chosen on test windows since the validation split exists.
+early-stopped on the validation videos) and frozen; the probe gate scores its events against a random
+backbone's on the held-out human videos. The per-seed protocol (splits, the robot-data sweep, causal
+scoring of every model) is pipelines/evaluation/video2skill_protocol.py. No setting in
+conf/video2skill.yaml was chosen on test windows.
 """
 
 from __future__ import annotations
@@ -37,26 +33,23 @@ import numpy as np
 import torch
 
 from models.atomic_io import write_atomic
-from models.dynamics_baselines import BASELINES, DynamicsConfig, DynamicsEnsemble, train_epochs
 from models.sherlock_training import FrameSpace
 from models.train_curves import CurveLog, write_summary
-from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
+from models.video2skill import Backbone, BackboneConfig
 from models.video2skill_training import (
     load_backbone,
     load_cyclic,
     pretrain_backbone,
     save_backbone,
-    save_cyclic,
-    train_adapters,
 )
-from pipelines.config import ConfigError, Outputs, as_outputs
-from pipelines.data.robot_windows import Normaliser, load_robot_episodes, make_windows, split_episodes
+from pipelines.config import Outputs, as_outputs
+from pipelines.data.robot_windows import Normaliser, load_robot_episodes, make_windows
 from pipelines.evaluation import video2skill_eval as ev
+from pipelines.evaluation import video2skill_protocol as protocol
 from pipelines.job_pool import n_workers, spawn_pool
 
 log = logging.getLogger(__name__)
 METHODS = ("video2skill", "video2skill_random_backbone")  # the two backbones of the analogies / zero-shot
-ADAPTER_METHODS = (*METHODS, "no_backbone", "causal")  # every model trained through the cyclic adapters
 BUDGETS_FIXED = ("converged", "equal_updates")
 
 
@@ -64,170 +57,6 @@ def _path(name: str) -> Path:
     from pipelines.config import stage_output
 
     return Path(name) if "/" in name else stage_output(name)
-
-
-def transitions(windows, norm_s: Normaliser, norm_a: Normaliser):
-    """The (s_t, a_t, s_{t+1}) inside the windows, each frame once (windows overlap)."""
-    seen, s, a, s1 = set(), [], [], []
-    for w in range(len(windows)):
-        for t in range(windows.actions.shape[1]):
-            key = (int(windows.episode[w]), int(windows.start[w]) + t)
-            if key not in seen:
-                seen.add(key)
-                (
-                    s.append(windows.states[w, t]),
-                    a.append(windows.actions[w, t]),
-                    s1.append(windows.states[w, t + 1]),
-                )
-    return norm_s(np.stack(s)), norm_a(np.stack(a)), norm_s(np.stack(s1))
-
-
-def _windows(episodes, ids, rc):
-    keep = set(ids)
-    return make_windows([e for e in episodes if e.episode in keep], rc["window"], rc["stride"])
-
-
-def run_seed(
-    cfg: dict,
-    seed: int,
-    episodes,
-    backbones: dict[str, Backbone],
-    ckpt_root: Path,
-    curves_root: Path | None = None,
-    perturbed=None,
-) -> dict:
-    """Every method for one training seed -> {"rmse": {method: {budget: {horizon: rmse}}}, "val":
-    {method: best validation full-horizon RMSE}, "models", "norm"}. Splits: test episodes (seeded),
-    then validation episodes out of the rest (seeded); statistics, training and every choice (the
-    epoch kept) use the fitting and validation episodes only, and the test windows are scored at the
-    reported budgets alone: `epochs_<k>` (cfg eval_epochs), `equal_updates` (after exactly that many
-    optimiser updates) and `converged` (the weights of the best validation epoch within `epochs`).
-    `perturbed` (RobotWindows from the simulator, optional): scored at `converged` as `perturbed`."""
-
-    def curves(name: str) -> CurveLog | None:
-        return None if curves_root is None else CurveLog(curves_root, f"{name}/seed_{seed}")
-
-    rc = cfg["robot"]
-    train_ids, test_ids = split_episodes([e.episode for e in episodes], seed, rc["test_fraction"])
-    fit_ids, val_ids = split_episodes(train_ids, 1_000_003 * (seed + 1), rc["val_fraction"])
-    fit_w, val_w, test_w = (_windows(episodes, ids, rc) for ids in (fit_ids, val_ids, test_ids))
-    for part, w in (("fitting", fit_w), ("validation", val_w), ("test", test_w)):
-        if not len(w):
-            raise ConfigError(
-                f"video2skill seed {seed}: no {part} window of {rc['window']} states (episodes too short "
-                f"or too few for test_fraction {rc['test_fraction']} / val_fraction {rc['val_fraction']})"
-            )
-    ns, na = Normaliser.fit(fit_w.states), Normaliser.fit(fit_w.actions)
-    S_va, A_va, S_te, A_te = ns(val_w.states), na(val_w.actions), ns(test_w.states), na(test_w.actions)
-    if perturbed is not None:
-        keep = np.isin(perturbed.episode, test_ids)
-        S_pe, A_pe = ns(perturbed.states[keep]), na(perturbed.actions[keep])
-    eval_at, horizons, U = set(cfg["eval_epochs"]), cfg["horizons"], int(cfg["equal_updates"])
-    log.info(
-        "seed %d: %d fit windows (%d episodes), %d validation (%d), %d test (%d)",
-        seed, len(fit_w), len(fit_ids), len(val_w), len(val_ids), len(test_w), len(test_ids),
-    )
-    results: dict[str, dict] = {}
-    val_best: dict[str, dict] = {}
-    seconds: dict[str, float] = {}
-
-    def hooks(name, predict):
-        """validate / on_epoch / on_update for one model; the test windows only at the budgets."""
-        vals: list[float] = []
-
-        def validate(model):
-            vals.append(ev.horizon_rmse(predict(model, S_va, A_va), S_va, {"full": 0})["full"])
-            return vals[-1]
-
-        def on_epoch(epoch, model):
-            if epoch in eval_at:
-                results.setdefault(name, {})[f"epochs_{epoch}"] = ev.horizon_rmse(
-                    predict(model, S_te, A_te), S_te, horizons
-                )
-
-        def on_update(n, model):
-            if n == U:
-                model.eval()
-                results.setdefault(name, {})["equal_updates"] = ev.horizon_rmse(
-                    predict(model, S_te, A_te), S_te, horizons
-                )
-                model.train()
-
-        def converged(model):
-            r = results.setdefault(name, {})
-            if "equal_updates" not in r:
-                raise ConfigError(
-                    f"video2skill: {name} made fewer than equal_updates = {U} optimiser updates in "
-                    f"{cfg['epochs']} epochs; lower equal_updates or raise epochs"
-                )
-            r["converged"] = ev.horizon_rmse(predict(model, S_te, A_te), S_te, horizons)
-            if perturbed is not None:
-                r["perturbed"] = ev.horizon_rmse(predict(model, S_pe, A_pe), S_pe, horizons)
-            best = int(np.argmin(vals))
-            val_best[name] = {"val_full_rmse": vals[best], "best_epoch": best + 1}
-
-        return validate, on_epoch, on_update, converged
-
-    bc = cfg["baselines"]
-    s, a, s1 = transitions(fit_w, ns, na)
-    for name in bc["methods"]:
-        t0 = time.time()
-        members, prob = BASELINES[name]
-        torch.manual_seed(seed)
-        model = DynamicsEnsemble(
-            DynamicsConfig(s.shape[1], a.shape[1], bc["hidden"], bc["n_layers"], members, prob)
-        )
-        validate, on_epoch, on_update, converged = hooks(name, ev.predict_baseline)
-        train_epochs(
-            model, s, a, s1, cfg["epochs"], seed, bc["batch_size"], bc["lr"],
-            on_epoch=on_epoch, curves=curves(name), validate=validate, on_update=on_update,
-        )
-        converged(model)
-        seconds[name] = round(time.time() - t0, 1)
-    ac = cfg["adapters"]
-    frame_dim, word_dim = backbones["pretrained"].cfg.frame_dim, backbones["pretrained"].cfg.word_dim
-    acfg = AdapterConfig(
-        state_dim=s.shape[1], action_dim=a.shape[1], hidden=ac["hidden"], gamma=ac["gamma"], band=ac["band"],
-        skip=ac["skip"],
-    )
-    models = {}
-    for name in ADAPTER_METHODS:
-        t0 = time.time()
-        backbone = {"video2skill_random_backbone": backbones["random"], "no_backbone": None}.get(
-            name, backbones["pretrained"]
-        )
-        torch.manual_seed(seed)
-        model = CyclicHomomorphism(backbone, acfg, frame_dim, word_dim)
-        predict = ev.predict_video2skill_causal if name == "causal" else ev.predict_video2skill
-        validate, on_epoch, on_update, converged = hooks(name, predict)
-        hist = train_adapters(
-            model, ns(fit_w.states), na(fit_w.actions), cfg["epochs"], seed, ac["batch_size"], ac["lr"],
-            on_epoch=on_epoch, desc=f"{name}/{seed}", curves=curves(name), validate=validate,
-            on_update=on_update, prefixes=name == "causal",
-        )
-        converged(model)
-        save_cyclic(
-            model,
-            ckpt_root / name / f"seed_{seed}" / "model.safetensors",
-            {
-                "state_norm": ns.to_dict(),
-                "action_norm": na.to_dict(),
-                "window": rc["window"],
-                "dataset": rc["dataset"],
-                "state_key": rc["state_key"],
-                "action_key": rc["action_key"],
-                "seed": seed,
-                "fit_episodes": fit_ids,
-                "validation_episodes": val_ids,
-                "test_episodes": test_ids,
-                "loss_history": hist,
-                **val_best[name],
-            },
-        )
-        models[name] = model
-        seconds[name] = round(time.time() - t0, 1)
-    log.info("seed %d: seconds per method %s", seed, seconds)
-    return {"rmse": results, "val": val_best, "models": models, "norm": (ns, na), "seconds": seconds}
 
 
 def _worker_init() -> None:
@@ -246,9 +75,15 @@ def seed_job(job: dict) -> dict:
         "pretrained": load_backbone(ckpt_root / "backbone.safetensors")[0],
         "random": load_backbone(ckpt_root / "random_backbone.safetensors")[0],
     }
-    r = run_seed(job["cfg"], job["seed"], job["episodes"], backbones, ckpt_root, Path(job["curves_root"]),
-                 job["perturbed"])
-    return {k: v for k, v in r.items() if k not in ("models", "norm")}
+    return protocol.run_seed(
+        job["cfg"],
+        job["seed"],
+        job["episodes"],
+        backbones,
+        ckpt_root,
+        Path(job["curves_root"]),
+        job["perturbed"],
+    )
 
 
 def frame_cost_scale(videos, space) -> float:
@@ -273,8 +108,14 @@ def backbone_gate(backbone, random_backbone, space, videos, seg, train, val, tes
         "position": vp.position_features(videos),
     }
     ids = [[v.episode_index for v in part] for part in (train, val, test)]
-    out = vp.probe(feats, labels, *ids, n_boot=pc["n_boot"], seed=pc["seed"],
-                   pairs=(("pretrained", "random"), ("pretrained", "position")))
+    out = vp.probe(
+        feats,
+        labels,
+        *ids,
+        n_boot=pc["n_boot"],
+        seed=pc["seed"],
+        pairs=(("pretrained", "random"), ("pretrained", "position")),
+    )
     log.info("backbone probe: %s", json.dumps(out["diff"]))
     return out
 
@@ -308,7 +149,12 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     bcfg = BackboneConfig(
         frame_dim=space.components.shape[0], word_dim=videos[0].words.shape[1], gamma=gamma, **cfg["backbone"]
     )
-    log.info("backbone: soft-DTW gamma %.4f = %.3g x the frame cost scale %.4f", gamma, pc["gamma_relative"], cost_scale)
+    log.info(
+        "backbone: soft-DTW gamma %.4f = %.3g x the frame cost scale %.4f",
+        gamma,
+        pc["gamma_relative"],
+        cost_scale,
+    )
     backbone, phist = pretrain_backbone(
         bcfg,
         h_train,
@@ -343,8 +189,14 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
         )
         log.info("perturbed windows: %d (replay error %.2e)", len(perturbed), replay_error)
     jobs = [
-        dict(cfg=cfg, seed=seed, episodes=episodes, ckpt_root=str(ckpt_root), curves_root=str(curves_root),
-             perturbed=perturbed)
+        dict(
+            cfg=cfg,
+            seed=seed,
+            episodes=episodes,
+            ckpt_root=str(ckpt_root),
+            curves_root=str(curves_root),
+            perturbed=perturbed,
+        )
         for seed in range(cfg["seeds"])
     ]
     workers = min(n_workers(cfg["workers"]), len(jobs))
@@ -354,59 +206,67 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     else:
         with spawn_pool(workers, initializer=_worker_init) as pool:
             per_seed = list(pool.imap(seed_job, jobs))
-    methods = list(cfg["baselines"]["methods"]) + list(ADAPTER_METHODS)
-    budgets = [f"epochs_{k}" for k in cfg["eval_epochs"]] + list(BUDGETS_FIXED)
-    rmse: dict[str, dict] = {}
-    rmse_perturbed: dict[str, dict] = {}
-    for h in cfg["horizons"]:
-        for m in methods:
-            for k in budgets:
-                rmse.setdefault(h, {}).setdefault(m, {})[k] = ev.aggregate([r["rmse"][m][k][h] for r in per_seed])
-            if perturbed is not None:
-                rmse_perturbed.setdefault(h, {})[m] = ev.aggregate([r["rmse"][m]["perturbed"][h] for r in per_seed])
-    val = {m: [r["val"][m]["val_full_rmse"] for r in per_seed] for m in methods}
-    best_pets = min(cfg["baselines"]["methods"], key=lambda m: float(np.mean(val[m])))  # chosen on validation
-    others = {"random_backbone": "video2skill_random_backbone", "no_backbone": "no_backbone", "causal": "causal",
-              "best_pets": best_pets}
-
-    def diffs(budget: str, key: str = "rmse") -> dict:
-        return {
-            h: {
-                f"video2skill_vs_{o}": ev.paired_interval(
-                    [r["rmse"]["video2skill"][budget][h] for r in per_seed], [r["rmse"][m][budget][h] for r in per_seed]
-                )
-                for o, m in others.items()
-            }
-            for h in cfg["horizons"]
-        }
-
-    full_v2s, full_pets = rmse["full"]["video2skill"]["converged"]["mean"], rmse["full"][best_pets]["converged"]["mean"]
+    labels = protocol.size_labels(cfg)
+    sweep = {size: protocol.summarise_size(cfg, per_seed, size, size == labels[-1]) for size in labels}
+    top = sweep["all"]
+    rmse = {
+        h: {m: {k: v for k, v in b.items() if k != "perturbed"} for m, b in top["dynamics_rmse"][h].items()}
+        for h in cfg["horizons"]
+    }
+    methods = list(rmse["full"])
+    smallest = sweep[labels[0]]
     metrics: dict[str, Any] = {
         "backbone_probe": gate,
-        "backbone_gate_holds": all(gate["diff"]["pretrained_vs_random"][t]["ci95_low"] > 0 for t in ("step", "primitive")),
-        "backbone_gamma": {"gamma": round(gamma, 5), "relative": pc["gamma_relative"], "frame_cost_scale": round(cost_scale, 5)},
+        "backbone_gate_holds": all(
+            gate["diff"]["pretrained_vs_random"][t]["ci95_low"] > 0 for t in ("step", "primitive")
+        ),
+        "backbone_gamma": {
+            "gamma": round(gamma, 5),
+            "relative": pc["gamma_relative"],
+            "frame_cost_scale": round(cost_scale, 5),
+        },
+        "headline": {
+            "fit_windows": labels[0],
+            "video2skill_vs_random_backbone": smallest["dynamics_rmse_diff"]["full"][
+                "video2skill_vs_random_backbone"
+            ],
+            "video2skill_vs_no_backbone": smallest["dynamics_rmse_diff"]["full"][
+                "video2skill_vs_no_backbone"
+            ],
+            "best_pets": smallest["best_pets"],
+            "best_pets_full_rmse_ratio": smallest["best_pets_full_rmse_ratio"],
+            "measures": "causal models, full-horizon test RMSE at the smallest robot-data size (data_sweep.<size>)",
+        },
         "dynamics_rmse": rmse,
-        "dynamics_rmse_diff": diffs("converged"),
-        "dynamics_rmse_diff_equal_updates": diffs("equal_updates"),
-        "best_pets": best_pets,
-        "best_pets_full_rmse_ratio": round(full_pets / full_v2s, 3),
-        "validation": {
-            m: {"val_full_rmse": ev.aggregate(val[m]), "best_epoch": [r["val"][m]["best_epoch"] for r in per_seed]}
-            for m in methods
+        "dynamics_rmse_diff": top["dynamics_rmse_diff"],
+        "dynamics_rmse_diff_equal_updates": top["dynamics_rmse_diff_equal_updates"],
+        "best_pets": top["best_pets"],
+        "best_pets_full_rmse_ratio": top["best_pets_full_rmse_ratio"],
+        "validation": top["validation"],
+        "data_sweep": {
+            size: {k: v for k, v in sweep[size].items() if k != "validation"} for size in labels[:-1]
         },
         "budgets": {
             "converged": f"weights of the best validation epoch within {cfg['epochs']} epochs",
             "equal_updates": f"after exactly {cfg['equal_updates']} optimiser updates",
             "epochs_k": "after k epochs (the paper's Table 6.1 budget; updates per epoch differ by method)",
         },
-        "rmse_space": "normalised state (fitting-window mean/std)",
+        "causal": "every model but video2skill_noncausal predicts s_t from s_0 and a_0..a_{t-1} only",
+        "rmse_space": "normalised state (mean/std of the seed's whole fitting pool, the same at every size)",
         "pretrain_history": phist,
     }
     if perturbed is not None:
-        metrics["dynamics_rmse_perturbed"] = rmse_perturbed
-        metrics["dynamics_rmse_diff_perturbed"] = diffs("perturbed")
-        metrics["perturbed"] = {"windows": len(perturbed), "noise": pt["noise"], "replay_max_abs_error": replay_error}
+        metrics["dynamics_rmse_perturbed"] = {
+            h: {m: b["perturbed"] for m, b in top["dynamics_rmse"][h].items()} for h in cfg["horizons"]
+        }
+        metrics["dynamics_rmse_diff_perturbed"] = top["dynamics_rmse_diff_perturbed"]
+        metrics["perturbed"] = {
+            "windows": len(perturbed),
+            "noise": pt["noise"],
+            "replay_max_abs_error": replay_error,
+        }
     ev.rmse_figure(rmse, list(cfg["horizons"]), methods, "converged", out / "dynamics_rmse.png")
+    ev.sweep_figure(sweep, labels, methods, out / "data_sweep.png")
     for h in cfg["horizons"]:  # the evaluation curves: mean RMSE over seeds after each of eval_epochs
         curve = CurveLog(curves_root, f"dynamics_rmse/{h}")
         curve.start([])
@@ -416,7 +276,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     # 3. analogies in the shared latent space (seed 0's adapters; all windows: no labels are used)
     first = {"models": {}}
     for name in METHODS:  # seed 0's models, from their checkpoints
-        first["models"][name], meta0 = load_cyclic(ckpt_root / name / "seed_0" / "model.safetensors")
+        first["models"][name], meta0 = load_cyclic(
+            ckpt_root / name / "fit_all" / "seed_0" / "model.safetensors"
+        )
     ns, na = Normaliser.from_dict(meta0["state_norm"]), Normaliser.from_dict(meta0["action_norm"])
     all_w = make_windows(episodes, rc["window"], rc["stride"])
     scores, rows = {}, []
@@ -490,7 +352,9 @@ def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
     timings = {
         "pretrain_seconds": round(t_pre, 1),
         "seconds": round(time.time() - t_start, 1),
-        "seconds_by_method": {m: round(sum(r["seconds"][m] for r in per_seed), 1) for m in methods},
+        "seconds_by_method": {
+            m: round(sum(r["seconds"][m] for r in per_seed), 1) for m in per_seed[0]["seconds"]
+        },
     }
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2))
     log.info(
