@@ -303,6 +303,7 @@ def sweep_figure(sweep: dict, sizes: list[str], methods: list[str], path) -> Non
         )
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())  # the sizes alone label the axis
     ax.set_xticks(x, [f"{s}\n({v:.0f})" if s == "all" else s for s, v in zip(sizes, x, strict=True)])
     ax.set_xlabel("robot fitting windows")
     ax.set_ylabel("full-horizon RMSE (normalised state)")
