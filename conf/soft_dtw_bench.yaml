@@ -1,4 +1,4 @@
-# Soft-DTW benchmark (pipelines/soft_dtw_bench.py): [batch, n, m, dim] per case, float32, CPU.
+# Soft-DTW benchmark (pipelines/stages/soft_dtw_bench.py): [batch, n, m, dim] per case, float32, CPU.
 cases:
   - [32, 200, 200, 64]
   - [8, 1000, 1000, 32]

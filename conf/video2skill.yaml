@@ -1,4 +1,4 @@
-# Video2Skill (pipelines/video2skill.py, chapter 6): backbone on the human corpus, cyclic MDP
+# Video2Skill (pipelines/stages/video2skill.py, chapter 6): backbone on the human corpus, cyclic MDP
 # homomorphism adapters on robot windows, Table 6.1's dynamics evaluation, analogies, zero-shot skills.
 human:
   dataset: human_corpus       # a LeRobot dataset (conf/paths.yaml name or a path) with its embeddings
