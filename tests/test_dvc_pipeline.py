@@ -6,7 +6,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
+
+pytestmark = pytest.mark.heavy  # the smoke dvc repro of every stage: ~5 min on 2 cores
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -20,6 +20,8 @@ from models.segmentation_metrics import tw_iou
 from models.sherlock_training import SherlockSegmentation
 from pipelines.evaluation.segmentation_eval import boundary_spread
 
+pytestmark = pytest.mark.heavy  # SHERLock trained on planted corpora: ~40 s per test on 2 cores
+
 K = 4
 AMBIGUOUS_SCALE = 0.1  # frame prototypes against noise 1 in 96 dimensions (see the ambiguous test)
 

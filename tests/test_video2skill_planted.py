@@ -19,6 +19,8 @@ from models.planted_skills import SkillSpec, shared_skills, video_batch
 from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
 from models.video2skill_training import train_adapters
 
+pytestmark = pytest.mark.heavy  # a backbone pretrained, then adapters per design: ~5 min on 2 cores
+
 SPEC = SkillSpec()
 N_FIT, N_TEST, N_VIDEOS, SEEDS = 16, 128, 64, (0, 1)
 
