@@ -12,11 +12,11 @@ stages:
   metaworld_demos:
     cmd: efm stage metaworld_demos
     deps:
-      - models/atomic_io.py
+      - models/core/atomic_io.py
       - pipelines/config.py
       - pipelines/data/demo_subsets.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/provenance.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/expert_demos.py
@@ -36,8 +36,9 @@ stages:
   procedural_corpus:
     cmd: efm stage procedural_corpus
     deps:
-      - models/atomic_io.py
+      - models/core/atomic_io.py
       - pipelines/config.py
+      - pipelines/data/procedural_corpus.py
       - pipelines/data/procedural_recipes.py
       - pipelines/data/procedural_scenes.py
       - pipelines/data/procedural_videos.py
@@ -55,13 +56,13 @@ stages:
   human_corpus:
     cmd: efm stage human_corpus
     deps:
-      - models/atomic_io.py
+      - models/core/atomic_io.py
       - pipelines/config.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/provenance.py
-      - pipelines/data/v3_layout.py
       - pipelines/data/shards.py
+      - pipelines/data/v3_layout.py
       - pipelines/ingest/chess_board.py
       - pipelines/ingest/chess_openings.py
       - pipelines/ingest/common.py
@@ -88,13 +89,13 @@ stages:
   chess_openings:
     cmd: efm stage chess_openings
     deps:
-      - models/atomic_io.py
+      - models/core/atomic_io.py
       - pipelines/config.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/provenance.py
-      - pipelines/data/v3_layout.py
       - pipelines/data/shards.py
+      - pipelines/data/v3_layout.py
       - pipelines/ingest/chess_board.py
       - pipelines/ingest/chess_openings.py
       - pipelines/ingest/common.py
@@ -113,11 +114,12 @@ stages:
     do:
       cmd: efm stage embeddings --item ${item}
       deps:
-        - models/atomic_io.py
+        - models/core/atomic_io.py
         - models/encoders.py
         - pipelines/config.py
-        - pipelines/data/lerobot_writer.py
+        - pipelines/data/embeddings.py
         - pipelines/data/fidelity.py
+        - pipelines/data/lerobot_writer.py
         - pipelines/data/v3_layout.py
         - pipelines/stages/embeddings.py
         - ${paths.datasets}/${item}
@@ -133,8 +135,8 @@ stages:
   soft_dtw_bench:
     cmd: efm stage soft_dtw_bench
     deps:
-      - models/atomic_io.py
-      - models/soft_dtw.py
+      - models/core/atomic_io.py
+      - models/core/soft_dtw.py
       - pipelines/config.py
       - pipelines/evaluation/soft_dtw_timing.py
       - pipelines/run_timings.py
@@ -152,28 +154,32 @@ stages:
   sherlock:
     cmd: efm stage sherlock
     deps:
-      - models/atomic_io.py
-      - models/checkpoint_io.py
-      - models/event_alignment.py
-      - models/event_video.py
-      - models/pca.py
-      - models/segmentation_baselines.py
-      - models/segmentation_metrics.py
-      - models/sherlock.py
-      - models/sherlock_training.py
-      - models/soft_dtw.py
-      - models/train_curves.py
-      - models/train_engine.py
+      - models/core/atomic_io.py
+      - models/core/checkpoint_io.py
+      - models/core/intervals.py
+      - models/core/pca.py
+      - models/core/soft_dtw.py
+      - models/core/train_curves.py
+      - models/core/train_engine.py
+      - models/segmentation/baselines.py
+      - models/segmentation/metrics.py
+      - models/sherlock/event_alignment.py
+      - models/sherlock/event_video.py
+      - models/sherlock/model.py
+      - models/sherlock/training.py
       - pipelines/config.py
       - pipelines/data/event_data.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/bootstrap.py
       - pipelines/evaluation/segmentation_eval.py
       - pipelines/evaluation/segmentation_jobs.py
+      - pipelines/evaluation/segmentation_methods.py
+      - pipelines/evaluation/sherlock_scoring.py
       - pipelines/job_pool.py
       - pipelines/report/sherlock_figures.py
+      - pipelines/shared_config.py
       - pipelines/stages/sherlock.py
       - ${paths.datasets}/human_corpus
       - ${paths.datasets}/chess_openings
@@ -183,8 +189,11 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/sherlock.yaml:
+      - conf/shared.yaml:
+          - sherlock_setup
       - conf/profiles/${profile}.yaml:
           - sherlock
+          - sherlock_setup
     outs:
       - ${paths.checkpoints}/sherlock
       - ${paths.sherlock}/per_video.csv:
@@ -215,27 +224,31 @@ stages:
   sherlock_ablations:
     cmd: efm stage sherlock_ablations
     deps:
-      - models/atomic_io.py
-      - models/checkpoint_io.py
-      - models/event_alignment.py
-      - models/event_video.py
-      - models/pca.py
-      - models/segmentation_baselines.py
-      - models/segmentation_metrics.py
-      - models/sherlock.py
-      - models/sherlock_training.py
-      - models/soft_dtw.py
-      - models/train_curves.py
-      - models/train_engine.py
+      - models/core/atomic_io.py
+      - models/core/checkpoint_io.py
+      - models/core/intervals.py
+      - models/core/pca.py
+      - models/core/soft_dtw.py
+      - models/core/train_curves.py
+      - models/core/train_engine.py
+      - models/segmentation/baselines.py
+      - models/segmentation/metrics.py
+      - models/sherlock/event_alignment.py
+      - models/sherlock/event_video.py
+      - models/sherlock/model.py
+      - models/sherlock/training.py
       - pipelines/config.py
       - pipelines/data/event_data.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/bootstrap.py
       - pipelines/evaluation/segmentation_eval.py
       - pipelines/evaluation/segmentation_jobs.py
+      - pipelines/evaluation/segmentation_methods.py
+      - pipelines/evaluation/sherlock_scoring.py
       - pipelines/job_pool.py
+      - pipelines/shared_config.py
       - pipelines/stages/sherlock_ablations.py
       - ${paths.sherlock}/per_video.csv
       - ${paths.datasets}/human_corpus
@@ -243,11 +256,12 @@ stages:
     params:
       - conf/profile.yaml:
           - profile
-      - conf/sherlock.yaml:
       - conf/sherlock_ablations.yaml:
+      - conf/shared.yaml:
+          - sherlock_setup
       - conf/profiles/${profile}.yaml:
-          - sherlock
           - sherlock_ablations
+          - sherlock_setup
     outs:
       - ${paths.checkpoints}/sherlock_ablations
       - ${paths.sherlock_ablations}/per_video.csv:
@@ -268,49 +282,53 @@ stages:
   metaworld_videos:
     cmd: efm stage metaworld_videos
     deps:
-      - models/atomic_io.py
+      - models/core/atomic_io.py
       - pipelines/config.py
       - pipelines/data/demo_subsets.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/provenance.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/expert_demos.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/job_pool.py
+      - pipelines/shared_config.py
       - pipelines/stages/metaworld_videos.py
       - conf/metaworld_tasks.yaml
     params:
       - conf/profile.yaml:
           - profile
       - conf/metaworld_videos.yaml:
-      - conf/bc.yaml:
-          - tasks_1_demo
-          - tasks_3_demos
+      - conf/shared.yaml:
+          - bc_tasks.tasks_1_demo
+          - bc_tasks.tasks_3_demos
       - conf/profiles/${profile}.yaml:
           - metaworld_videos
-          - bc
+          - bc_tasks
     outs:
       - ${paths.datasets}/metaworld_videos
 
   robogpt:
     cmd: efm stage robogpt
     deps:
-      - models/atomic_io.py
-      - models/checkpoint_io.py
+      - models/core/atomic_io.py
+      - models/core/checkpoint_io.py
+      - models/core/image_augment.py
+      - models/core/train_curves.py
+      - models/core/train_engine.py
       - models/encoders.py
-      - models/image_augment.py
-      - models/robogpt.py
-      - models/robogpt_training.py
-      - models/train_curves.py
-      - models/train_engine.py
+      - models/robogpt/model.py
+      - models/robogpt/training.py
       - pipelines/config.py
       - pipelines/data/episode_arrays.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/metaworld_env.py
+      - pipelines/evaluation/robogpt_pretraining.py
       - pipelines/job_pool.py
+      - pipelines/report/robogpt_figures.py
+      - pipelines/shared_config.py
       - pipelines/stages/robogpt.py
       - conf/metaworld_tasks.yaml
       - ${paths.datasets}/metaworld_videos
@@ -318,12 +336,14 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/robogpt.yaml:
-      - conf/bc.yaml:
-          - tasks_1_demo
-          - tasks_3_demos
+      - conf/shared.yaml:
+          - robogpt_model
+          - bc_tasks.tasks_1_demo
+          - bc_tasks.tasks_3_demos
       - conf/profiles/${profile}.yaml:
           - robogpt
-          - bc
+          - robogpt_model
+          - bc_tasks
     outs:
       - ${paths.checkpoints}/robogpt
     metrics:
@@ -356,20 +376,23 @@ stages:
   representation_probe:
     cmd: efm stage representation_probe
     deps:
-      - models/atomic_io.py
-      - models/checkpoint_io.py
+      - models/core/atomic_io.py
+      - models/core/checkpoint_io.py
+      - models/core/image_augment.py
+      - models/core/intervals.py
+      - models/core/linear_probe.py
+      - models/core/train_curves.py
+      - models/core/train_engine.py
       - models/encoders.py
-      - models/image_augment.py
-      - models/linear_probe.py
-      - models/robogpt.py
-      - models/robogpt_training.py
-      - models/train_curves.py
-      - models/train_engine.py
+      - models/robogpt/model.py
+      - models/robogpt/training.py
       - pipelines/config.py
       - pipelines/data/episode_arrays.py
       - pipelines/data/fidelity.py
       - pipelines/data/lerobot_writer.py
       - pipelines/data/v3_layout.py
+      - pipelines/evaluation/representation_probe.py
+      - pipelines/shared_config.py
       - pipelines/stages/representation_probe.py
       - ${paths.datasets}/metaworld_demos
       - ${paths.checkpoints}/robogpt
@@ -377,14 +400,14 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/representation_probe.yaml:
-      - conf/bc.yaml:
-          - dataset
-          - camera
-          - tasks_1_demo
-          - tasks_3_demos
+      - conf/shared.yaml:
+          - bc_tasks.dataset
+          - bc_tasks.camera
+          - bc_tasks.tasks_1_demo
+          - bc_tasks.tasks_3_demos
       - conf/profiles/${profile}.yaml:
           - representation_probe
-          - bc
+          - bc_tasks
     metrics:
       - ${paths.representation_probe}/metrics.json:
           cache: false
@@ -392,18 +415,18 @@ stages:
   bc_features:
     cmd: efm stage bc_features
     deps:
-      - models/atomic_io.py
-      - models/bc_build.py
-      - models/bc_policy.py
-      - models/bc_training.py
-      - models/checkpoint_io.py
+      - models/bc/build.py
+      - models/bc/policy.py
+      - models/bc/training.py
+      - models/core/atomic_io.py
+      - models/core/checkpoint_io.py
+      - models/core/feature_stats.py
+      - models/core/image_augment.py
+      - models/core/train_curves.py
+      - models/core/train_engine.py
       - models/encoders.py
-      - models/feature_stats.py
-      - models/image_augment.py
-      - models/robogpt.py
-      - models/robogpt_training.py
-      - models/train_curves.py
-      - models/train_engine.py
+      - models/robogpt/model.py
+      - models/robogpt/training.py
       - pipelines/config.py
       - pipelines/data/bc_backbones.py
       - pipelines/data/bc_grid.py
@@ -412,8 +435,10 @@ stages:
       - pipelines/data/fidelity.py
       - pipelines/data/lerobot_writer.py
       - pipelines/data/v3_layout.py
+      - pipelines/evaluation/bc_feature_cache.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/evaluation/policy_runner.py
+      - pipelines/shared_config.py
       - pipelines/stages/bc_features.py
       - conf/metaworld_tasks.yaml
       - ${paths.datasets}/metaworld_demos
@@ -422,25 +447,25 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/bc_features.yaml:
-      - conf/bc.yaml:
-          - dataset
-          - camera
-          - tasks_1_demo
-          - tasks_3_demos
-          - seeds
-          - seed_offset
-          - protocols
-          - demos_methods
-          - image_size
-          - efficientnet_input
-          - random_shift
-          - aug_copies
-      - conf/robogpt.yaml:
-          - model
+      - conf/shared.yaml:
+          - bc_tasks.dataset
+          - bc_tasks.camera
+          - bc_tasks.tasks_1_demo
+          - bc_tasks.tasks_3_demos
+          - bc_grid.seeds
+          - bc_grid.seed_offset
+          - bc_grid.protocols
+          - bc_grid.demos_methods
+          - bc_grid.image_size
+          - bc_grid.efficientnet_input
+          - bc_grid.random_shift
+          - bc_grid.aug_copies
+          - robogpt_model
       - conf/profiles/${profile}.yaml:
           - bc_features
-          - bc
-          - robogpt
+          - bc_tasks
+          - bc_grid
+          - robogpt_model
     outs:
       - ${paths.checkpoints}/bc_features
     metrics:
@@ -450,28 +475,30 @@ stages:
   bc:
     cmd: efm stage bc
     deps:
-      - models/atomic_io.py
-      - models/bc_build.py
-      - models/bc_policy.py
-      - models/bc_training.py
-      - models/checkpoint_io.py
+      - models/bc/build.py
+      - models/bc/policy.py
+      - models/bc/training.py
+      - models/core/atomic_io.py
+      - models/core/checkpoint_io.py
+      - models/core/image_augment.py
+      - models/core/train_curves.py
+      - models/core/train_engine.py
       - models/encoders.py
-      - models/image_augment.py
-      - models/robogpt.py
-      - models/robogpt_training.py
-      - models/train_curves.py
-      - models/train_engine.py
+      - models/robogpt/model.py
+      - models/robogpt/training.py
       - pipelines/config.py
       - pipelines/data/bc_backbones.py
       - pipelines/data/bc_grid.py
       - pipelines/data/demo_subsets.py
       - pipelines/data/episode_arrays.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/v3_layout.py
+      - pipelines/evaluation/bc_training_jobs.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/evaluation/policy_runner.py
       - pipelines/job_pool.py
+      - pipelines/shared_config.py
       - pipelines/stages/bc.py
       - conf/metaworld_tasks.yaml
       - ${paths.datasets}/metaworld_demos
@@ -481,11 +508,15 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/bc.yaml:
-      - conf/robogpt.yaml:
-          - model
+      - conf/shared.yaml:
+          - bc_tasks
+          - bc_grid
+          - robogpt_model
       - conf/profiles/${profile}.yaml:
           - bc
-          - robogpt
+          - bc_tasks
+          - bc_grid
+          - robogpt_model
     outs:
       - ${paths.checkpoints}/bc
     metrics:
@@ -504,16 +535,17 @@ stages:
   bc_gate:
     cmd: efm stage bc_gate
     deps:
-      - models/atomic_io.py
-      - models/bc_policy.py
-      - models/bc_training.py
-      - models/checkpoint_io.py
+      - models/bc/policy.py
+      - models/bc/training.py
+      - models/core/atomic_io.py
+      - models/core/checkpoint_io.py
+      - models/core/feature_stats.py
+      - models/core/image_augment.py
+      - models/core/intervals.py
+      - models/core/train_curves.py
+      - models/core/train_engine.py
       - models/encoders.py
-      - models/feature_stats.py
-      - models/image_augment.py
-      - models/robogpt.py
-      - models/train_curves.py
-      - models/train_engine.py
+      - models/robogpt/model.py
       - pipelines/config.py
       - pipelines/data/bc_grid.py
       - pipelines/data/demo_subsets.py
@@ -525,6 +557,7 @@ stages:
       - pipelines/evaluation/bootstrap.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/evaluation/policy_runner.py
+      - pipelines/shared_config.py
       - pipelines/stages/bc_gate.py
       - conf/metaworld_tasks.yaml
       - ${paths.checkpoints}/bc
@@ -534,34 +567,41 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/bc_gate.yaml:
-      - conf/bc.yaml:
+      - conf/shared.yaml:
+          - bc_tasks
+          - bc_grid
       - conf/profiles/${profile}.yaml:
           - bc_gate
-          - bc
+          - bc_tasks
+          - bc_grid
     metrics:
       - ${paths.bc_gate}/metrics.json:
           cache: false
   bc_eval:
     cmd: efm stage bc_eval
     deps:
-      - models/atomic_io.py
-      - models/bc_policy.py
-      - models/checkpoint_io.py
+      - models/bc/policy.py
+      - models/core/atomic_io.py
+      - models/core/checkpoint_io.py
+      - models/core/intervals.py
       - models/encoders.py
-      - models/robogpt.py
+      - models/robogpt/model.py
       - pipelines/config.py
       - pipelines/data/bc_grid.py
       - pipelines/data/episode_arrays.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/shards.py
       - pipelines/data/v3_layout.py
+      - pipelines/evaluation/bc_eval_outputs.py
+      - pipelines/evaluation/bc_eval_protocol.py
       - pipelines/evaluation/bootstrap.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/evaluation/metaworld_eval.py
       - pipelines/evaluation/policy_runner.py
       - pipelines/job_pool.py
       - pipelines/report/bc_figures.py
+      - pipelines/shared_config.py
       - pipelines/stages/bc_eval.py
       - conf/metaworld_tasks.yaml
       - ${paths.checkpoints}/bc
@@ -570,10 +610,13 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/bc_eval.yaml:
-      - conf/bc.yaml:
+      - conf/shared.yaml:
+          - bc_tasks
+          - bc_grid
       - conf/profiles/${profile}.yaml:
           - bc_eval
-          - bc
+          - bc_tasks
+          - bc_grid
     outs:
       - ${paths.bc_eval}/runs:
           cache: false
@@ -598,22 +641,24 @@ stages:
   eval_bench:
     cmd: efm stage eval_bench
     deps:
-      - models/atomic_io.py
-      - models/bc_policy.py
-      - models/checkpoint_io.py
+      - models/bc/policy.py
+      - models/core/atomic_io.py
+      - models/core/checkpoint_io.py
       - models/encoders.py
-      - models/robogpt.py
+      - models/robogpt/model.py
       - pipelines/config.py
       - pipelines/data/bc_grid.py
       - pipelines/data/episode_arrays.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/shards.py
       - pipelines/data/v3_layout.py
+      - pipelines/evaluation/harness_bench.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/evaluation/metaworld_eval.py
       - pipelines/evaluation/policy_runner.py
       - pipelines/job_pool.py
+      - pipelines/shared_config.py
       - pipelines/stages/eval_bench.py
       - conf/metaworld_tasks.yaml
       - ${paths.checkpoints}/bc
@@ -621,12 +666,13 @@ stages:
       - conf/profile.yaml:
           - profile
       - conf/eval_bench.yaml:
-      - conf/bc.yaml:
-          - tasks_3_demos
-          - seeds
+      - conf/shared.yaml:
+          - bc_tasks.tasks_3_demos
+          - bc_grid.seeds
       - conf/profiles/${profile}.yaml:
           - eval_bench
-          - bc
+          - bc_tasks
+          - bc_grid
     metrics:
       - ${paths.eval_bench}:
           cache: false
@@ -634,20 +680,25 @@ stages:
   report:
     cmd: efm stage report
     deps:
-      - models/atomic_io.py
+      - models/core/atomic_io.py
       - pipelines/config.py
       - pipelines/data/demo_subsets.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/provenance.py
+      - pipelines/data/v3_layout.py
+      - pipelines/evaluation/segmentation_methods.py
       - pipelines/inspect/findings.py
       - pipelines/inspect/integrity.py
       - pipelines/inspect/provenance_checks.py
-      - pipelines/data/v3_layout.py
       - pipelines/inspect/summary.py
       - pipelines/report/bc_figures.py
       - pipelines/report/bc_section.py
+      - pipelines/report/build.py
+      - pipelines/report/datasets_section.py
       - pipelines/report/html.py
+      - pipelines/report/provenance.py
+      - pipelines/report/report_config.py
       - pipelines/report/section_common.py
       - pipelines/report/sherlock_section.py
       - pipelines/report/video2skill_section.py
@@ -695,29 +746,34 @@ stages:
   video2skill:
     cmd: efm stage video2skill
     deps:
-      - models/atomic_io.py
-      - models/checkpoint_io.py
-      - models/dynamics_baselines.py
-      - models/event_alignment.py
-      - models/event_video.py
-      - models/pca.py
-      - models/segmentation_metrics.py
-      - models/sherlock.py
-      - models/sherlock_training.py
-      - models/soft_dtw.py
-      - models/train_curves.py
-      - models/train_engine.py
-      - models/video2skill.py
-      - models/video2skill_training.py
+      - models/core/atomic_io.py
+      - models/core/checkpoint_io.py
+      - models/core/intervals.py
+      - models/core/pca.py
+      - models/core/soft_dtw.py
+      - models/core/train_curves.py
+      - models/core/train_engine.py
+      - models/segmentation/metrics.py
+      - models/sherlock/event_alignment.py
+      - models/sherlock/event_video.py
+      - models/sherlock/model.py
+      - models/sherlock/training.py
+      - models/video2skill/dynamics_baselines.py
+      - models/video2skill/model.py
+      - models/video2skill/training.py
       - pipelines/config.py
       - pipelines/data/event_data.py
-      - pipelines/data/lerobot_writer.py
       - pipelines/data/fidelity.py
+      - pipelines/data/lerobot_writer.py
       - pipelines/data/robot_windows.py
       - pipelines/data/v3_layout.py
       - pipelines/evaluation/metaworld_env.py
       - pipelines/evaluation/perturbed_windows.py
+      - pipelines/evaluation/video2skill_analogies.py
+      - pipelines/evaluation/video2skill_backbone.py
+      - pipelines/evaluation/video2skill_config.py
       - pipelines/evaluation/video2skill_eval.py
+      - pipelines/evaluation/video2skill_metrics.py
       - pipelines/evaluation/video2skill_probe.py
       - pipelines/evaluation/video2skill_protocol.py
       - pipelines/evaluation/video2skill_zero_shot.py

@@ -30,7 +30,9 @@ def bench_ingest(annotations: Path, video_dir: Path, workers: int, n_frames: int
     from pipelines.ingest.sharded import ingest_sharded
     from pipelines.ingest.youcook2 import ingest_youcook2
 
-    kwargs = dict(annotations=str(annotations), video_dir=str(video_dir), n_frames=n_frames, image_size=(128, 128))
+    kwargs = dict(
+        annotations=str(annotations), video_dir=str(video_dir), n_frames=n_frames, image_size=(128, 128)
+    )
     tmp = Path(tempfile.mkdtemp(prefix="efm-scale-"))
     try:
         t0 = time.perf_counter()
@@ -42,22 +44,32 @@ def bench_ingest(annotations: Path, video_dir: Path, workers: int, n_frames: int
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     assert one["frames"] == many["frames"] and one["episodes"] == many["episodes"]
-    return {"episodes": one["episodes"], "frames": one["frames"], "seconds_1_worker": round(t1, 2),
-            f"seconds_{workers}_workers": round(tn, 2), "frames_per_s_1_worker": round(one["frames"] / t1, 1),
-            f"frames_per_s_{workers}_workers": round(one["frames"] / tn, 1), "speedup": round(t1 / tn, 3)}
+    return {
+        "episodes": one["episodes"],
+        "frames": one["frames"],
+        "seconds_1_worker": round(t1, 2),
+        f"seconds_{workers}_workers": round(tn, 2),
+        "frames_per_s_1_worker": round(one["frames"] / t1, 1),
+        f"frames_per_s_{workers}_workers": round(one["frames"] / tn, 1),
+        "speedup": round(t1 / tn, 3),
+    }
 
 
 def bench_eval(workers: int, jobs_n: int, max_steps: int) -> dict:
-    from pipelines.config import load_stage_config, stage_output
+    from pipelines.config import load_shared, stage_output
     from pipelines.data.bc_grid import policy_dir
     from pipelines.evaluation.metaworld_eval import EvalJob, MetaworldEvaluator
+    from pipelines.shared_config import BcGrid, BcTasks
 
-    bc = load_stage_config("bc")
-    task = bc["tasks_3_demos"][0]
-    folder = policy_dir(stage_output("checkpoints") / "bc", "frozen", 3, "robogpt_2to1", task, bc["seeds"][0])
+    task = BcTasks.model_validate(load_shared("bc_tasks")).tasks_3_demos[0]
+    seed = BcGrid.model_validate(load_shared("bc_grid")).seeds[0]
+    folder = policy_dir(stage_output("checkpoints") / "bc", "frozen", 3, "robogpt_2to1", task, seed)
     if not (folder / "meta.json").exists():
         return {"skipped": f"{folder}: no checkpoint (run stage bc first)"}
-    jobs = [EvalJob(str(folder), task, [10 + (5 * i + k) % 40 for k in range(5)], max_steps) for i in range(jobs_n)]
+    jobs = [
+        EvalJob(str(folder), task, [10 + (5 * i + k) % 40 for k in range(5)], max_steps)
+        for i in range(jobs_n)
+    ]
     out = {"task": task, "policy": "frozen/demos_3/robogpt_2to1", "jobs": jobs_n, "episodes": 5 * jobs_n}
     seconds = {}
     for w in (1, workers):  # both through a fresh pool of spawned processes: the same start-up
@@ -83,9 +95,13 @@ def main() -> int:
     import torch
 
     torch.set_num_threads(1)
-    result = {"machine": {"cpus": os.cpu_count()}, "workers": args.workers,
-              "ingest": bench_ingest(Path(args.annotations), Path(args.video_dir), args.workers, args.frames),
-              "evaluation": bench_eval(args.workers, args.eval_jobs, args.eval_steps), "speedup_target": 1.6}
+    result = {
+        "machine": {"cpus": os.cpu_count()},
+        "workers": args.workers,
+        "ingest": bench_ingest(Path(args.annotations), Path(args.video_dir), args.workers, args.frames),
+        "evaluation": bench_eval(args.workers, args.eval_jobs, args.eval_steps),
+        "speedup_target": 1.6,
+    }
     print(json.dumps(result, indent=2))
     if args.out:
         Path(args.out).write_text(json.dumps(result, indent=2) + "\n")

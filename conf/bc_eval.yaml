@@ -2,19 +2,19 @@
 env_seed: 0               # MT1 seed (the demonstrations' placement list)
 first_placement: 10       # evaluation placements first_placement..+episodes-1, disjoint from the demos'
 episodes: 14              # evaluation placements per task: every (method, training seed) runs all of them:
-                          # 6 tasks x 4 seeds (conf/bc.yaml) x 14 = 336 paired episodes per difference and
-                          # demo count. `power` plans a half-width of 0.073 for that, above its 0.06 target:
-                          # 21 placements (504 pairs, 0.059) cost ~47 min of renders on 2 cores against ~31
-                          # (the paper profile: 25 placements of 500 steps, 10 seeds)
+                          # tasks x seeds (conf/shared.yaml bc_tasks, bc_grid.seeds) x episodes paired episodes
+                          # per difference and demo count; `power` plans the half-width that gives (the paper
+                          # profile: 25 placements of 500 steps, 10 seeds)
 power:                    # the sizing, computed and logged before any rollout (metrics.json protocol.power)
   planning_sd: 0.68       # sd of a paired per-episode success difference as the hierarchical bootstrap sees
-                          # it, from the last 180-episode run (half-widths 0.083-0.100: 0.100 * sqrt(180) / 1.96)
-  target_half_width: 0.06 # the default's target; 1.96 * 0.68 / sqrt(n) <= 0.06 needs n >= 494 paired episodes
+                          # it (a half-width h from n paired episodes gives h * sqrt(n) / 1.96)
+  target_half_width: 0.06 # the default's target; 1.96 * planning_sd / sqrt(n) <= target needs n >= 494 here
 max_steps: 500            # Metaworld's episode limit
 time_limit_factor: 1.5    # end an episode at this x the task's longest expert demonstration (capped at
-                          # max_steps); null = always max_steps (the paper profile). 2 cores render
-                          # ~48 frames/s per process, so 500-step failures would dominate the stage
-methods:                  # protocol -> the trained methods (conf/bc.yaml protocols) that are evaluated; null = all
+                          # max_steps); null = always max_steps (the paper profile). On 2 cores,
+                          # 500-step failures would dominate the stage
+methods:                  # protocol -> the trained methods (conf/shared.yaml bc_grid.protocols) that are
+                          # evaluated; null = all
   frozen: [robogpt_2to18, imagenet, random, proprio_only]   # (robogpt_2to1 is trained for stage bc_gate only)
   finetuned: null
 lockstep: 10              # episodes of one job stepped together (the policy sees a batch)

@@ -1,12 +1,13 @@
-# Frozen-encoder embeddings of datasets' frames and sentences (pipelines/stages/embeddings.py).
+# Frozen-encoder embeddings of datasets' frames and sentences (pipelines/stages/embeddings.py,
+# pipelines/data/embeddings.py).
 datasets: [human_corpus, chess_openings]   # which datasets (names in conf/paths.yaml) DVC embeds
 camera: null              # video feature to embed; null = the dataset's first camera
 chunk_episodes: 16        # episodes per resumable chunk
 image_encoder:
   name: efficientnet-lite0  # efficientnet-lite0 | torchvision:<arch> (with weights:) | hf:<local folder>
   weights: null             # local weights file for torchvision models
-  input_size: 112           # frames are resized to this square before the network (2 CPU cores: ~140 img/s
-                            # at 112 vs ~25 at 224, so the default corpus embeds in minutes)
+  input_size: 112           # frames are resized to this square before the network (smaller is faster
+                            # on a CPU)
   batch_size: 64
   device: cpu               # cpu | cuda
 text_encoder:

@@ -1,4 +1,5 @@
-# Action-free rendered Metaworld videos (RoboGPT pretraining). Tasks must not be BC tasks (conf/bc.yaml).
+# Action-free rendered Metaworld videos (RoboGPT pretraining). Tasks must not be BC tasks (conf/shared.yaml
+# bc_tasks).
 tasks:
   - assembly-v3
   - bin-picking-v3

@@ -21,14 +21,14 @@ compare_files:                # metrics files (relative to reports/) that `efm r
   - bc_eval/metrics.json
   - robogpt/metrics.json
   - eval_bench.json
-pipeline_budget_min: 180       # what the whole default `dvc repro` may take on 2 cores (Provenance sums the stage times)
+pipeline_budget_min: 180      # minutes the whole default `dvc repro` may take on 2 cores (Provenance sums the stage times)
 packages: [torch, lerobot, metaworld, dvc, numpy, mujoco, transformers, torchcodec, av]   # versions in Provenance
 
 # The papers' own numbers, shown in separate, labelled columns and never mixed with this run's.
-# Source: the dissertation "Foundation Models for Embodied AI" (Sontakke, USC 2024),
-# /work/shared/seed/foundation-models-for-embodied-ai.txt: Tables 5.1, 5.2, 5.3 (chapter 5), Table 6.1
-# and section 6.3.4 (chapter 6), section 7.4 and Figs. 7.4-7.6 (chapter 7); peers' reference points
-# from /work/shared/METHODS.md ("Reference points from peers"). Keys are this project's method names;
+# Source: the dissertation "Foundation Models for Embodied AI" (Sontakke, USC 2024): Tables 5.1, 5.2,
+# 5.3 (chapter 5), Table 6.1 and section 6.3.4 (chapter 6), section 7.4 and Figs. 7.4-7.6 (chapter 7);
+# peers' reference points from the project's method notes, METHODS.md ("Reference points from peers";
+# not part of this repository). Keys are this project's method names;
 # `row` is the paper's own row name; values are [mean, std] (Table 5.1/5.3), [mean, standard error]
 # (Table 6.1) or a bare number where the paper gives no spread (Table 5.2).
 paper_reference:

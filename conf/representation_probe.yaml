@@ -1,6 +1,6 @@
 # Linear probes from frozen backbones (pipelines/stages/representation_probe.py), run before any BC:
 # does a backbone's frame embedding hold the hand position and the next action linearly?
-# Frames: every demonstration of the BC tasks (dataset, camera and tasks from conf/bc.yaml).
+# Frames: every demonstration of the BC tasks (dataset, camera and tasks from conf/shared.yaml bc_tasks).
 backbones: [random_init, robogpt_2to1, robogpt_2to18, imagenet]   # + proprio_only (hand xyz + gripper -> action)
 imagenet_input: 112         # EfficientNet-Lite0 input side (its final feature map ~4x4)
 folds: 6                    # outer folds: each holds out one demonstration of every task (grouped by episode)

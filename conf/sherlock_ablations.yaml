@@ -1,10 +1,10 @@
 # Table 5.2's ablations of SHERLock with comment (pipelines/stages/sherlock_ablations.py). Training
-# settings (epochs, patience, model, ...) are conf/sherlock.yaml's; each ablation is scored at
+# settings (epochs, patience, model, ...) are conf/shared.yaml's sherlock_setup; each ablation is scored at
 # K = the video's commentary sentences (protocol c, the headline) against the full model's runs of the
 # same seeds, read from the sherlock stage's per-video scores (reports/sherlock/per_video.csv).
-corpus: human_corpus
+corpus: human_corpus          # one of sherlock_setup's corpora
 seeds: 3                      # training seeds (0 .. seeds-1; the full model's are the sherlock stage's)
-ablations:                    # pipelines/evaluation/segmentation_jobs.py ABLATIONS
+ablations:                    # pipelines/evaluation/segmentation_methods.py ABLATIONS
   - sherlock_transcript_only  # the transcript's templates alone; the next three vary it
   - sherlock_hierarchical_transcript
   - sherlock_with_discriminative

@@ -9,12 +9,12 @@ robot:
   state_key: observation.state
   action_key: action
   window: 32                  # T states (and T-1 actions) per window; "full" horizon = T-1 steps
-  stride: 8                   # frames between window starts (overlapping windows; 8 for the 25-min budget)
+  stride: 8                   # frames between window starts (overlapping windows)
   test_fraction: 0.1          # share of EPISODES held out (seeded per training seed); 90/10 as the paper
   val_fraction: 0.15          # share of the remaining episodes held out for every choice (the epoch kept)
   fit_windows: [16, 64, all]   # robot-data sweep: fitting windows per size (nested, seeded per seed;
                               #   "all" = every fitting window); every method trains on the same windows
-backbone:                     # models/video2skill.py BackboneConfig
+backbone:                     # models/video2skill/model.py BackboneConfig
   d_model: 64                 # event size (paper: 768; 2 CPU cores here)
   n_heads: 4
   n_layers: 1
@@ -23,8 +23,7 @@ backbone:                     # models/video2skill.py BackboneConfig
                               #   so a decoded frame is matched to about one input frame (resampled for robots)
   relative_places: true       # items and event slots placed at t / T (SHERLock's event model), so a 32-step
                               #   robot window spans the events as a 200-frame video does; false: absolute
-                              #   positions 0..T-1 (same probe on the validation videos: step .491 / primitive
-                              #   .458 absolute, .493 / .429 relative; random backbone .352 / .314)
+                              #   positions 0..T-1
 pretrain:
   epochs: 30                  # at most; the best validation epoch is kept, stopping after `patience`
   patience: 4                 #   epochs without improvement; one backbone for all seeds
@@ -34,8 +33,8 @@ pretrain:
   gamma_relative: 5.0         # soft-DTW gamma of L_pretrain = this x the frame cost scale (the mean cost
                               #   of matching two frames of one training video; written to metrics.json).
                               #   Chosen by the probe on the VALIDATION human videos (mean of step and
-                              #   primitive accuracy) over 0.1 / 0.5 / 1.5 / 5 / 10 / 20: .289 .305 .307 .333
-                              #   .293 .296 (random backbone .245); the test videos were not looked at
+                              #   primitive accuracy) over 0.1 / 0.5 / 1.5 / 5 / 10 / 20
+                              #   (scripts/video2skill_gamma_sweep.py); the test videos were not looked at
 adapters:                     # AdapterConfig + training of f_s, f_a, g_s, g_a (backbone frozen)
   hidden: 64                  # adapter MLP / GRU width
   gamma: 0.1                  # soft-DTW smoothing of L_distil
@@ -47,9 +46,8 @@ adapters:                     # AdapterConfig + training of f_s, f_a, g_s, g_a (
                               #   a GRU over the decoded sequence only (it never reads the actions)
   decoder_lr_scale: 0.0       # > 0: the backbone's decoders train too, at this x lr (encoders stay frozen)
                               # These three were chosen on the VALIDATION windows (causal, seeds 0-1, best
-                              #   epoch, stride 3; 16 / 64 / all fitting windows): GRU over the decoded sequence
-                              #   .393/.313, .221/.154, .167/.133; pointwise .394/.320, .314/.219, .264/.196;
-                              #   pointwise + decoders at 0.1 x lr .392/.322, .310/.206 (all not run)
+                              #   epoch; 16 / 64 / all fitting windows): the GRU over the decoded sequence
+                              #   against pointwise, and pointwise with decoders at 0.1 x lr
   batch_size: 32
   lr: 0.006
 epochs: 20                    # at most, for every dynamics model; `converged` = its best validation epoch
@@ -68,7 +66,7 @@ perturbed:                    # non-expert test windows: expert actions + noise,
   noise: 0.5                  # Gaussian noise sd added to each action (actions lie in [-1, 1]), clipped
   per_episode: 2              # windows per episode (evenly spaced starts)
   seed: 0
-baselines:                    # models/dynamics_baselines.py (PETS-style, autoregressive rollouts)
+baselines:                    # models/video2skill/dynamics_baselines.py (PETS-style, autoregressive rollouts)
   methods: [pnn, dnn, de, pe]
   hidden: 200
   n_layers: 3
@@ -85,14 +83,6 @@ zero_shot:
   placement: 10               # first placement used (the demonstrations use 0-5)
   videos: 3                   # rendered mp4s (corner camera)
   image_size: [128, 128]
-# The paper's settings (for conf/profiles/paper.yaml; D4RL Franka Kitchen first ingested with
-#   efm ingest d4rl kitchen-partial-v0.hdf5 datasets/kitchen --fps 12 --task "complete the kitchen tasks"):
-# paper:
-#   video2skill:
-#     robot: {dataset: kitchen, window: 180, stride: 10, test_fraction: 0.1}   # states 180x60, actions 179x9
-#     backbone: {d_model: 768, n_heads: 8, n_layers: 2, n_events: 17, frames_per_event: 12}
-#     pretrain: {epochs: 50}
-#     perturbed: {enabled: false}   # no simulator for Franka Kitchen here
-#     adapters: {hidden: 256}
-#     seeds: 10
-#     zero_shot: {enabled: false}   # Franka Kitchen is not a Metaworld env (no simulator here)
+# The paper's settings are conf/profiles/paper.yaml's `video2skill` (robot states 180x60, actions 179x9:
+#   D4RL Franka Kitchen, first ingested with
+#   efm ingest d4rl kitchen-partial-v0.hdf5 datasets/kitchen --fps 12 --task "complete the kitchen tasks").

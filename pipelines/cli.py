@@ -50,8 +50,8 @@ SHARDED_STAGES = ("bc_eval",)
 
 
 def _stage(args: argparse.Namespace) -> None:
-    from models.train_engine import is_main_process, launched
-    from pipelines.config import Outputs, UserError, load_stage_config, stage_output
+    from models.core.train_engine import is_main_process, launched
+    from pipelines.config import Outputs, UserError, load_config, stage_output
 
     if launched() and args.name not in DATA_PARALLEL_STAGES:
         raise UserError(
@@ -60,7 +60,7 @@ def _stage(args: argparse.Namespace) -> None:
             f"Data-parallel stages: {', '.join(DATA_PARALLEL_STAGES)}"
         )
     module = importlib.import_module(STAGES[args.name])
-    cfg = load_stage_config(args.name, profile=args.profile)
+    cfg = load_config(module.Config, args.name, args.profile)  # typed and checked (pipelines.config)
     # --output redirects everything the stage writes (its checkpoints too: <output>/checkpoints)
     outputs = Outputs.under(args.output) if args.output else Outputs.default(args.name)
     t0 = time.monotonic()
@@ -86,7 +86,7 @@ def _stage(args: argparse.Namespace) -> None:
         from pipelines.run_timings import write_timing
 
         details = result.get("timings") if isinstance(result, dict) else None
-        write_timing(args.name, wall, cfg.get("profile"), details, item=args.item)
+        write_timing(args.name, wall, cfg.profile, details, item=args.item)
 
 
 def _export(args: argparse.Namespace) -> None:

@@ -1,9 +1,13 @@
-"""Stage configuration: `conf/<stage>.yaml` overlaid by the active profile's overrides; where
-stages write (`Outputs`); the one error base the CLI reports as a one-line message (`EfmError`).
+"""Stage configuration: `conf/<stage>.yaml` overlaid by the active profile's overrides, checked
+against the stage's typed schema (`StageConfig`); where stages write (`Outputs`); the one error
+base the CLI reports as a one-line message (`EfmError`).
 
-One setting lives in one place: the default is in `conf/<stage>.yaml`; a profile file
-(`conf/profiles/<name>.yaml`) holds only what that profile changes, keyed by stage. The active
-profile is `conf/profile.yaml:profile` (so DVC tracks it as a param), unless a caller names one.
+One setting lives in one place: the default is in `conf/<stage>.yaml`, or, for a setting several
+stages share (the behaviour-cloning grid, the RoboGPT architecture), in a section of
+`conf/shared.yaml` that each of those stages names (`StageConfig.SHARED`, and in dvc.yaml as a
+param). A profile file (`conf/profiles/<name>.yaml`) holds only what that profile changes, keyed by
+stage or shared section. The active profile is `conf/profile.yaml:profile` (so DVC tracks it as a
+param), unless a caller names one. No stage reads another stage's conf file.
 """
 
 from __future__ import annotations
@@ -12,8 +16,9 @@ import copy
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
+import pydantic
 import yaml
 
 
@@ -101,23 +106,96 @@ def active_profile(conf_dir: Path = CONF_DIR) -> str:
 
 
 def load_stage_config(stage: str, profile: str | None = None, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
-    """The merged config of one stage under a profile (the active one when None).
+    """The merged, untyped mapping of conf/<stage>.yaml under a profile (the active one when None):
+    the layer `load_config` checks against a stage's schema. Stages never call it (each reads its
+    own typed config, which the CLI loads).
 
     Unknown keys in a profile override are rejected, so a typo cannot silently do nothing.
     """
     profile = profile or active_profile(conf_dir)
     if profile not in PROFILES:
         raise ConfigError(f"profile {profile!r} is not one of {PROFILES}")
-    cfg = read_yaml(conf_dir / f"{stage}.yaml")
-    if profile != "default":
-        path = conf_dir / "profiles" / f"{profile}.yaml"
-        override = read_yaml(path).get(stage, {}) or {}
-        unknown = sorted(set(override) - set(cfg))
-        if unknown:
-            raise ConfigError(f"{path}: {stage}: unknown keys {unknown} (known: {sorted(cfg)})")
-        cfg = deep_merge(cfg, override)
+    cfg = _overlay(read_yaml(conf_dir / f"{stage}.yaml"), stage, profile, conf_dir)
     cfg["profile"] = profile
     return cfg
+
+
+SHARED_FILE = "shared.yaml"
+
+
+def _overlay(cfg: dict[str, Any], name: str, profile: str, conf_dir: Path) -> dict[str, Any]:
+    """cfg with the profile's section `name` merged in; unknown keys are a ConfigError."""
+    if profile == "default":
+        return cfg
+    path = conf_dir / "profiles" / f"{profile}.yaml"
+    override = read_yaml(path).get(name, {}) or {}
+    unknown = sorted(set(override) - set(cfg))
+    if unknown:
+        raise ConfigError(f"{path}: {name}: unknown keys {unknown} (known: {sorted(cfg)})")
+    return deep_merge(cfg, override)
+
+
+def load_shared(section: str, profile: str | None = None, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
+    """Section `section` of conf/shared.yaml under a profile (the active one when None)."""
+    profile = profile or active_profile(conf_dir)
+    path = conf_dir / SHARED_FILE
+    shared = read_yaml(path)
+    if section not in shared:
+        raise ConfigError(f"{path}: no section {section!r} (sections: {sorted(shared)})")
+    return _overlay(dict(shared[section]), section, profile, conf_dir)
+
+
+class _Checked(pydantic.BaseModel):
+    """Unknown keys and wrong types rejected, frozen, `replace` for checked copies: what every typed
+    config and config section shares."""
+
+    model_config = pydantic.ConfigDict(extra="forbid", frozen=True)
+
+    def replace(self, **changes: Any) -> _Checked:
+        """A checked copy with `changes` applied (a nested mapping given replaces the whole field)."""
+        return type(self).model_validate({**self.model_dump(), **changes})
+
+
+class StageConfig(_Checked):
+    """The base of every stage's typed config: its fields are the keys of conf/<stage>.yaml (no
+    defaults here: the values live in conf/), plus `profile`, and one field per shared section
+    (`SHARED`: field name -> section of conf/shared.yaml). Unknown keys and wrong types are
+    rejected when the config is loaded, naming the file and key."""
+
+    SHARED: ClassVar[dict[str, str]] = {}
+    profile: str = "default"
+
+
+class ConfigSection(_Checked):
+    """The base of a nested typed mapping of a config (a section of conf/shared.yaml, a model's
+    settings): unknown keys and wrong types are rejected as in StageConfig."""
+
+
+def _validation_message(e: pydantic.ValidationError, where: str) -> str:
+    problems = "; ".join(
+        f"{'.'.join(str(x) for x in err['loc']) or '<top>'}: {err['msg']}" for err in e.errors()
+    )
+    return f"{where}: {problems}"
+
+
+def load_config[Config: StageConfig](
+    schema: type[Config], stage: str, profile: str | None = None, conf_dir: Path = CONF_DIR
+) -> Config:
+    """The typed config of one stage under a profile (the active one when None): conf/<stage>.yaml
+    with the profile's overrides, and the shared sections the schema names."""
+    profile = profile or active_profile(conf_dir)
+    raw = load_stage_config(stage, profile, conf_dir)
+    for field, section in schema.SHARED.items():
+        if field in raw:
+            raise ConfigError(
+                f"{conf_dir / f'{stage}.yaml'}: key {field!r} belongs in {SHARED_FILE} section {section!r}"
+            )
+        raw[field] = load_shared(section, profile, conf_dir)
+    try:
+        return schema.model_validate(raw)
+    except pydantic.ValidationError as e:
+        where = f"{conf_dir / f'{stage}.yaml'} (profile {profile})"
+        raise ConfigError(_validation_message(e, where)) from None
 
 
 def stage_output(name: str, conf_dir: Path = CONF_DIR, root: Path = REPO_ROOT) -> Path:

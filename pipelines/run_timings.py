@@ -19,7 +19,7 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from models.atomic_io import write_atomic
+from models.core.atomic_io import write_atomic
 from pipelines.config import REPO_ROOT
 
 TIMINGS_DIR = REPO_ROOT / "reports" / "timings"

@@ -22,19 +22,20 @@ import numba
 import numpy as np
 import torch
 
-from models.sherlock_training import FrameSpace
-from models.video2skill import Backbone, BackboneConfig
-from models.video2skill_training import pretrain_backbone
-from pipelines.config import load_stage_config, stage_output
+from models.sherlock.training import FrameSpace
+from models.video2skill.model import Backbone, BackboneConfig
+from models.video2skill.training import pretrain_backbone
+from pipelines.config import load_config, stage_output
 from pipelines.data.event_data import load_event_videos, split_videos
 from pipelines.data.lerobot_writer import read_segments
 from pipelines.evaluation import video2skill_probe as vp
+from pipelines.evaluation.video2skill_config import Video2SkillConfig
 
 
 def frame_cost_scale(videos, space) -> float:
-    """As pipelines/stages/video2skill.py's (stage modules are imported by the CLI only): twice the
+    """As pipelines/evaluation/video2skill_backbone.py's: twice the
     mean within-video variance per dimension of the standardised PCA frames."""
-    from models.sherlock_training import make_batch
+    from models.sherlock.training import make_batch
 
     return float(np.mean([2.0 * make_batch([v], space)["frames"][0].numpy().var(0).mean() for v in videos]))
 
@@ -42,12 +43,12 @@ def frame_cost_scale(videos, space) -> float:
 def main(factors: list[float]) -> None:
     torch.set_num_threads(1)
     numba.set_num_threads(1)
-    cfg = load_stage_config("video2skill")
-    hc, pc = cfg["human"], cfg["pretrain"]
+    cfg = load_config(Video2SkillConfig, "video2skill")
+    hc, pc = cfg.human, cfg.pretrain
     root = stage_output("human_corpus")
     videos = load_event_videos(root, stage_output("embeddings") / root.name)
-    train, val, _test = split_videos(videos, hc["split_seed"])  # the test videos are not used
-    space = FrameSpace(train, hc["pca_dim"], hc["split_seed"])
+    train, val, _test = split_videos(videos, hc.split_seed)  # the test videos are not used
+    space = FrameSpace(train, hc.pca_dim, hc.split_seed)
     labels = vp.frame_labels(videos, read_segments(root))
     scale = frame_cost_scale(train, space)
     ids = [v.episode_index for v in train]
@@ -59,23 +60,41 @@ def main(factors: list[float]) -> None:
             frame_dim=space.components.shape[0],
             word_dim=videos[0].words.shape[1],
             gamma=(factor or 1.0) * scale,
-            **cfg["backbone"],
+            **cfg.backbone.model_dump(),
         )
         if factor is None:
-            torch.manual_seed(pc["seed"] + 1)
+            torch.manual_seed(pc.seed + 1)
             bb = Backbone(bcfg).freeze()
         else:
             bb, _ = pretrain_backbone(
-                bcfg, train, val, space, pc["epochs"], pc["batch_size"], pc["lr"], pc["seed"],
-                patience=pc["patience"],
+                bcfg,
+                train,
+                val,
+                space,
+                pc.epochs,
+                pc.batch_size,
+                pc.lr,
+                pc.seed,
+                patience=pc.patience,
             )
         feats = vp.event_features(bb, space, train + val)
-        out = vp.probe({"x": feats}, labels, ids[:cut], ids[cut:], [v.episode_index for v in val],
-                       n_boot=200, seed=0, pairs=())
+        out = vp.probe(
+            {"x": feats},
+            labels,
+            ids[:cut],
+            ids[cut:],
+            [v.episode_index for v in val],
+            n_boot=200,
+            seed=0,
+            pairs=(),
+        )
         step, prim = out["x"]["step"]["mean"], out["x"]["primitive"]["mean"]
         name = "random backbone" if factor is None else f"gamma_relative {factor}"
-        print(f"{name}: step {step:.3f} primitive {prim:.3f} mean {(step + prim) / 2:.3f} "
-              f"({time.time() - t0:.0f} s)", flush=True)
+        print(
+            f"{name}: step {step:.3f} primitive {prim:.3f} mean {(step + prim) / 2:.3f} "
+            f"({time.time() - t0:.0f} s)",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -25,9 +25,10 @@ def _normal_scheduling():
 
 @pytest.fixture(scope="session")
 def smoke_cfg():
-    from pipelines.config import load_stage_config
+    from pipelines.config import load_config
+    from pipelines.stages.metaworld_demos import Config
 
-    return load_stage_config("metaworld_demos", profile="smoke")
+    return load_config(Config, "metaworld_demos", profile="smoke")
 
 
 @pytest.fixture(scope="session")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from models.bc_policy import BCPolicy, PolicyConfig
-from models.robogpt import RoboGPT, RoboGPTConfig, spread_penalties
+from models.bc.policy import BCPolicy, PolicyConfig
+from models.robogpt.model import RoboGPT, RoboGPTConfig, spread_penalties
 from pipelines.evaluation.bc_gate import episode_action_mse, placement_probe_r2
 
 TINY = dict(image_size=16, emb_dim=16, width=8, d_model=16, n_heads=2, n_layers=1, text_dim=8)

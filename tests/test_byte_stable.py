@@ -50,15 +50,20 @@ def cpu_load(n: int = 2):
             p.wait()
 
 
-def run_fresh(function: str, cfg: dict, output: Path, timeout: float = 900) -> dict:
+def run_fresh(function: str, cfg, output: Path, timeout: float = 900) -> dict:
     """`function(cfg, output)` (a dotted name) run in a fresh Python process, as `efm stage` runs a
     stage, and its JSON-able return value. The test fails, with the child's output, if the child
     errors or is still running after `timeout` s (its process group, pool workers included, is
     killed), so a wedged worker pool costs minutes, never the whole CI run."""
     module, name = function.rsplit(".", 1)
+    load = "json.loads(sys.argv[1])"
+    if hasattr(cfg, "model_dump"):  # a typed config: rebuilt from its JSON in the child
+        schema = type(cfg)
+        load = f"getattr(import_module({schema.__module__!r}), {schema.__qualname__!r}).model_validate_json(sys.argv[1])"
+        cfg = cfg.model_dump(mode="json")
     code = NORMAL_SCHEDULING + (
         "\nimport json, sys; from importlib import import_module; "
-        f"r = getattr(import_module({module!r}), {name!r})(json.loads(sys.argv[1]), sys.argv[2]); "
+        f"r = getattr(import_module({module!r}), {name!r})({load}, sys.argv[2]); "
         "print('RESULT ' + json.dumps(r, default=str))"
     )
     proc = subprocess.Popen(
@@ -86,16 +91,12 @@ def run_fresh(function: str, cfg: dict, output: Path, timeout: float = 900) -> d
 def test_metaworld_demos_same_bytes_any_worker_count(tmp_path, smoke_cfg):
     from pipelines.evaluation.expert_demos import record_dataset
 
-    cfg = {
-        **smoke_cfg,
-        "tasks": ["reach-v3"],
-        "episodes_per_task": 2,
-        "cameras": ["corner"],
-        "subsets": {"seed": 0, "demos": [1]},
-    }
-    record_dataset({**cfg, "workers": 1}, tmp_path / "a")
+    cfg = smoke_cfg.replace(
+        tasks=["reach-v3"], episodes_per_task=2, cameras=["corner"], subsets={"seed": 0, "demos": [1]}
+    )
+    record_dataset(cfg.replace(workers=1), tmp_path / "a")
     with cpu_load():
-        run_fresh("pipelines.evaluation.expert_demos.record_dataset", {**cfg, "workers": 2}, tmp_path / "b")
+        run_fresh("pipelines.evaluation.expert_demos.record_dataset", cfg.replace(workers=2), tmp_path / "b")
     assert_same_tree(tmp_path / "a", tmp_path / "b")
 
 

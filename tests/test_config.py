@@ -61,8 +61,14 @@ def test_cli_output_redirects_every_output(monkeypatch, tmp_path):
     from pipelines.config import Outputs, stage_output
 
     seen = []
-    fake = types.SimpleNamespace(run=lambda cfg, outputs, **kw: seen.append(outputs))
-    monkeypatch.setattr(importlib, "import_module", lambda name: fake)
+    real = {name: importlib.import_module(name) for name in cli.STAGES.values()}
+
+    def fake(name):  # the stage's own typed config, a run that only records its outputs
+        return types.SimpleNamespace(
+            Config=real[name].Config, run=lambda cfg, outputs, **kw: seen.append(outputs)
+        )
+
+    monkeypatch.setattr(importlib, "import_module", fake)
     monkeypatch.setattr(run_timings, "TIMINGS_DIR", tmp_path / "timings")
     assert cli.main(["stage", "bc", "--profile", "smoke", "--output", str(tmp_path / "x")]) == 0
     assert seen[-1] == Outputs(tmp_path / "x", tmp_path / "x" / "checkpoints")

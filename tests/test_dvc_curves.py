@@ -1,5 +1,5 @@
 """Training curves are DVC-native: every training stage declares its `curves/` folder (DVCLive's
-layout, written by `fit` through models.train_curves) as plots and metrics; in a throwaway git + DVC
+layout, written by `fit` through models.core.train_curves) as plots and metrics; in a throwaway git + DVC
 project whose one stage trains through efm's `fit`, `dvc exp run -S` makes an experiment that
 `dvc exp show --json` lists with its changed param and its metrics, and `dvc plots diff` overlays
 a curve of two revisions."""
@@ -37,8 +37,14 @@ def test_training_stage_declares_its_curves(stage):
     assert curves in plots, f"{stage}: {curves} is not a plot"
     assert plots[curves] == {"cache": False, "x": "step", "template": "linear"}
     assert f"${{paths.{stage}}}/curves/metrics.json" in metrics
-    src = (ROOT / "pipelines" / "stages" / f"{stage}.py").read_text()
-    assert '"curves"' in src and "write_summary(" in src, f"{stage}: does not write curves/ and its summary"
+    from import_graph import closure, import_graph, project_modules
+
+    modules = project_modules()  # the stage module and the pipelines code it imports (stages only wire)
+    code = [
+        modules[m] for m in closure(f"pipelines.stages.{stage}", import_graph()) if m.startswith("pipelines.")
+    ]
+    writes = [p for p in code if '"curves"' in p.read_text() and "write_summary(" in p.read_text()]
+    assert writes, f"{stage}: does not write curves/ and its summary"
 
 
 TRAIN = textwrap.dedent('''\
@@ -47,8 +53,8 @@ TRAIN = textwrap.dedent('''\
     import torch
     import yaml
 
-    from models.train_curves import CurveLog, write_summary
-    from models.train_engine import TrainConfig, fit
+    from models.core.train_curves import CurveLog, write_summary
+    from models.core.train_engine import TrainConfig, fit
 
     p = yaml.safe_load(open("params.yaml"))["train"]
     torch.set_num_threads(1)

@@ -18,7 +18,7 @@ from import_graph import closure, import_graph, project_modules
 
 ROOT = Path(__file__).resolve().parent.parent
 DVC = yaml.safe_load((ROOT / "dvc.yaml").read_text())
-NOT_TRACKED = {"paths.yaml"}  # read through dvc.yaml's vars
+NOT_TRACKED = {"paths.yaml", "shared.yaml"}  # vars; shared sections: test_stage_tracks_the_shared_sections
 OVERLAY = "conf/profiles/${profile}.yaml"
 
 
@@ -87,6 +87,26 @@ def test_stage_deps_are_its_import_closure_and_the_conf_it_reads(name):
         )
         assert stage in (params.get(OVERLAY) or []), (
             f"{name}: the active overlay's {stage} section is not tracked"
+        )
+
+
+@pytest.mark.parametrize("name", sorted(DVC["stages"]))
+def test_stage_tracks_the_shared_sections_its_config_reads(name):
+    """A stage's typed config (`Config.SHARED`) names the conf/shared.yaml sections it reads: each is
+    a param (whole, or key by key) and the active overlay's section of that name is tracked too."""
+    import importlib
+
+    from pipelines.cli import STAGES
+
+    schema = getattr(importlib.import_module(STAGES[name]), "Config", None)
+    params = _params(_stage_body(name))
+    shared_keys = params.get("conf/shared.yaml") or []
+    for section in (schema.SHARED if schema else {}).values():
+        assert any(k == section or k.startswith(f"{section}.") for k in shared_keys), (
+            f"{name}: reads conf/shared.yaml section {section} but does not track it"
+        )
+        assert section in (params.get(OVERLAY) or []), (
+            f"{name}: the overlay's {section} section is not tracked"
         )
 
 

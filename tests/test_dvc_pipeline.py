@@ -140,9 +140,9 @@ def test_dvc_repro_smoke_profile(tmp_path):
     # features of copy 0 (unshifted) equal the checkpointed policy's prefix on the decoded demo frames
     import torch
 
-    from models.bc_policy import BCPolicy, PolicyConfig
-    from models.bc_training import to_float
-    from models.checkpoint_io import load_checkpoint
+    from models.bc.policy import BCPolicy, PolicyConfig
+    from models.bc.training import to_float
+    from models.core.checkpoint_io import load_checkpoint
     from pipelines.data.episode_arrays import load_episodes
 
     for method, init in (("random", "seed_0"), ("robogpt_2to18", "pretrained")):

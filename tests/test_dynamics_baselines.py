@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from models.dynamics_baselines import BASELINES, DynamicsConfig, DynamicsEnsemble, train_epochs
+from models.video2skill.dynamics_baselines import BASELINES, DynamicsConfig, DynamicsEnsemble, train_epochs
 
 torch.set_num_threads(1)
 

@@ -91,10 +91,10 @@ def test_torchvision_model_by_local_weights(tmp_path):
 
 
 def _cfg():
-    from pipelines.config import load_stage_config
+    from pipelines.config import load_config
+    from pipelines.stages.embeddings import Config
 
-    cfg = load_stage_config("embeddings", profile="smoke")
-    return {**cfg, "chunk_episodes": 3}
+    return load_config(Config, "embeddings", profile="smoke").replace(chunk_episodes=3)
 
 
 @pytest.mark.heavy

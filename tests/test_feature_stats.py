@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from models.feature_stats import effective_rank, top_variance
+from models.core.feature_stats import effective_rank, top_variance
 
 
 def test_equal_directions_give_their_count():

@@ -2,13 +2,15 @@
 
 import json
 import re
+import shutil
 
 import numpy as np
+import pydantic
 import pytest
 
 chess = pytest.importorskip("chess")
 
-from pipelines.config import ConfigError, load_stage_config  # noqa: E402
+from pipelines.config import CONF_DIR, ConfigError, load_config  # noqa: E402
 from pipelines.data.lerobot_writer import read_card, read_efm_episodes, read_segments  # noqa: E402
 from pipelines.data.v3_layout import V3Dataset  # noqa: E402
 from pipelines.ingest.chess_board import render_board  # noqa: E402
@@ -20,7 +22,7 @@ from pipelines.ingest.chess_openings import (  # noqa: E402
 )
 from pipelines.ingest.common import IngestError  # noqa: E402
 from pipelines.inspect.validate import validate  # noqa: E402
-from pipelines.stages.chess_openings import run  # noqa: E402
+from pipelines.stages.chess_openings import Config, run  # noqa: E402
 
 try:
     TABLE = default_table_dir()
@@ -213,10 +215,16 @@ def test_missing_table_and_missing_package(tmp_path, monkeypatch):
 
 
 def test_stage_config_runs(tmp_path):
-    cfg = load_stage_config("chess_openings", profile="default")
-    assert cfg["max_lines"] == 600 and cfg["image_size"] == 96
+    cfg = load_config(Config, "chess_openings", profile="default")
+    assert cfg.max_lines == 600 and cfg.image_size == 96
+    with pytest.raises(pydantic.ValidationError, match="typo"):
+        cfg.replace(typo=1)
+    conf = tmp_path / "conf"  # a typo in the conf file: rejected when the config is loaded, naming it
+    shutil.copytree(CONF_DIR, conf)
+    with open(conf / "chess_openings.yaml", "a") as f:
+        f.write("typo: 1\n")
     with pytest.raises(ConfigError, match="typo"):
-        run({**cfg, "typo": 1}, tmp_path / "out")
+        load_config(Config, "chess_openings", profile="default", conf_dir=conf)
     if TABLE is not None:
-        summary = run({**cfg, "max_lines": 2, "image_size": 16}, tmp_path / "out")
+        summary = run(cfg.replace(max_lines=2, image_size=16), tmp_path / "out")
         assert summary["episodes"] == 2 and read_card(tmp_path / "out")["config"]["max_lines"] == 2

@@ -123,13 +123,48 @@ def test_one_stage_module_per_dvc_stage_each_with_run():
         assert params[:2] == ["cfg", "outputs"], (name, params)
 
 
+def test_every_stage_declares_a_typed_config_and_reads_no_raw_keys():
+    """Each stage's settings are a pipelines.config.StageConfig (`Config` in its module), loaded and
+    checked once; no stage indexes a raw config mapping or loads another stage's conf file."""
+    import importlib
+
+    from pipelines.cli import STAGES
+    from pipelines.config import StageConfig
+
+    for name, module in STAGES.items():
+        schema = getattr(importlib.import_module(module), "Config", None)
+        assert isinstance(schema, type) and issubclass(schema, StageConfig), name
+    offenders = []
+    for path in sorted((ROOT / "pipelines").rglob("*.py")):
+        text = path.read_text()
+        rel = path.relative_to(ROOT).as_posix()
+        if rel.startswith("pipelines/stages/") and ('cfg["' in text or "cfg.get(" in text):
+            offenders.append((rel, "raw cfg key"))
+        if "load_stage_config(" in text and rel not in ("pipelines/config.py",):
+            offenders.append((rel, "load_stage_config"))
+    assert not offenders, offenders
+
+
+def test_no_function_in_pipelines_over_80_lines():
+    import ast
+
+    long = []
+    for path in sorted((ROOT / "pipelines").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > 80:
+                    long.append((path.relative_to(ROOT).as_posix(), node.name, n))
+    assert not long, long
+
+
 def test_stages_do_not_import_each_other_and_arrows_run_one_way():
     """cli -> stages -> {evaluation, report, ingest, inspect} -> data -> config, job_pool -> models."""
 
     def floor(m: str) -> int:
         if m.startswith("models"):
             return 0
-        if m in ("pipelines.config", "pipelines.job_pool"):
+        if m in ("pipelines.config", "pipelines.shared_config", "pipelines.job_pool"):
             return 1
         if m.startswith("pipelines.data"):
             return 2

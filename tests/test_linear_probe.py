@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from models.linear_probe import GroupedRidge, episode_bootstrap, grouped_ridge_oof, interval, r2_score
-from pipelines.stages.representation_probe import fold_ids
+from models.core.intervals import percentile_interval
+from models.core.linear_probe import GroupedRidge, episode_bootstrap, grouped_ridge_oof, r2_score
+from pipelines.evaluation.representation_probe import fold_ids
 
 
 def ridge_path(X, Y, Xq, alphas):
@@ -96,7 +97,7 @@ def test_paired_bootstrap():
     bad = Y + 1.0 * rng.normal(size=Y.shape)
     boot = episode_bootstrap({"good": good, "bad": bad, "same": good.copy()}, Y, episode, stratum, 300, 0)
     assert np.array_equal(boot["good"], boot["same"])  # the same resamples for every method
-    d = interval(boot["good"] - boot["bad"], r2_score(Y, good) - r2_score(Y, bad))
+    d = percentile_interval(boot["good"] - boot["bad"], r2_score(Y, good) - r2_score(Y, bad))
     assert d["ci95_low"] > 0 and d["ci95_low"] <= d["mean"] <= d["ci95_high"]
     again = episode_bootstrap({"good": good}, Y, episode, stratum, 300, 0)
     assert np.array_equal(again["good"], boot["good"])  # seeded
@@ -111,3 +112,19 @@ def test_folds_hold_out_one_demonstration_of_every_task():
         members = [i for i, x in enumerate(tasks) if x == t]
         assert sorted(inner[members]) == list(range(len(members)))  # inner folds: one episode each
     assert np.array_equal(fold_ids(tasks, 4, seed=0)[0], outer)
+
+
+def test_percentile_interval_is_the_central_quantile_range():
+    """The one bootstrap interval: its bounds are the 2.5th and 97.5th percentiles (other levels
+    alike), the point estimate is passed through, and `digits` rounds all three."""
+    from models.core.intervals import percentile_interval
+
+    v = np.arange(1001, dtype=np.float64)  # percentiles of 0..1000 are exact: q * 1000
+    r = percentile_interval(v, 7.123456)
+    assert r == {"mean": 7.123456, "ci95_low": 25.0, "ci95_high": 975.0}
+    assert percentile_interval(v, 0.0, level=0.9)["ci95_low"] == 50.0
+    assert percentile_interval(v / 3, 1 / 3, digits=4) == {
+        "mean": 0.3333,
+        "ci95_low": 8.3333,
+        "ci95_high": 325.0,
+    }

@@ -13,29 +13,29 @@ from pipelines.inspect.validate import validate
 def test_dataset_contents(smoke_demos, smoke_cfg, read_lerobot, provenance_ok):
     root, summary = smoke_demos
     data = read_lerobot(root)
-    n_eps = len(smoke_cfg["tasks"]) * smoke_cfg["episodes_per_task"]
+    n_eps = len(smoke_cfg.tasks) * smoke_cfg.episodes_per_task
     assert summary["episodes_written"] == n_eps  # reach and drawer-open experts always succeed
     assert data["observation.state"].shape[1:] == (39,)
     assert data["action"].shape[1:] == (4,)
-    h, w = smoke_cfg["image_size"]
-    for cam in smoke_cfg["cameras"]:
+    h, w = smoke_cfg.image_size
+    for cam in smoke_cfg.cameras:
         assert data[f"observation.images.{cam}"].shape[1:] == (3, h, w)
     sentences = task_sentences()
-    assert set(data["task"]) == {sentences[t] for t in smoke_cfg["tasks"]}
+    assert set(data["task"]) == {sentences[t] for t in smoke_cfg.tasks}
     meta = read_efm_episodes(root)
     assert list(meta.columns[:3]) == ["episode_index", "record", "length"]
-    assert meta["success"].all() and (meta["env_seed"] == smoke_cfg["env_seed"]).all()
+    assert meta["success"].all() and (meta["env_seed"] == smoke_cfg.env_seed).all()
     # every episode ends with success recorded on its last frames
     ep_idx = data["episode_index"]
     for e in range(n_eps):
         succ = data["next.success"][ep_idx == e]
         assert succ[-1]
-        for cam in smoke_cfg["cameras"]:  # no black frames (the EGL context pitfall)
+        for cam in smoke_cfg.cameras:  # no black frames (the EGL context pitfall)
             assert data[f"observation.images.{cam}"][ep_idx == e].mean() > 0.1, (e, cam)
     side = provenance_ok(root, "step")
     assert side["source_file"].tolist() == [f"metaworld/{t}" for t in meta["task"]]
     assert side["source_record"].tolist() == [
-        f"env_seed {smoke_cfg['env_seed']}, placement {p}" for p in meta["placement"]
+        f"env_seed {smoke_cfg.env_seed}, placement {p}" for p in meta["placement"]
     ]
     assert all(c.ok for c in validate(root)), [c.problems for c in validate(root)]
 
@@ -45,9 +45,7 @@ def test_images_upright_and_match_simulator(smoke_demos, smoke_cfg):
     root, _ = smoke_demos
     meta = read_efm_episodes(root)
     row = meta.iloc[0]
-    env = MetaworldEnv(
-        row["task"], int(row["env_seed"]), smoke_cfg["cameras"], tuple(smoke_cfg["image_size"])
-    )
+    env = MetaworldEnv(row["task"], int(row["env_seed"]), smoke_cfg.cameras, tuple(smoke_cfg.image_size))
     env.reset(int(row["placement"]))
     rendered = env.render()
     env.close()
@@ -106,7 +104,7 @@ def test_subsets_nested_disjoint_and_seeded(smoke_demos, smoke_cfg):
     subsets = read_subsets(root)
     assert set(subsets) == {"1_demo", "3_demos", "held_out"}
     meta = read_efm_episodes(root).set_index("episode_index")
-    for task in smoke_cfg["tasks"]:
+    for task in smoke_cfg.tasks:
         one, three, held = (subsets[n]["episodes"][task] for n in ("1_demo", "3_demos", "held_out"))
         assert len(one) == 1 and len(three) == 3 and one[0] in three
         assert not set(three) & set(held)
@@ -122,14 +120,13 @@ def test_failed_expert_episodes_are_dropped_and_counted(tmp_path, smoke_cfg):
     from pipelines.evaluation.expert_demos import record_dataset as run
 
     # 20 steps are too few for the drawer-open expert: every episode fails and is dropped.
-    cfg = {
-        **smoke_cfg,
-        "tasks": ["reach-v3", "drawer-open-v3"],
-        "episodes_per_task": 2,
-        "max_steps": 20,
-        "cameras": ["corner"],
-        "subsets": {"seed": 0, "demos": [1]},
-    }
+    cfg = smoke_cfg.replace(
+        tasks=["reach-v3", "drawer-open-v3"],
+        episodes_per_task=2,
+        max_steps=20,
+        cameras=["corner"],
+        subsets={"seed": 0, "demos": [1]},
+    )
     with pytest.raises(ValueError, match="drawer-open-v3: 0 usable episodes"):
         run(cfg, tmp_path / "out")
     assert not (tmp_path / "out").exists() and not list(tmp_path.iterdir())

@@ -10,9 +10,9 @@ import pytest
 
 from pipelines.data import procedural_scenes as scenes
 from pipelines.data.procedural_recipes import ACTIONS, RECIPES, food_colour, recipe_book
-from pipelines.stages.procedural_corpus import check_config, run
+from pipelines.stages.procedural_corpus import Config, run
 
-CFG = dict(
+RAW = dict(
     seed=0,
     n_videos=4,
     n_recipes=2,
@@ -23,8 +23,10 @@ CFG = dict(
     crf=23,
     close_up_zoom=[1.6, 2.2],
     reframe_inside_step=0.3,
+    workers=0,
     profile="smoke",
 )
+CFG = Config.model_validate(RAW)
 
 
 def decode(path) -> tuple[np.ndarray, av.VideoStream]:
@@ -41,9 +43,9 @@ def corpora(tmp_path_factory):
     from test_byte_stable import cpu_load, run_fresh
 
     root = tmp_path_factory.mktemp("proc")
-    one = run(CFG | {"workers": 1}, root / "one")
+    one = run(CFG.replace(workers=1), root / "one")
     with cpu_load():
-        two = run_fresh("pipelines.stages.procedural_corpus.run", CFG | {"workers": 2}, root / "two")
+        two = run_fresh("pipelines.stages.procedural_corpus.run", CFG.replace(workers=2), root / "two")
     return root / "one", root / "two", one, two
 
 
@@ -73,7 +75,7 @@ def test_youcook2_schema(corpora):
         ]
         assert e["subset"] in ("training", "validation") and e["recipe_type"] in names
         assert e["video_url"] == f"generated://{vid}"
-        assert 30 <= round(e["duration"] * CFG["fps"]) <= 40
+        assert 30 <= round(e["duration"] * CFG.fps) <= 40
         high, low = e["annotations"], e["low_level_annotations"]
         assert [a["id"] for a in high] == list(range(len(high))) and 3 <= len(high) <= 6
         assert [a["id"] for a in low] == list(range(len(low)))
@@ -98,7 +100,7 @@ def test_youcook2_schema(corpora):
         ) == len(low)
     subsets = [e["subset"] for e in db.values()]
     assert subsets.count("validation") == 2  # one of each recipe's two videos
-    assert summary["n_frames"] == sum(round(e["duration"] * CFG["fps"]) for e in db.values())
+    assert summary["n_frames"] == sum(round(e["duration"] * CFG.fps) for e in db.values())
 
 
 def test_mp4s_match_durations(corpora):
@@ -106,7 +108,7 @@ def test_mp4s_match_durations(corpora):
     db = json.loads((out / "annotations.json").read_text())["database"]
     for vid, e in db.items():
         frames, (codec, pix_fmt) = decode(out / "videos" / f"{vid}.mp4")
-        assert len(frames) == round(e["duration"] * CFG["fps"])
+        assert len(frames) == round(e["duration"] * CFG.fps)
         assert frames.shape[1:] == (48, 64, 3) and codec == "h264" and pix_fmt == "yuv420p"
         assert frames.std() > 5  # something is drawn
 
@@ -118,7 +120,7 @@ def test_card_says_generated(corpora):
 
 
 def test_replaces_output_whole_and_refuses_foreign_folders(tmp_path):
-    cfg = CFG | {"n_videos": 2, "workers": 1}
+    cfg = CFG.replace(n_videos=2, workers=1)
     out = tmp_path / "corpus"
     run(cfg, out)
     (out / "stray.txt").write_text("old")
@@ -148,12 +150,25 @@ def test_replaces_output_whole_and_refuses_foreign_folders(tmp_path):
 )
 def test_bad_config_names_the_key(change, key):
     with pytest.raises(ValueError, match=key):
-        check_config(CFG | change)
+        Config.model_validate(RAW | change)
 
 
 def test_missing_key_is_named():
     with pytest.raises(ValueError, match="crf"):
-        check_config({k: v for k, v in CFG.items() if k != "crf"})
+        Config.model_validate({k: v for k, v in RAW.items() if k != "crf"})
+
+
+def test_conf_file_loads_and_the_card_settings_keep_its_keys_and_values():
+    from pipelines.config import load_config
+
+    cfg = load_config(Config, "procedural_corpus", profile="smoke")
+    assert cfg.n_videos == 6 and cfg.frames_per_video == (40, 60) and cfg.workers == 2
+    settings = CFG.settings()  # written into the card: the conf's keys and values, workers left out
+    assert list(settings) == [k for k in RAW if k not in ("workers", "profile")]
+    assert settings == {k: v for k, v in RAW.items() if k not in ("workers", "profile")}
+    assert isinstance(
+        Config.model_validate(RAW | {"reframe_inside_step": 1}).settings()["reframe_inside_step"], int
+    )
 
 
 def test_recipes_are_well_formed():
@@ -202,9 +217,7 @@ def test_each_step_is_a_new_shot_cut_where_the_previous_step_ends():
     inside a shot."""
     from pipelines.data.procedural_videos import compose_video, frames_of
 
-    c = check_config(
-        CFG | {"frames_per_video": [120, 140], "reframe_inside_step": 0.0, "image_size": [64, 64]}
-    )
+    c = CFG.replace(frames_per_video=[120, 140], reframe_inside_step=0.0, image_size=[64, 64])
     v = compose_video(c, 1, recipe_book(2)[1])
     plan, shots = v["plan"], v["shots"]
     assert [s["f0"] for s in shots] == [0] + [s["f1"] for s in plan[:-1]]
@@ -214,6 +227,6 @@ def test_each_step_is_a_new_shot_cut_where_the_previous_step_ends():
     cuts = [s["f0"] for s in shots[1:]]
     around = [step[f - 1 : f + 3].max() for f in cuts]  # the cut and the short pan after it
     assert min(around) > 2 * np.median(step)
-    inside = check_config(CFG | {"reframe_inside_step": 1.0})
+    inside = CFG.replace(reframe_inside_step=1.0)
     v2 = compose_video(inside, 1, recipe_book(2)[1])
     assert len(v2["shots"]) == len(v2["plan"]) + sum(len(s["prims"]) > 1 for s in v2["plan"])

@@ -10,6 +10,7 @@ import base64
 import csv
 import io
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -18,11 +19,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from PIL import Image
 
-from pipelines.config import load_stage_config
+from pipelines.config import ConfigError, load_config
+from pipelines.report.build import ReportInputs, build_report
 from pipelines.report.compare import compare, flatten, read_folder, render
-from pipelines.stages.report import ReportInputs, build_report
+from pipelines.stages.report import Config
 
 ROOT = Path(__file__).resolve().parent.parent
 VOID = {"img", "br", "meta", "link", "input", "hr", "source", "col", "area", "base", "embed", "track", "wbr"}
@@ -57,7 +60,29 @@ class Page(HTMLParser):
 
 @pytest.fixture(scope="module")
 def cfg():
-    return load_stage_config("report", profile="default")
+    return load_config(Config, "report", profile="default")
+
+
+def test_config_is_typed_and_keeps_the_paper_numbers_as_written(cfg, tmp_path):
+    """conf/report.yaml is checked once: an unknown key or a wrong type names the file and the key;
+    the paper's numbers reach the sections exactly as the yaml gives them (ints stay ints)."""
+    raw = yaml.safe_load((ROOT / "conf" / "report.yaml").read_text())
+    assert list(Config.model_fields) == ["profile", *raw]  # the yaml's keys, in its order
+    assert cfg.paper_reference.model_dump() == raw["paper_reference"]
+    assert cfg.pipeline_budget_min == 180 and isinstance(cfg.pipeline_budget_min, int)
+    conf = tmp_path / "conf"
+    shutil.copytree(ROOT / "conf", conf)
+    for bad, key in (
+        ({**raw, "titel": "x"}, "titel"),
+        ({**raw, "contact_sheet": {**raw["contact_sheet"], "episodes": "four"}}, "contact_sheet.episodes"),
+        (
+            {**raw, "media": {k: v for k, v in raw["media"].items() if k != "max_video_mb"}},
+            "media.max_video_mb",
+        ),
+    ):
+        (conf / "report.yaml").write_text(yaml.safe_dump(bad))
+        with pytest.raises(ConfigError, match=rf"report\.yaml.*{re.escape(key)}"):
+            load_config(Config, "report", profile="default", conf_dir=conf)
 
 
 def _png(path: Path, color=(200, 30, 30)) -> None:
@@ -385,7 +410,7 @@ def write_fixtures(root: Path) -> None:
 
 def _build(cfg, root: Path) -> tuple[str, Page]:
     out = root / "reports" / "report"
-    build_report(cfg, out, ReportInputs.under(root, list(cfg["datasets"])))
+    build_report(cfg, out, ReportInputs.under(root, cfg.datasets))
     text = (out / "index.html").read_text()
     assert (out / "summary.md").read_text().startswith("# ")
     return text, Page(text)
@@ -404,7 +429,7 @@ def test_everything_missing_says_not_run(cfg, tmp_path):
     assert set(page.section_text) == {"datasets", "sherlock", "video2skill", "robot", "provenance"}
     for sid in ("datasets", "sherlock", "video2skill", "robot"):
         assert "not run" in page.section_text[sid], sid
-    assert page.section_text["datasets"].count("not run") >= len(cfg["datasets"])
+    assert page.section_text["datasets"].count("not run") >= len(cfg.datasets)
     assert "not run" in (tmp_path / "reports" / "report" / "summary.md").read_text()
 
 
@@ -530,7 +555,7 @@ def test_compare_highlights_a_changed_value(cfg, tmp_path):
     m = json.loads((b / "sherlock" / "metrics.json").read_text())
     m["tw_iou_ksent"]["human_corpus"]["uniform"]["mean"] = 55.0
     (b / "sherlock" / "metrics.json").write_text(json.dumps(m))
-    files = list(cfg["compare_files"])
+    files = cfg.compare_files
     ra, rb = read_folder(a, files), read_folder(b, files)  # a checkout root and a reports/ copy
     assert flatten({"x": {"y": [1, {"z": 2}]}}) == {"x.y.0": 1, "x.y.1.z": 2}
     rows = compare(ra, rb)

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import torch
 
-from models.bc_policy import BCPolicy, EfficientNetParts, PolicyConfig
-from models.bc_training import BCTraining, norm_stats, train_bc
-from models.checkpoint_io import load_checkpoint, prefixed, save_checkpoint
-from models.robogpt import InverseDynamics, RoboGPT, RoboGPTConfig
-from models.robogpt_training import RoboGPTTraining, WindowSampler, load_robogpt, train_robogpt
+from models.bc.policy import BCPolicy, EfficientNetParts, PolicyConfig
+from models.bc.training import BCTraining, norm_stats, train_bc
+from models.core.checkpoint_io import load_checkpoint, prefixed, save_checkpoint
+from models.robogpt.model import InverseDynamics, RoboGPT, RoboGPTConfig
+from models.robogpt.training import RoboGPTTraining, WindowSampler, load_robogpt, train_robogpt
 from pipelines.config import ConfigError
 from pipelines.evaluation.policy_runner import load_policy
 
@@ -162,7 +162,7 @@ def test_plateau_stopping_stops_when_the_block_loss_stops_falling():
     """A frozen head on features that carry the answer: the loss falls, then plateaus; with blocks,
     training stops there (before max) and says so; the reference loss fed to `fit` only falls on
     an improvement of at least min_delta."""
-    from models.bc_training import plateau_monitor
+    from models.bc.training import plateau_monitor
 
     torch.manual_seed(0)
     d = TINY["emb_dim"]
@@ -185,7 +185,7 @@ def test_plateau_stopping_stops_when_the_block_loss_stops_falling():
 def test_frozen_policy_reads_cached_features_like_its_own_encoder():
     """The frozen protocol's head trained on cached features acts on raw images identically: the
     prefix is the whole encoder, the body the identity."""
-    from models.robogpt import FrameEncoder
+    from models.robogpt.model import FrameEncoder
 
     torch.manual_seed(0)
     policy = BCPolicy(
@@ -316,8 +316,8 @@ def test_sharded_evaluation_merges_to_the_unsharded_results(tmp_path):
 
 def test_hierarchical_bootstrap_is_paired_and_protocol_checks():
     from pipelines.config import ConfigError
+    from pipelines.evaluation.bc_eval_protocol import eval_placements
     from pipelines.evaluation.bootstrap import hierarchical_bootstrap
-    from pipelines.stages.bc_eval import eval_placements
 
     rng = np.random.default_rng(0)
     a = (rng.random((3, 4, 20)) < 0.6).astype(float)  # (T, S, P)
@@ -339,22 +339,37 @@ def test_hierarchical_bootstrap_is_paired_and_protocol_checks():
     c = a.copy()
     c[:, 0] = 1.0
     assert np.std(hierarchical_bootstrap(c[None], 500, 0)) > np.std(hierarchical_bootstrap(a[None], 500, 0))
-    assert eval_placements({"first_placement": 10, "episodes": 3}, {"t": {0, 1, 2}}) == [10, 11, 12]
+    assert eval_placements(10, 3, {"t": {0, 1, 2}}) == [10, 11, 12]
     with pytest.raises(ConfigError, match="demonstration placements"):
-        eval_placements({"first_placement": 2, "episodes": 3}, {"t": {0, 1, 2}})
+        eval_placements(2, 3, {"t": {0, 1, 2}})
+    with pytest.raises(ConfigError, match="MT1 has 50"):
+        eval_placements(48, 3, {"t": {0, 1, 2}})
+
+
+def _bc_sections(tasks_1: list[str], tasks_3: list[str], **grid: object) -> dict:
+    """bc_tasks and bc_grid of the smoke profile with these tasks and grid settings (a config's
+    `replace(**_bc_sections(...))`)."""
+    from pipelines.config import load_shared
+
+    return {
+        "bc_tasks": {**load_shared("bc_tasks", "smoke"), "tasks_1_demo": tasks_1, "tasks_3_demos": tasks_3},
+        "bc_grid": {**load_shared("bc_grid", "smoke"), **grid},
+    }
 
 
 def test_success_grid_and_paired_differences():
-    from pipelines.stages.bc_eval import aggregate
+    from pipelines.config import load_config
+    from pipelines.evaluation.bc_eval_protocol import BcEvalConfig, aggregate
 
-    bc = {
-        "tasks_1_demo": ["t1"],
-        "tasks_3_demos": ["t1", "t2"],
-        "seeds": [0, 1],
-        "protocols": {"frozen": {"a": {}, "b": {}}, "finetuned": {"a": {}, "c": {}}},
-        "demos_methods": {"frozen": {"demos_1": ["a"], "demos_3": None}, "finetuned": {"demos_1": []}},
-        "idm": {"enabled": False, "demos": [3]},
-    }
+    cnn = {"backbone": "robogpt_cnn"}
+    bc = _bc_sections(
+        ["t1"],
+        ["t1", "t2"],
+        seeds=[0, 1],
+        protocols={"frozen": {"a": cnn, "b": cnn}, "finetuned": {"a": cnn, "c": cnn}},
+        demos_methods={"frozen": {"demos_1": ["a"], "demos_3": None}, "finetuned": {"demos_1": []}},
+        idm={"enabled": False, "demos": [3], "predictor": "robogpt_2to1"},
+    )
     results = []
     for task in ("t1", "t2"):
         for p in (10, 11, 12):
@@ -402,13 +417,15 @@ def test_success_grid_and_paired_differences():
                             **{"return": 0.0},
                         )
                     )
-    cfg = {
-        "bootstrap": 300,
-        "bootstrap_seed": 0,
-        "ci_level": 0.95,
-        "comparisons": {"frozen": {"demos_3": [["a", "b"]]}, "finetuned": {"demos_3": [["a", "c"]]}},
-    }
-    out = aggregate(results, bc, cfg)
+    cfg = load_config(BcEvalConfig, "bc_eval", profile="smoke").replace(
+        **bc,
+        bootstrap=300,
+        bootstrap_seed=0,
+        ci_level=0.95,
+        methods={},
+        comparisons={"frozen": {"demos_3": [["a", "b"]]}, "finetuned": {"demos_3": [["a", "c"]]}},
+    )
+    out = aggregate(results, cfg)
     frozen = out["bc_success"]["frozen"]
     assert frozen["demos_3"]["a"] == {
         "mean": 1.0,
@@ -441,54 +458,54 @@ def test_success_grid_and_paired_differences():
                 for r in results
                 if not (r["protocol"] == "finetuned" and r["task"] == "t2" and r["method"] == "a")
             ],
-            bc,
             cfg,
         )
     # conf/bc_eval.yaml `methods`: a trained method left out of the evaluation needs no episodes
-    only_a = {
-        **cfg,
-        "methods": {"frozen": ["a"]},
-        "comparisons": {"finetuned": cfg["comparisons"]["finetuned"]},
-    }
-    out = aggregate(
-        [r for r in results if not (r["protocol"] == "frozen" and r["method"] == "b")], bc, only_a
-    )
+    only_a = cfg.replace(methods={"frozen": ["a"]}, comparisons={"finetuned": cfg.comparisons["finetuned"]})
+    out = aggregate([r for r in results if not (r["protocol"] == "frozen" and r["method"] == "b")], only_a)
     assert set(out["bc_success"]["frozen"]["demos_3"]) == {"a", "expert"}
     assert set(out["bc_success"]["demos_3"]) == {"a", "c", "expert"}  # fine-tuned: null = all
     with pytest.raises(ConfigError, match="b is not evaluated"):
-        aggregate(results, bc, {**only_a, "comparisons": cfg["comparisons"]})
+        aggregate(results, only_a.replace(comparisons=cfg.comparisons))
     with pytest.raises(ConfigError, match="methods.frozen"):
-        aggregate(results, bc, {**cfg, "methods": {"frozen": ["zz"]}})
+        aggregate(results, cfg.replace(methods={"frozen": ["zz"]}))
 
 
 def test_bc_grid_methods_per_protocol_and_demo_count_and_schedule():
-    from models.bc_training import BCTraining, lr_factor
+    from models.bc.training import BCTraining, lr_factor
     from pipelines.data.bc_grid import demo_counts, jobs_of, methods_of, policy_dir
+    from pipelines.shared_config import BcGrid, BcTasks
 
-    cfg = {
-        "tasks_1_demo": ["t"],
-        "tasks_3_demos": ["t"],
-        "seeds": [0, 1, 2],
-        "protocols": {"frozen": {"a": {}, "b": {}}, "finetuned": {"a": {}}},
-        "demos_methods": {"frozen": {"demos_1": ["b"]}, "finetuned": {"demos_1": []}},
-        "idm": {"enabled": False},
-    }
-    assert methods_of(cfg, "frozen", 1) == ["b"] and methods_of(cfg, "frozen", 3) == ["a", "b"]
-    assert methods_of(cfg, "finetuned", 1) == [] and methods_of(cfg, "finetuned", 3) == ["a"]
-    assert demo_counts(cfg) == [1, 3]
-    jobs = jobs_of(cfg)
+    cnn = {"backbone": "robogpt_cnn"}
+    bc = _bc_sections(
+        ["t"],
+        ["t"],
+        seeds=[0, 1, 2],
+        protocols={"frozen": {"a": cnn, "b": cnn}, "finetuned": {"a": cnn}},
+        demos_methods={"frozen": {"demos_1": ["b"]}, "finetuned": {"demos_1": []}},
+        idm={"enabled": False, "demos": [3], "predictor": "robogpt_2to1"},
+    )
+    tasks, grid = BcTasks.model_validate(bc["bc_tasks"]), BcGrid.model_validate(bc["bc_grid"])
+    assert methods_of(grid, "frozen", 1) == ["b"] and methods_of(grid, "frozen", 3) == ["a", "b"]
+    assert methods_of(grid, "finetuned", 1) == [] and methods_of(grid, "finetuned", 3) == ["a"]
+    assert demo_counts(grid) == [1, 3]
+    jobs = jobs_of(tasks, grid)
     assert len(jobs) == 3 * (2 + 1 + 1) and jobs[0]["protocol"] == "finetuned"  # the costly ones first
     assert len({policy_dir(Path("c"), **j) for j in jobs}) == len(jobs)  # one folder per policy
+    assert list(jobs[0]) == ["protocol", "demos", "method", "task", "seed"]  # as train.json has them
+    with_idm = BcGrid.model_validate({**bc["bc_grid"], "idm": {**bc["bc_grid"]["idm"], "enabled": True}})
+    idm = [j for j in jobs_of(tasks, with_idm) if j["method"] == "robogpt_idm"]
+    assert [(j["protocol"], j["demos"], j["seed"]) for j in idm] == [("frozen", 3, s) for s in (0, 1, 2)]
     with pytest.raises(ValueError, match="unknown method"):
-        methods_of({**cfg, "demos_methods": {"frozen": {"demos_1": ["c"]}}}, "frozen", 1)
+        methods_of(grid.model_copy(update={"demos_methods": {"frozen": {"demos_1": ["c"]}}}), "frozen", 1)
     run = BCTraining(100, 8, 1e-3, 0.0, 0, 1, 0, schedule="cosine")
     assert lr_factor(run, 0) == 1.0 and lr_factor(run, 50) == pytest.approx(0.5)
     assert lr_factor(BCTraining(100, 8, 1e-3, 0.0, 0, 1, 0), 99) == 1.0
 
 
 def test_policy_with_frozen_stages_equals_the_encoder_and_proprio_only_needs_no_image():
-    from models.bc_policy import BCPolicy, PolicyConfig
-    from models.robogpt import FrameEncoder, RoboGPTConfig
+    from models.bc.policy import BCPolicy, PolicyConfig
+    from models.robogpt.model import FrameEncoder, RoboGPTConfig
 
     rcfg = {"image_size": 32, "emb_dim": 16, "width": 8}
     torch.manual_seed(0)
@@ -509,7 +526,7 @@ def test_policy_with_frozen_stages_equals_the_encoder_and_proprio_only_needs_no_
 
 
 def test_window_stride_and_copy_last_weights():
-    from models.robogpt_training import WindowSampler, copy_last_weights
+    from models.robogpt.training import WindowSampler, copy_last_weights
 
     eps = [np.arange(20, dtype=np.uint8)[:, None, None, None].repeat(4, 1).repeat(4, 2).repeat(3, 3)]
     s = WindowSampler(eps, [np.zeros(8, np.float32)], n_past=2, n_future=3, stride=2)
@@ -527,15 +544,38 @@ def test_window_stride_and_copy_last_weights():
 
 
 def test_pretraining_tasks_must_not_be_bc_tasks():
-    from pipelines.config import ConfigError, load_stage_config
+    from pipelines.config import ConfigError, load_config
     from pipelines.evaluation.expert_demos import features
-    from pipelines.stages.metaworld_videos import check_disjoint_from_bc
+    from pipelines.stages.metaworld_videos import Config, check_disjoint_from_bc
 
-    bc_task = load_stage_config("bc")["tasks_1_demo"][0]
+    cfg = load_config(Config, "metaworld_videos")
+    bc_task = cfg.bc_tasks.tasks_1_demo[0]
     with pytest.raises(ConfigError, match=bc_task):
-        check_disjoint_from_bc(["assembly-v3", bc_task], None)
-    check_disjoint_from_bc(load_stage_config("metaworld_videos")["tasks"], None)
+        check_disjoint_from_bc(["assembly-v3", bc_task], cfg.bc_tasks)
+    check_disjoint_from_bc(cfg.tasks, cfg.bc_tasks)
     assert list(features(["corner"], (8, 8), action_free=True)) == ["observation.images.corner"]
+
+
+def test_robogpt_stage_config_variants_and_bc_task_check():
+    """Stage robogpt: each variant is conf/shared.yaml robogpt_model with its own fields; the
+    pretraining video's instructions must not be those of BC tasks (conf/shared.yaml bc_tasks)."""
+    from pipelines.config import ConfigError, load_config
+    from pipelines.evaluation.metaworld_env import task_sentences
+    from pipelines.evaluation.robogpt_pretraining import check_no_bc_tasks
+    from pipelines.stages.robogpt import Config
+
+    cfg = load_config(Config, "robogpt", profile="paper")
+    mcfgs = {n: v.model_config_of(cfg.robogpt_model, 384) for n, v in cfg.variants.items()}
+    assert [m.n_future for m in mcfgs.values()] == [1, 18, 18]
+    assert mcfgs["robogpt_2to18_pixel"].loss == "pixel"
+    assert mcfgs["robogpt_2to18"].loss == cfg.robogpt_model.loss
+    assert all(m.text_dim == 384 and m.emb_dim == cfg.robogpt_model.emb_dim for m in mcfgs.values())
+    sentences = task_sentences()
+    bc = sentences[cfg.bc_tasks.tasks_3_demos[0]]
+    with pytest.raises(ConfigError, match="behaviour-cloning"):
+        check_no_bc_tasks({bc, "something else"}, cfg.bc_tasks)
+    pretraining = {sentences[t] for t in ("soccer-v3", "sweep-v3")}  # paper pretraining tasks
+    check_no_bc_tasks(pretraining, cfg.bc_tasks)
 
 
 def test_checkpoint_rejects_a_folder_without_weights(tmp_path):
@@ -562,7 +602,7 @@ def _moving_squares(n=4, length=24, size=16, seed=0):
 
 
 def test_residual_target_starts_as_copy_last_frame_and_learns_to_beat_it(tmp_path):
-    from models.robogpt_training import horizon_mse, validation_picks
+    from models.robogpt.training import horizon_mse, validation_picks
 
     eps, texts = _moving_squares(n=5), [np.ones(8, np.float32)] * 5
     cfg = RoboGPTConfig(**{**TINY, "emb_dim": 64, "d_model": 32}, n_future=3, target="residual")

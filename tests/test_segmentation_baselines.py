@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 import torch
 
-from models.event_video import EventVideo
-from models.segmentation_baselines import (
+from models.core.train_curves import CurveLog, read_curve
+from models.segmentation.baselines import (
     GRUChangePoint,
     GRUSupervisedSegments,
     KMeansSegmentation,
     UniformSegmentation,
     best_k_kmeans,
 )
-from models.segmentation_metrics import tw_iou
-from models.train_curves import CurveLog, read_curve
+from models.segmentation.metrics import tw_iou
+from models.sherlock.event_video import EventVideo
 
 torch.set_num_threads(1)
 PROTOTYPES = np.random.default_rng(123).normal(0, 2.0, (6, 16))  # 6 event types, D = 16
@@ -99,7 +99,7 @@ def test_best_k_selects_on_validation(splits):
 def test_gru_baselines_learn_and_are_deterministic(cls, splits, tmp_path):
     train, val, test = splits
     fits = [cls(epochs=15, hidden=32, lr=3e-3) for _ in range(2)]
-    for k, m in enumerate(fits):  # the curves as DVC plot files (models.train_curves), byte-identical
+    for k, m in enumerate(fits):  # the curves as DVC plot files (models.core.train_curves), byte-identical
         m.curves = CurveLog(tmp_path / str(k), "run")
     infos = [m.fit(train, val, 0, seed=0) for m in fits]
     assert infos[0]["best_val_loss"] == infos[1]["best_val_loss"]

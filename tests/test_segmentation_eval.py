@@ -5,9 +5,9 @@ import itertools
 import numpy as np
 import pytest
 
-from models.event_alignment import change_point_ends
-from models.event_video import EventVideo
-from models.segmentation_baselines import ChangePointSegmentation
+from models.segmentation.baselines import ChangePointSegmentation
+from models.sherlock.event_alignment import change_point_ends
+from models.sherlock.event_video import EventVideo
 from pipelines.evaluation import segmentation_eval as se
 
 
@@ -72,3 +72,27 @@ def test_gate_and_paired_differences():
     # paired: far narrower than the spread of either method's own interval
     assert d["ci95_high"] - d["ci95_low"] < 0.5 * (table["b"]["ci95_high"] - table["b"]["ci95_low"])
     assert se.paired_difference(boots, names, scores, "noise", "b")["ci95_low"] < 0
+
+
+def test_runs_rows_hold_no_wall_clock_times():
+    """runs.json is a DVC output: the training seconds (top level and the transcript model's) are
+    dropped, so a rerun writes the same bytes."""
+    from pipelines.evaluation.segmentation_jobs import run_rows
+
+    results = [
+        {
+            "name": "a",
+            "seed": 0,
+            "extra": 1,
+            "info": {
+                "epochs_run": 3,
+                "train_seconds": 1.5,
+                "transcript": {"epochs_run": 2, "train_seconds": 0.7},
+            },
+        },
+        {"name": "b", "seed": 1, "info": {"epochs_run": 4}},
+    ]
+    assert run_rows(results, ("name", "seed", "info")) == [
+        {"name": "a", "seed": 0, "info": {"epochs_run": 3, "transcript": {"epochs_run": 2}}},
+        {"name": "b", "seed": 1, "info": {"epochs_run": 4}},
+    ]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from models.segmentation_metrics import (
+from models.segmentation.metrics import (
     boundary_f1,
     dtw_alignment,
     edit_score,

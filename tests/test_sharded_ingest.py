@@ -168,17 +168,16 @@ def test_more_shards_than_records(tmp_path, read_lerobot):
 
 
 def test_human_corpus_stage_with_shards(youcook, tmp_path, read_lerobot):  # noqa: F811
-    from pipelines.config import load_stage_config
-    from pipelines.stages.human_corpus import run
+    from pipelines.config import load_config
+    from pipelines.stages.human_corpus import Config, run
 
     ann, vdir, _ = youcook
-    cfg = {
-        **load_stage_config("human_corpus"),
-        "n_frames": 6,
-        "image_size": [48, 64],
-        "input": {"format": "youcook2", "annotations": str(ann), "video_dir": str(vdir)},
-    }
-    run({**cfg, "shards": 1}, tmp_path / "one")
-    summary = run({**cfg, "shards": 3, "workers": 1}, tmp_path / "three")
+    cfg = load_config(Config, "human_corpus", profile="default").replace(
+        n_frames=6,
+        image_size=[48, 64],
+        input={"format": "youcook2", "annotations": str(ann), "video_dir": str(vdir)},
+    )
+    run(cfg.replace(shards=1), tmp_path / "one")
+    summary = run(cfg.replace(shards=3, workers=1), tmp_path / "three")
     assert summary["shards"] == 3 and summary["episodes"] == 4
     assert_same_dataset(tmp_path / "one", tmp_path / "three", read_lerobot)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from models.event_video import EventVideo
-from models.sherlock import Sherlock, SherlockConfig
-from models.sherlock_training import FrameSpace, SherlockTraining, predict_ends, train_sherlock
+from models.sherlock.event_video import EventVideo
+from models.sherlock.model import Sherlock, SherlockConfig
+from models.sherlock.training import FrameSpace, SherlockTraining, predict_ends, train_sherlock
 
 torch.set_num_threads(1)
 
@@ -128,7 +128,7 @@ def test_same_seed_same_history(tmp_path):
 def test_no_nan_at_small_gamma():
     videos = synthetic_videos(4)
     space = FrameSpace(videos, 8)
-    from models.sherlock_training import make_batch
+    from models.sherlock.training import make_batch
 
     model = Sherlock(SherlockConfig(**{**CFG, "gamma": 1e-3}))
     loss, terms = model(make_batch(videos, space))
@@ -141,7 +141,7 @@ def test_no_nan_at_small_gamma():
 def test_encoder_and_slots_know_order():
     """Items carry their relative place: the encoding of a reversed sequence is not the reversed
     encoding; the ordered slots read different events from the same memory."""
-    from models.sherlock import PositionalEncoder, SlotEvents
+    from models.sherlock.model import PositionalEncoder, SlotEvents
 
     torch.manual_seed(0)
     cfg = SherlockConfig(**{**CFG, "dropout": 0.0})
@@ -158,7 +158,7 @@ def test_encoder_and_slots_know_order():
 def test_each_high_event_decodes_its_own_group():
     """Decoding is grouped: changing high-level event j changes only the low-level events and the
     prototypes it unrolls (n_low / n_high of them) and its own high-level prototype."""
-    from models.sherlock import _pad_mask
+    from models.sherlock.model import _pad_mask
 
     torch.manual_seed(0)
     cfg = SherlockConfig(**{**CFG, "dropout": 0.0, "with_comment": False})
@@ -181,7 +181,7 @@ def test_monotone_segmentation_is_the_least_cost_ordered_assignment():
     """Against brute force over every way to cut T frames into K non-empty ordered events."""
     from itertools import combinations
 
-    from models.event_alignment import monotone_segmentation
+    from models.sherlock.event_alignment import monotone_segmentation
 
     rng = np.random.default_rng(0)
     for T, K in ((7, 3), (9, 4), (6, 1), (5, 5)):
@@ -201,7 +201,7 @@ def test_monotone_segmentation_is_the_least_cost_ordered_assignment():
 
 def test_readout_ignores_a_cost_common_to_every_prototype():
     """Adding any per-frame constant (e.g. ||x_t||^2) to every prototype's cost moves no boundary."""
-    from models.event_alignment import monotone_segmentation
+    from models.sherlock.event_alignment import monotone_segmentation
 
     rng = np.random.default_rng(1)
     cost = rng.normal(size=(40, 4))
@@ -254,7 +254,7 @@ def test_guided_change_point_is_the_least_cost_partition():
     event; weight 0 is the least-squares change point."""
     from itertools import combinations
 
-    from models.event_alignment import change_point_ends, guided_change_point_ends
+    from models.sherlock.event_alignment import change_point_ends, guided_change_point_ends
 
     rng = np.random.default_rng(2)
     x, C = rng.normal(size=(9, 2)), rng.normal(size=(9, 3))
@@ -276,18 +276,19 @@ def test_with_comment_at_text_weight_zero_is_the_model_without():
     """The commented method's video expert is the model without commentary, bit for bit (same seed,
     same training), so at text weight 0 its events are the same: a paired difference measures what
     the words moved."""
-    from models.sherlock_training import SherlockSegmentation
+    from dataclasses import replace
+
+    from models.sherlock.training import SherlockSegmentation
 
     videos = synthetic_videos(16, seed=5)
-    kw = dict(
-        epochs=2,
-        batch_size=8,
-        pca_dim=8,
-        model={k: v for k, v in CFG.items() if k not in ("frame_dim", "word_dim", "n_low", "n_high")},
+    kw = dict(epochs=2, patience=6, batch_size=8, lr=0.01, pca_dim=8, lows_per_high=4, centre=True)
+    model = SherlockConfig(
+        **{k: v for k, v in CFG.items() if k not in ("frame_dim", "word_dim", "n_low", "n_high")}
     )
-    without = SherlockSegmentation(with_comment=False, **kw)
+    without = SherlockSegmentation(model=replace(model, with_comment=False), **kw)
+    assert not without.with_comment
     without.fit(videos[:10], videos[10:13], 0, 0)
-    with_c = SherlockSegmentation(with_comment=True, **kw)
+    with_c = SherlockSegmentation(model=model, **kw)
     info = with_c.fit(videos[:10], videos[10:13], 0, 0)
     assert "transcript" in info and with_c.transcript is not None
     with_c.text_weight = 0.0

@@ -1,6 +1,6 @@
-"""SHERLock's gate: on planted-events videos (models/planted_events.py) it finds the events it is given.
+"""SHERLock's gate: on planted-events videos (tests/planted_events.py) it finds the events it is given.
 
-SherlockSegmentation with the shipped defaults (conf/sherlock.yaml), K = the video's commentary
+SherlockSegmentation with the shipped settings (conf/shared.yaml sherlock_setup, default profile), K = the video's commentary
 sentences (one per planted event), scored on held-out planted videos against an exact least-squares
 change point at the same K and uniform:
   * 4 events in every video: TW-IoU >= 90 with commentary, boundaries that move with the input
@@ -13,17 +13,21 @@ change point at the same K and uniform:
 import numpy as np
 import pytest
 import torch
+from planted_events import PlantedSpec, planted_corpus, template_oracle_ends
 
-from models.planted_events import PlantedSpec, planted_corpus, template_oracle_ends
-from models.segmentation_baselines import ChangePointSegmentation, UniformSegmentation
-from models.segmentation_metrics import tw_iou
-from models.sherlock_training import SherlockSegmentation
+from models.segmentation.baselines import ChangePointSegmentation, UniformSegmentation
+from models.segmentation.metrics import tw_iou
+from pipelines.config import load_shared
 from pipelines.evaluation.segmentation_eval import boundary_spread
+from pipelines.evaluation.segmentation_jobs import build_sherlock
+from pipelines.evaluation.segmentation_methods import SHERLOCK_METHODS
+from pipelines.shared_config import SherlockSetup
 
 pytestmark = pytest.mark.heavy  # SHERLock trained on planted corpora: ~40 s per test on 2 cores
 
 K = 4
 AMBIGUOUS_SCALE = 0.1  # frame prototypes against noise 1 in 96 dimensions (see the ambiguous test)
+SETUP = SherlockSetup.model_validate(load_shared("sherlock_setup", profile="default"))
 
 
 @pytest.fixture(autouse=True)
@@ -55,7 +59,8 @@ def _at_sentences(cp):
 
 
 def _sherlock(corpus, with_comment: bool) -> tuple[np.ndarray, list[list[int]]]:
-    model = SherlockSegmentation(with_comment=with_comment)
+    name = "sherlock_with_comment" if with_comment else "sherlock_without_comment"
+    model = build_sherlock(SETUP, SHERLOCK_METHODS[name], name=name)
     info = model.fit(corpus.train, corpus.val, 0, 0)
     assert info["stopped"] == "plateau", info  # at convergence, not at the epoch cap
     ends = [model.predict_ends(v) for v in corpus.test]  # K = the video's sentences

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from models.soft_dtw import dtw_path, soft_dtw, soft_dtw_divergence, soft_dtw_from_cost, squared_l2
+from models.core.soft_dtw import dtw_path, soft_dtw, soft_dtw_divergence, soft_dtw_from_cost, squared_l2
 
 BACKENDS = ["numba", "torch"]
 
@@ -146,7 +146,7 @@ def test_bad_arguments():
 # ---------------------------------------------------------------------------------------------
 import numba  # noqa: E402
 
-from models import soft_dtw as sd  # noqa: E402
+from models.core import soft_dtw as sd  # noqa: E402
 
 
 @numba.njit(cache=True)

@@ -7,11 +7,11 @@ import pytest
 import torch
 from test_soft_dtw import _ref_backward, _ref_forward
 
-import models.sherlock as sherlock_mod
-import models.video2skill as v2s_mod
-from models.sherlock import Sherlock, SherlockConfig
-from models.soft_dtw import squared_l2
-from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
+import models.sherlock.model as sherlock_mod
+import models.video2skill.model as v2s_mod
+from models.core.soft_dtw import squared_l2
+from models.sherlock.model import Sherlock, SherlockConfig
+from models.video2skill.model import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
 
 
 class _Reference(torch.autograd.Function):

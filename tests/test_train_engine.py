@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from models.train_curves import CurveLog, read_curve, summary, write_summary
-from models.train_engine import TrainConfig, fit
+from models.core.train_curves import CurveLog, read_curve, summary, write_summary
+from models.core.train_engine import TrainConfig, fit
 
 torch.set_num_threads(1)
 X = torch.randn(64, 3, generator=torch.Generator().manual_seed(0))
@@ -76,7 +76,7 @@ def test_another_run_key_starts_clean(tmp_path):
 
 
 def test_early_stopping_and_best_checkpoint(tmp_path):
-    from models.checkpoint_io import load_checkpoint
+    from models.core.checkpoint_io import load_checkpoint
 
     val = [5.0, 3.0, 4.0, 4.5, 1.0, 0.5]
     calls = []

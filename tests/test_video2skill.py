@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism, resample
-from models.video2skill_training import load_backbone, load_cyclic, save_backbone, save_cyclic, train_adapters
+from models.video2skill.model import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism, resample
+from models.video2skill.training import load_backbone, load_cyclic, save_backbone, save_cyclic, train_adapters
 from pipelines.data.robot_windows import (
     Normaliser,
     RobotEpisode,
@@ -196,7 +196,7 @@ def test_retrieval_consistency():
 
 
 def test_nearest_dtw_matches_dtw_path():
-    from models.soft_dtw import dtw_path
+    from models.core.soft_dtw import dtw_path
     from pipelines.evaluation.video2skill_zero_shot import nearest_dtw
 
     g = np.random.default_rng(0)
@@ -277,14 +277,16 @@ def test_validation_keeps_the_best_epoch_and_updates_are_counted(tmp_path):
 
 
 def test_paired_interval_is_the_student_t_interval_of_seed_differences():
+    from models.core.intervals import paired_t_interval
+
     a, b = [1.0, 2.0, 3.0, 4.0], [0.5, 1.0, 2.5, 3.0]
     d = np.array(a) - np.array(b)
-    r = ev.paired_interval(a, b)
+    r = paired_t_interval(a, b)
     half = 3.182446305284263 * d.std(ddof=1) / 2  # t_{0.975, 3}
     assert r["mean"] == pytest.approx(d.mean()) and r["n_seeds"] == 4
     assert r["ci95_low"] == pytest.approx(d.mean() - half, abs=1e-5)
     assert r["ci95_high"] == pytest.approx(d.mean() + half, abs=1e-5)
-    assert ev.paired_interval([1.0], [0.0])["ci95_low"] is None
+    assert paired_t_interval([1.0], [0.0])["ci95_low"] is None
 
 
 def test_skip_adapters_decode_skills_without_a_robot_input():
@@ -324,7 +326,7 @@ def test_causal_prefix_batches_equal_one_pass_per_prefix(pointwise):
 def test_pointwise_adapters_have_no_memory_and_exclude_skip():
     """A pointwise g_s maps each decoded step alone: changing step 3 of its input changes only its
     output at step 3; skip + pointwise is refused."""
-    from models.video2skill import PointwiseAdapter
+    from models.video2skill.model import PointwiseAdapter
 
     torch.manual_seed(0)
     g = PointwiseAdapter(5, 4, 4, 16, residual=True)
@@ -360,12 +362,72 @@ def test_robot_data_sizes_are_nested_and_epochs_make_enough_updates():
     from pipelines.evaluation import video2skill_protocol as protocol
 
     W, _, _, _, _, _ = windows_split()
-    cfg = {"robot": {"fit_windows": ["all", 16, 4]}}
-    assert protocol.size_labels(cfg) == ["4", "16", "all"]
+    assert protocol.size_labels(["all", 16, 4]) == ["4", "16", "all"]
     small, mid = protocol.subset(W, "4", 3), protocol.subset(W, "16", 3)
     key = {(int(e), int(s)) for e, s in zip(mid.episode, mid.start, strict=True)}
     assert len(small) == 4 and len(mid) == 16 and protocol.subset(W, "all", 3) is W
     assert {(int(e), int(s)) for e, s in zip(small.episode, small.start, strict=True)} <= key
     assert protocol.passes_per_epoch(16, 32, 10) == 10 and protocol.passes_per_epoch(348, 32, 10) == 1
     with pytest.raises(Exception, match="fit_windows"):
-        protocol.size_labels({"robot": {"fit_windows": [4, 4, "all"]}})
+        protocol.size_labels([4, 4, "all"])
+
+
+def test_typed_config_keeps_the_yaml_values_and_types():
+    """Config's dump is conf/video2skill.yaml as written (an int stays an int: adapters.band is
+    recorded in the adapters' checkpoints); every profile loads."""
+    import json
+
+    from pipelines.config import CONF_DIR, PROFILES, load_config, read_yaml
+    from pipelines.evaluation.video2skill_config import Video2SkillConfig
+
+    cfg = load_config(Video2SkillConfig, "video2skill", profile="default")
+    raw = read_yaml(CONF_DIR / "video2skill.yaml")
+    assert json.dumps(cfg.model_dump(mode="json", exclude={"profile"})) == json.dumps(raw)
+    assert isinstance(cfg.adapters.band, int) and cfg.robot.fit_windows[-1] == "all"
+    for profile in PROFILES:
+        assert load_config(Video2SkillConfig, "video2skill", profile=profile).profile == profile
+
+
+def test_non_causal_prediction_at_steps_is_the_one_pass_sliced():
+    W, Wt, ns, na, _, _ = windows_split()
+    S, A = ns(Wt.states), na(Wt.actions)
+    m = tiny_model()
+    steps = ev.validation_steps(A.shape[1], 4)
+    assert np.array_equal(
+        ev.predict_video2skill(m, S, A, steps=steps), ev.predict_video2skill(m, S, A)[:, steps]
+    )
+
+
+def test_one_seed_of_the_protocol_and_its_summary(tmp_path):
+    """run_seed trains and scores every method at every size on tiny episodes (the smoke profile's
+    budgets), saves the adapter models; the summary over seeds has the rows metrics.json reads."""
+    from pipelines.config import load_config
+    from pipelines.evaluation import video2skill_metrics as summary
+    from pipelines.evaluation import video2skill_protocol as protocol
+    from pipelines.evaluation.video2skill_config import Video2SkillConfig
+
+    cfg = load_config(Video2SkillConfig, "video2skill", profile="smoke")
+    cfg = cfg.replace(robot={**cfg.robot.model_dump(), "window": 12, "stride": 3, "fit_windows": [4, "all"]})
+    torch.manual_seed(0)
+    backbones = {"pretrained": Backbone(TINY).freeze(), "random": Backbone(TINY).freeze()}
+    r = protocol.run_seed(cfg, 0, tiny_episodes(), backbones, tmp_path, tmp_path / "curves")
+    assert list(r["rmse"]) == ["4", "all"] and r["windows"]["4"] == 4
+    assert list(r["rmse"]["4"]) == [
+        *cfg.baselines.methods,
+        "video2skill",
+        "video2skill_random_backbone",
+        "no_backbone",
+    ]
+    assert "video2skill_noncausal" in r["rmse"]["all"]
+    assert set(r["rmse"]["all"]["video2skill"]) == {"epochs_1", "epochs_2", "equal_updates", "converged"}
+    assert list(r["rmse"]["4"]["video2skill"]) == ["converged"]
+    models, ns, _ = protocol.load_seed_models(tmp_path, ("video2skill", "no_backbone"))
+    assert set(models) == {"video2skill", "no_backbone"} and ns.mean.shape == (6,)
+    sweep, labels = summary.summarise_sweep(cfg, [r])
+    assert labels == ["4", "all"] and sweep["all"]["best_pets"] in cfg.baselines.methods
+    assert set(sweep["all"]["dynamics_rmse_diff"]["full"]) == {
+        f"video2skill_vs_{o}" for o in ("random_backbone", "no_backbone", "best_pets", "noncausal")
+    }
+    assert "dynamics_rmse_diff_equal_updates" in sweep["all"] and "noncausal" not in str(
+        list(sweep["4"]["dynamics_rmse_diff"]["full"])
+    )

@@ -1,5 +1,5 @@
 """Video2Skill's transfer gate: a human corpus and a robot that share their dynamics by construction
-(models/planted_skills.py). The backbone is pretrained on the human videos (words -> frames is the
+(tests/planted_skills.py). The backbone is pretrained on the human videos (words -> frames is the
 planted dynamics in another embedding), frozen, and adapters are trained on 16 robot windows; state
 RMSE over the whole window on 128 held-out windows, 2 adapter seeds, one pretrained backbone.
 
@@ -14,10 +14,10 @@ RMSE over the whole window on 128 held-out windows, 2 adapter seeds, one pretrai
 import numpy as np
 import pytest
 import torch
+from planted_skills import SkillSpec, shared_skills, video_batch
 
-from models.planted_skills import SkillSpec, shared_skills, video_batch
-from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
-from models.video2skill_training import train_adapters
+from models.video2skill.model import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
+from models.video2skill.training import train_adapters
 
 pytestmark = pytest.mark.heavy  # a backbone pretrained, then adapters per design: ~5 min on 2 cores
 
@@ -58,10 +58,11 @@ def world():
 
 def shipped_adapters() -> dict:
     """The adapter settings the video2skill stage ships (conf/video2skill.yaml, default profile)."""
-    from pipelines.config import load_stage_config
+    from pipelines.config import load_config
+    from pipelines.evaluation.video2skill_config import Video2SkillConfig
 
-    ac = load_stage_config("video2skill")["adapters"]
-    return {k: ac[k] for k in ("skip", "pointwise", "decoder_lr_scale")}
+    ac = load_config(Video2SkillConfig, "video2skill").adapters
+    return {"skip": ac.skip, "pointwise": ac.pointwise, "decoder_lr_scale": ac.decoder_lr_scale}
 
 
 def _rmse(world, which: str, skip: bool = False, causal: bool = False, **adapters) -> np.ndarray:

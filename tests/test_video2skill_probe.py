@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from models.event_video import EventVideo
+from models.sherlock.event_video import EventVideo
 from pipelines.evaluation import video2skill_probe as vp
 
 
@@ -19,11 +19,17 @@ def _videos(n=30, T=40, seed=0):
         first, second = (("a", "b"), ("c",)) if g.random() < 0.5 else (("c",), ("a", "b"))
         spans = [(0, cut, first), (cut, T, second)]
         for lo, hi, prims in spans:
-            rows.append(dict(episode_index=e, level=0, start_frame=lo, end_frame=hi, motion=None, sentence="s"))
+            rows.append(
+                dict(episode_index=e, level=0, start_frame=lo, end_frame=hi, motion=None, sentence="s")
+            )
             edges = np.linspace(lo, hi, len(prims) + 1).round().astype(int)
             for p, a, b in zip(prims, edges[:-1], edges[1:], strict=True):
                 rows.append(dict(episode_index=e, level=1, start_frame=a, end_frame=b, motion=p, sentence=""))
-        videos.append(EventVideo(e, g.normal(size=(T, 4)).astype(np.float32), np.zeros((1, 3), np.float32), {}, None, ""))
+        videos.append(
+            EventVideo(
+                e, g.normal(size=(T, 4)).astype(np.float32), np.zeros((1, 3), np.float32), {}, None, ""
+            )
+        )
     return videos, pd.DataFrame(rows)
 
 
@@ -52,9 +58,16 @@ def test_probe_separates_informative_features_from_noise():
     }
     noise = {e: g.normal(size=(40, 4)) for e in lab}
     ids = [v.episode_index for v in videos]
-    out = vp.probe({"pretrained": informative, "random": noise, "position": vp.position_features(videos)},
-                   lab, ids[:18], ids[18:22], ids[22:], n_boot=200, seed=0,
-                   pairs=(("pretrained", "random"), ("pretrained", "position")))
+    out = vp.probe(
+        {"pretrained": informative, "random": noise, "position": vp.position_features(videos)},
+        lab,
+        ids[:18],
+        ids[18:22],
+        ids[22:],
+        n_boot=200,
+        seed=0,
+        pairs=(("pretrained", "random"), ("pretrained", "position")),
+    )
     assert out["pretrained"]["primitive"]["mean"] > 0.9
     assert out["diff"]["pretrained_vs_random"]["primitive"]["ci95_low"] > 0.2
     assert out["random"]["primitive"]["mean"] < out["majority"]["primitive"]["mean"] + 0.15
@@ -64,13 +77,15 @@ def test_probe_separates_informative_features_from_noise():
 def test_event_features_give_every_frame_an_event_of_its_video():
     import torch
 
-    from models.sherlock_training import FrameSpace, make_batch
-    from models.video2skill import Backbone, BackboneConfig
+    from models.sherlock.training import FrameSpace, make_batch
+    from models.video2skill.model import Backbone, BackboneConfig
 
     videos, _ = _videos(n=2, T=24)
     Space = FrameSpace(videos, 4, 0)
     torch.manual_seed(0)
-    bb = Backbone(BackboneConfig(frame_dim=4, word_dim=3, d_model=8, n_heads=2, n_events=3, frames_per_event=8)).freeze()
+    bb = Backbone(
+        BackboneConfig(frame_dim=4, word_dim=3, d_model=8, n_heads=2, n_events=3, frames_per_event=8)
+    ).freeze()
     feats = vp.event_features(bb, Space, videos)
     for v in videos:
         f = feats[v.episode_index]
@@ -87,8 +102,15 @@ def test_perturbed_windows_replay_the_simulator():
     from pipelines.evaluation.expert_demos import record_episode
     from pipelines.evaluation.perturbed_windows import perturbed_windows
 
-    job = dict(task="reach-v3", placement=0, env_seed=0, cameras=[], image_size=[32, 32], max_steps=60,
-               steps_after_success=5)
+    job = dict(
+        task="reach-v3",
+        placement=0,
+        env_seed=0,
+        cameras=[],
+        image_size=[32, 32],
+        max_steps=60,
+        steps_after_success=5,
+    )
     r = record_episode(job)
     f = r["frames"]
     ep = RobotEpisode(0, "reach-v3", f["observation.state"], f["action"], dict(r["meta"]))

@@ -9,12 +9,16 @@ embeddings: {}
 soft_dtw_bench: {}
 sherlock: {}
 sherlock_ablations: {}
+sherlock_setup: {}
 metaworld_videos: {}
 robogpt: {}
+robogpt_model: {}
 representation_probe: {}
 bc_features: {}
 bc_gate: {}
 bc: {}
+bc_tasks: {}
+bc_grid: {}
 bc_eval: {}
 eval_bench: {}
 video2skill: {}

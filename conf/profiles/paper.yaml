@@ -30,6 +30,9 @@ chess_openings:
 sherlock:
   methods: [sherlock_with_comment, sherlock_without_comment, sherlock_gru_without_comment,
             non_hierarchical, non_hierarchical_with_comment]   # every Table 5.1 variant
+sherlock_ablations:
+  seeds: 5
+sherlock_setup:
   seeds: 5
   epochs: 100
   patience: 10
@@ -40,8 +43,6 @@ sherlock:
     d_model: 768
     n_heads: 8
     n_layers: 3
-sherlock_ablations:
-  seeds: 5
 metaworld_videos:             # RoboGPT pretraining video: the 19 tasks that are not BC tasks
   tasks: [button-press-topdown-wall-v3, button-press-wall-v3, disassemble-v3, hand-insert-v3,
           handle-pull-side-v3, peg-insert-side-v3, peg-unplug-side-v3, pick-out-of-hole-v3,
@@ -50,13 +51,6 @@ metaworld_videos:             # RoboGPT pretraining video: the 19 tasks that are
   episodes_per_task: 50
   image_size: [224, 224]
 robogpt:                      # the paper pretrains on Something-Something-v2: set dataset to an ingested ssv2
-  model:
-    image_size: 128
-    emb_dim: 512
-    width: 64
-    d_model: 512
-    n_heads: 8
-    n_layers: 4
   epochs: 200
   steps_per_epoch: 200
   batch_size: 64
@@ -67,9 +61,20 @@ robogpt:                      # the paper pretrains on Something-Something-v2: s
   threads: 0
   workers: 1               # one variant after another, each on the whole GPU (or data-parallel under
                            # `accelerate launch`); a process per variant would copy the decoded video
+robogpt_model:
+  image_size: 128
+  emb_dim: 512
+  width: 64
+  d_model: 512
+  n_heads: 8
+  n_layers: 4
 representation_probe:          # EfficientNet at the paper's BC input size
   imagenet_input: 224
-bc:                           # 1 demo on 31 tasks, 3 demos on 6 tasks, 3 training seeds
+bc:
+  steps:
+    frozen: {max: 20000, block: 500}
+    finetuned: {max: 20000, block: 500}
+bc_tasks:                     # 1 demo on 31 tasks, 3 demos on 6 tasks (bc_grid: 10 training seeds)
   tasks_1_demo: [assembly-v3, basketball-v3, bin-picking-v3, box-close-v3, button-press-topdown-v3,
                  button-press-v3, coffee-button-v3, coffee-pull-v3, coffee-push-v3, dial-turn-v3,
                  door-close-v3, door-lock-v3, door-open-v3, door-unlock-v3, drawer-close-v3,
@@ -77,10 +82,11 @@ bc:                           # 1 demo on 31 tasks, 3 demos on 6 tasks, 3 traini
                  handle-press-v3, handle-pull-v3, lever-pull-v3, pick-place-v3, plate-slide-v3,
                  plate-slide-side-v3, push-v3, reach-v3, stick-push-v3, window-close-v3, window-open-v3]
   tasks_3_demos: [assembly-v3, bin-picking-v3, button-press-topdown-v3, drawer-open-v3, hammer-v3, door-open-v3]
+bc_grid:
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]   # 6 tasks x 10 seeds x 25 placements = 1500 paired episodes
   image_size: 128
   efficientnet_input: 224
-  protocols:                   # (merged into conf/bc.yaml's)
+  protocols:                   # (merged into conf/shared.yaml bc_grid's)
     frozen:
       robogpt_2to18_pixel: {backbone: robogpt_cnn, init: robogpt_2to18_pixel}
     finetuned:
@@ -92,9 +98,6 @@ bc:                           # 1 demo on 31 tasks, 3 demos on 6 tasks, 3 traini
     finetuned: {demos_1: null, demos_3: null}
   idm: {enabled: true}
   cnn_frozen_stages: 0         # every conv stage trained
-  steps:
-    frozen: {max: 20000, block: 500}
-    finetuned: {max: 20000, block: 500}
   aug_copies: 1
 bc_features: {}
 bc_gate: {}

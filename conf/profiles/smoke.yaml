@@ -25,17 +25,18 @@ chess_openings:
   max_lines: 20
   image_size: 32
 sherlock:
-  seeds: 2
-  epochs: 2
   gru_epochs: 2
-  lows_per_high: 2
-  ks: [2, 4]
-  bootstrap: 50
   methods: [sherlock_with_comment, sherlock_without_comment]
 sherlock_ablations:
   seeds: 1
   ablations: [sherlock_without_cross_decoding, sherlock_three_levels]
   frame_ablation: [16]
+sherlock_setup:
+  seeds: 2
+  epochs: 2
+  lows_per_high: 2
+  ks: [2, 4]
+  bootstrap: 50
 soft_dtw_bench:
   cases: [[4, 50, 40, 8]]
   threads: [1]
@@ -47,23 +48,30 @@ metaworld_videos:
   max_steps: 150
   workers: 2
 robogpt:
-  model:
-    image_size: 32
-    emb_dim: 32
-    width: 8
-    d_model: 32
-    n_layers: 1
   epochs: 2
   steps_per_epoch: 3
   batch_size: 4
   val_windows: 4
   threads: 1
+robogpt_model:
+  image_size: 32
+  emb_dim: 32
+  width: 8
+  d_model: 32
+  n_layers: 1
 representation_probe:
   imagenet_input: 32
   bootstrap: 100
 bc:
+  steps:
+    frozen: {max: 6, block: 2, patience: 1}
+    finetuned: {max: 4, block: 2, patience: 1}
+  batch_size: 4
+  workers: 2
+bc_tasks:
   tasks_1_demo: [drawer-open-v3]
   tasks_3_demos: [drawer-open-v3]
+bc_grid:
   seeds: [0]
   image_size: 32
   efficientnet_input: 32
@@ -71,12 +79,7 @@ bc:
   demos_methods:
     frozen: {demos_1: [robogpt_2to18, proprio_only], demos_3: null}
     finetuned: {demos_1: [], demos_3: null}
-  steps:
-    frozen: {max: 6, block: 2, patience: 1}
-    finetuned: {max: 4, block: 2, patience: 1}
-  batch_size: 4
   aug_copies: 2
-  workers: 2
 bc_eval:
   episodes: 2
   lockstep: 2

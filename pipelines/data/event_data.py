@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.event_video import EventVideo
+from models.sherlock.event_video import EventVideo
 from pipelines.data.lerobot_writer import read_efm_episodes, read_segments
 
 

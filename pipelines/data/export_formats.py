@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from models.atomic_io import atomic_file
+from models.core.atomic_io import atomic_file
 from pipelines.data.v3_layout import V3Dataset
 
 ROS2_IMAGE = """std_msgs/Header header

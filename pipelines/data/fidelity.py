@@ -82,23 +82,7 @@ class EpisodeReference:
 
 def _decoded(ds, key: str, episode: int, wanted: list[int]) -> dict[int, np.ndarray]:
     """Frame index -> decoded frame, for the wanted frames of one episode's video segment."""
-    import av
-
-    path, start, stop = ds.video_file(key, episode)
-    tol, last, got = 0.5 / ds.fps, max(wanted), {}
-    with av.open(str(path)) as container:
-        stream = container.streams.video[0]
-        container.seek(int(max(start - 1.0, 0) / stream.time_base), stream=stream, backward=True)
-        for frame in container.decode(stream):
-            t = float(frame.pts * stream.time_base)
-            if t < start - tol:
-                continue
-            i = int(round((t - start) * ds.fps))
-            if t >= stop - tol or i > last:
-                break
-            if i in wanted:
-                got[i] = frame.to_ndarray(format="rgb24")
-    return got
+    return dict(ds.indexed_frames(key, episode, wanted))
 
 
 def _load(path: Path, prefix: str) -> dict[str, np.ndarray]:

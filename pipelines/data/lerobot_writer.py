@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from models.atomic_io import partial_dir, replace_dir
+from models.core.atomic_io import partial_dir, replace_dir
 from pipelines.config import EfmError
 from pipelines.data import fidelity
 

@@ -1,4 +1,4 @@
-"""Drawing for the procedural cooking corpus (pipelines/procedural_corpus.py): scenes and motion primitives.
+"""Drawing for the procedural cooking corpus (pipelines/data/procedural_corpus.py): scenes and motion primitives.
 
 Needs numpy and opencv; nothing else. `make_scene` draws everything random about one video (viewpoint
 and its slow drift, colours, background texture, clutter, object placement, hand, distractors,

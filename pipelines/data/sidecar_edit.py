@@ -34,7 +34,7 @@ from typing import Any
 
 import pandas as pd
 
-from models.atomic_io import partial_dir, replace_dir
+from models.core.atomic_io import partial_dir, replace_dir
 from pipelines.config import EfmError
 from pipelines.data.lerobot_writer import (
     EFM_META,

@@ -115,15 +115,17 @@ class V3Dataset:
                 times.append(float(frame.pts * stream.time_base) if frame.pts is not None else np.nan)
         return np.asarray(times)
 
-    def episode_frames(
+    def indexed_frames(
         self, key: str, episode: int, indices: list[int] | None = None
-    ) -> Iterator[np.ndarray]:
-        """Decoded (H, W, 3) uint8 frames of one episode (all, or only the given frame indices)."""
+    ) -> Iterator[tuple[int, np.ndarray]]:
+        """(frame index, decoded (H, W, 3) uint8 frame) of one episode's segment of camera `key`:
+        every frame, or only the given indices (decoding stops after the last of them)."""
         import av
 
         path, start, stop = self.video_file(key, episode)
         tol = 0.5 / self.fps
         wanted = None if indices is None else set(indices)
+        last = None if indices is None else max(indices, default=-1)
         with av.open(str(path)) as container:
             stream = container.streams.video[0]
             container.seek(int(max(start - 1.0, 0) / stream.time_base), stream=stream, backward=True)
@@ -131,8 +133,15 @@ class V3Dataset:
                 t = float(frame.pts * stream.time_base)
                 if t < start - tol:
                     continue
-                if t >= stop - tol:
-                    break
                 i = int(round((t - start) * self.fps))
+                if t >= stop - tol or (last is not None and i > last):
+                    break
                 if wanted is None or i in wanted:
-                    yield frame.to_ndarray(format="rgb24")
+                    yield i, frame.to_ndarray(format="rgb24")
+
+    def episode_frames(
+        self, key: str, episode: int, indices: list[int] | None = None
+    ) -> Iterator[np.ndarray]:
+        """Decoded (H, W, 3) uint8 frames of one episode (all, or only the given frame indices)."""
+        for _, img in self.indexed_frames(key, episode, indices):
+            yield img

@@ -25,9 +25,3 @@ def hierarchical_bootstrap(x: np.ndarray, n: int, seed: int) -> np.ndarray:
         1.0,
     )
     return np.einsum("bs,btp,mtsp->bm", seeds, places, x) / (s * p * t)
-
-
-def interval(boots: np.ndarray, point: float, level: float) -> dict[str, float]:
-    """{mean: point, ci95_low, ci95_high}: the percentile interval of the resampled values."""
-    lo, hi = np.quantile(boots, [(1 - level) / 2, 1 - (1 - level) / 2])
-    return {"mean": round(float(point), 4), "ci95_low": round(float(lo), 4), "ci95_high": round(float(hi), 4)}

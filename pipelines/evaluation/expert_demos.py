@@ -14,12 +14,14 @@ from __future__ import annotations
 import logging
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
+from pipelines.config import ConfigSection, StageConfig
 from pipelines.data.demo_subsets import make_demo_subsets
 from pipelines.data.lerobot_writer import EpisodeWriter, vector_feature, video_feature
 from pipelines.data.provenance import source
@@ -115,91 +117,142 @@ def record_episode(job: dict[str, Any]) -> dict[str, Any]:
     return {"frames": frames, "meta": meta}
 
 
-def record_dataset(cfg: dict[str, Any], output: str | Path, action_free: bool = False) -> dict[str, Any]:
+class DemoSubsets(ConfigSection):
+    """Named, seeded selections of episode indices per task ("1_demo", "3_demos")."""
+
+    seed: int
+    demos: list[int]
+
+
+class RecordingConfig(StageConfig):
+    """What to record (conf/metaworld_demos.yaml, conf/metaworld_videos.yaml)."""
+
+    tasks: list[str]
+    episodes_per_task: int
+    env_seed: int
+    max_steps: int
+    steps_after_success: int
+    cameras: list[str]
+    image_size: tuple[int, int]
+    fps: int
+    keep_failed: bool
+    workers: int
+    vcodec: str
+    crf: int
+    subsets: DemoSubsets | None
+
+
+def _jobs(cfg: RecordingConfig) -> list[dict[str, Any]]:
+    """One job per (task, placement), tasks in the configured order."""
+    return [
+        dict(
+            task=t,
+            placement=p,
+            env_seed=cfg.env_seed,
+            cameras=list(cfg.cameras),
+            image_size=tuple(cfg.image_size),
+            max_steps=cfg.max_steps,
+            steps_after_success=cfg.steps_after_success,
+        )
+        for t in cfg.tasks
+        for p in range(cfg.episodes_per_task)
+    ]
+
+
+def _card(cfg: RecordingConfig, action_free: bool) -> dict[str, Any]:
+    return {
+        "source": "Metaworld 3.1.1 scripted experts (metaworld.policies)"
+        + (", videos only (states and actions not written)" if action_free else ""),
+        "generated": "simulated robot " + ("videos" if action_free else "demonstrations") + ", not human",
+        "profile": cfg.profile,
+        # what determines the data (the worker count does not, so it is left out: same bytes from any count)
+        "config": cfg.model_dump(
+            mode="json", include=set(RecordingConfig.model_fields) - {"profile", "workers"}
+        ),
+    }
+
+
+@dataclass
+class _Tally:
+    """What the recording kept: failed episodes dropped per task, the kept successes' indices."""
+
+    dropped: dict[str, int]
+    kept_by_task: dict[str, list[int]]
+    n_frames: int = 0
+
+
+def _add_episode(
+    writer: EpisodeWriter,
+    result: dict[str, Any],
+    sentences: dict[str, str],
+    keep_failed: bool,
+    action_free: bool,
+    tally: _Tally,
+) -> None:
+    """Write one recorded episode (or count it as dropped when it failed and failures are not kept)."""
+    meta = result["meta"]
+    if not meta["success"] and not keep_failed:
+        tally.dropped[meta["task"]] += 1
+        log.warning("dropped failed expert episode: %s placement %d", meta["task"], meta["placement"])
+        return
+    record = f"{meta['task']}/placement_{meta['placement']}"
+    if action_free:
+        result["frames"] = {k: v for k, v in result["frames"].items() if k not in ROBOT_KEYS}
+    n = len(next(iter(result["frames"].values())))
+    prov = source(
+        f"metaworld/{meta['task']}",
+        f"env_seed {meta['env_seed']}, placement {meta['placement']}",
+        0,
+        n,
+        "step",
+        n,
+    )  # generated: the env and the expert's seeded placement
+    idx = writer.add_episode(result["frames"], sentences[meta["task"]], record, meta, provenance=prov)
+    if meta["success"]:
+        tally.kept_by_task[meta["task"]].append(idx)
+    tally.n_frames += n
+
+
+def record_dataset(cfg: RecordingConfig, output: str | Path, action_free: bool = False) -> dict[str, Any]:
     """Record the configured tasks x episodes into a LeRobot dataset at `output`; returns a summary.
 
     `action_free`: write only the videos and instructions (no states, actions or rewards), as
     human-like video for pretraining (stage metaworld_videos)."""
-    tasks = list(cfg["tasks"])
+    tasks = list(cfg.tasks)
     check_task_names(tasks)
     sentences = task_sentences()
-    cameras = list(cfg["cameras"])
-    image_size = tuple(cfg["image_size"])
-    jobs = [
-        dict(
-            task=t,
-            placement=p,
-            env_seed=cfg["env_seed"],
-            cameras=cameras,
-            image_size=image_size,
-            max_steps=cfg["max_steps"],
-            steps_after_success=cfg["steps_after_success"],
-        )
-        for t in tasks
-        for p in range(cfg["episodes_per_task"])
-    ]
-    workers = min(n_workers(cfg["workers"]), len(jobs))
-    card = {
-        "source": "Metaworld 3.1.1 scripted experts (metaworld.policies)"
-        + (", videos only (states and actions not written)" if action_free else ""),
-        "generated": "simulated robot " + ("videos" if action_free else "demonstrations") + ", not human",
-        "profile": cfg.get("profile"),
-        # what determines the data (the worker count does not, so it is left out: same bytes from any count)
-        "config": {k: v for k, v in cfg.items() if k not in ("profile", "workers")},
-    }
+    cameras = list(cfg.cameras)
+    image_size = tuple(cfg.image_size)
+    jobs = _jobs(cfg)
+    workers = min(n_workers(cfg.workers), len(jobs))
+    card = _card(cfg, action_free)
     log.info(
         "recording %d episodes (%d tasks) with %d worker(s) at %s", len(jobs), len(tasks), workers, image_size
     )
-    dropped: dict[str, int] = {t: 0 for t in tasks}
-    kept_by_task: dict[str, list[int]] = {t: [] for t in tasks}
+    tally = _Tally({t: 0 for t in tasks}, {t: [] for t in tasks})
     t0 = time.time()
-    n_frames = 0
     with EpisodeWriter(
         output,
-        cfg["fps"],
+        cfg.fps,
         features(cameras, image_size, action_free),
         robot_type="sawyer",
-        vcodec=cfg["vcodec"],
-        crf=cfg["crf"],
+        vcodec=cfg.vcodec,
+        crf=cfg.crf,
         card=card,
     ) as writer:
         with spawn_pool(workers, initializer=_worker_init) as pool:
             bar = tqdm(pool.imap(record_episode, jobs), total=len(jobs), desc="metaworld episodes", unit="ep")
             for result in bar:
-                meta = result["meta"]
-                if not meta["success"] and not cfg["keep_failed"]:
-                    dropped[meta["task"]] += 1
-                    log.warning(
-                        "dropped failed expert episode: %s placement %d", meta["task"], meta["placement"]
-                    )
-                    continue
-                record = f"{meta['task']}/placement_{meta['placement']}"
-                if action_free:
-                    result["frames"] = {k: v for k, v in result["frames"].items() if k not in ROBOT_KEYS}
-                n = len(next(iter(result["frames"].values())))
-                prov = source(
-                    f"metaworld/{meta['task']}",
-                    f"env_seed {meta['env_seed']}, placement {meta['placement']}",
-                    0,
-                    n,
-                    "step",
-                    n,
-                )  # generated: the env and the expert's seeded placement
-                idx = writer.add_episode(
-                    result["frames"], sentences[meta["task"]], record, meta, provenance=prov
-                )
-                if meta["success"]:
-                    kept_by_task[meta["task"]].append(idx)
-                n_frames += n
-                bar.set_postfix(frames=n_frames)
-        if cfg.get("subsets"):
-            subsets = make_demo_subsets(kept_by_task, cfg["subsets"]["demos"], cfg["subsets"]["seed"])
+                _add_episode(writer, result, sentences, cfg.keep_failed, action_free, tally)
+                bar.set_postfix(frames=tally.n_frames)
+        if cfg.subsets:
+            subsets = make_demo_subsets(tally.kept_by_task, cfg.subsets.demos, cfg.subsets.seed)
             writer.set_subsets(subsets)
         summary = {
             "episodes_attempted": len(jobs),
             "episodes_written": len(writer.episodes),
-            "frames": n_frames,
-            "dropped_failed": dropped,
+            "frames": tally.n_frames,
+            "dropped_failed": tally.dropped,
         }
         writer.card["recording"] = summary  # what the config and seed determine; run times go to `timings`
     timings = {"seconds": round(time.time() - t0, 1), "workers": workers}

@@ -30,7 +30,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from models.atomic_io import building
+from models.core.atomic_io import building
 from pipelines.data.shards import Shard
 from pipelines.evaluation.metaworld_env import MetaworldEnv
 from pipelines.evaluation.policy_runner import load_policy

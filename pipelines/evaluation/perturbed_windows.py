@@ -44,7 +44,12 @@ def perturbed_windows(episodes, length: int, noise: float, seed: int, per_episod
                 obs = env.step(ep.actions[t]).observation
             err = max(err, float(np.abs(obs - ep.states[start]).max()))
             g = np.random.default_rng([seed, ep.episode, start])
-            acts = np.clip(ep.actions[start : start + length - 1] + noise * g.normal(size=(length - 1, ep.actions.shape[1])), -1, 1)
+            acts = np.clip(
+                ep.actions[start : start + length - 1]
+                + noise * g.normal(size=(length - 1, ep.actions.shape[1])),
+                -1,
+                1,
+            )
             states = [obs]
             for a in acts:
                 states.append(env.step(a).observation)

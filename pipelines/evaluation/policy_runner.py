@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from models.bc_policy import BCPolicy, PolicyConfig
-from models.checkpoint_io import load_checkpoint, unprefixed
-from models.robogpt import InverseDynamics, RoboGPT, RoboGPTConfig
+from models.bc.policy import BCPolicy, PolicyConfig
+from models.core.checkpoint_io import load_checkpoint, unprefixed
+from models.robogpt.model import InverseDynamics, RoboGPT, RoboGPTConfig
 
 PROPRIO_DIMS = 4  # Metaworld obs[:4]: hand xyz + gripper opening
 

@@ -2,7 +2,7 @@
 
 A prediction is a list of exclusive end frames (the last == T). Every method is scored per test video
 with the same metrics (`METRICS`, all in [0, 1], tables print x100):
-  tw_iou         TW-IoU of eq. 5.12 (models/segmentation_metrics.tw_iou)
+  tw_iou         TW-IoU of eq. 5.12 (models/segmentation/metrics.py tw_iou)
   tw_iou_public  the public code's TW-IoU variant
   mof            mean over frames after a one-to-one Hungarian matching, PER VIDEO
   f1_boundary    inner-boundary F1 at a tolerance of 5% of the video's length (10 frames of 200)
@@ -21,7 +21,8 @@ from itertools import combinations
 
 import numpy as np
 
-from models.segmentation_metrics import (
+from models.core.intervals import percentile_interval
+from models.segmentation.metrics import (
     boundary_f1,
     edit_score,
     labels_from_ends,
@@ -30,13 +31,11 @@ from models.segmentation_metrics import (
     tw_iou,
     tw_iou_public_code,
 )
-from pipelines.evaluation.bootstrap import hierarchical_bootstrap, interval
+from pipelines.evaluation.bootstrap import hierarchical_bootstrap
 
 METRICS = ("tw_iou", "tw_iou_public", "mof", "f1_boundary", "f1_at_10", "f1_at_25", "f1_at_50", "edit")
 PROTOCOLS = ("k4", "val", "sentences")
 BOUNDARY_TOLERANCE = 0.05  # of the video's length
-UNSUPERVISED = ("uniform", "kmeans", "change_point")
-REPORTED_ONLY = ("family_median",)  # label-aware references, never a "best unsupervised" candidate
 # the data gate holds (claims are made on the corpus) when both differences reach these (TW-IoU x100)
 GATE_MIN = {"oracle_minus_uniform": 5.0, "supervised_minus_uniform": 15.0}
 
@@ -111,7 +110,7 @@ def panel(
     for j, m in enumerate(names):
         per_seed = scores[m].mean(1) * 100
         out[m] = {
-            **interval(boots[:, j], float(per_seed.mean()), level),
+            **percentile_interval(boots[:, j], float(per_seed.mean()), level, digits=4),
             "std": round(float(per_seed.std()), 4),
         }
     return out, boots, names
@@ -125,6 +124,6 @@ def paired_difference(
     i, j = names.index(a), names.index(b)
     point = 100 * float(scores[a].mean() - scores[b].mean())
     return {
-        **interval(boots[:, i] - boots[:, j], point, level),
+        **percentile_interval(boots[:, i] - boots[:, j], point, level, digits=4),
         "a_better": round(float((scores[a] > scores[b]).mean()), 4),
     }

@@ -30,10 +30,21 @@ from pathlib import Path
 import numba
 import torch
 
-from models.soft_dtw import soft_dtw
+from models.core.soft_dtw import soft_dtw
+from pipelines.config import StageConfig
 from pipelines.run_timings import cpu_model
 
 Impl = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+class BenchConfig(StageConfig):
+    """What to time (conf/soft_dtw_bench.yaml): the cases, thread counts, repeats, and whether to
+    measure peak memory."""
+
+    cases: list[tuple[int, int, int, int]]  # [batch, n, m, dim]
+    threads: list[int]
+    repeat: int
+    measure_memory: bool
 
 
 def peers() -> tuple[dict[str, Impl], dict[str, str]]:
@@ -164,28 +175,28 @@ def _speedup(results: dict[str, dict]) -> float | None:
     return min(others) / results["efm"]["total_s"] if others else None
 
 
-def measure(cfg: dict) -> dict:
+def measure(cfg: BenchConfig) -> dict:
     """Every case at every thread count (conf/soft_dtw_bench.yaml): the figures described above."""
     impls, missing = implementations()
-    threads = sorted(int(t) for t in cfg.get("threads", [1, 2]))
+    threads = sorted(cfg.threads)
     top = threads[-1]
     out: dict = {
         "threads": threads,
         "peers_installed": sorted(k for k in impls if k != "efm"),
         "peers_missing": missing,
-        "repeat": int(cfg["repeat"]),
+        "repeat": cfg.repeat,
         "cpu": cpu_model(),
         "torch_version": torch.__version__,
         "numba_version": numba.__version__,
     }
-    for case in cfg["cases"]:
-        B, N, M, d = (int(v) for v in case)
+    for case in cfg.cases:
+        B, N, M, d = case
         name = case_name(B, N, M, d)
         x, y = inputs(B, N, M, d)
         entry: dict = {}
         for k in threads:
             set_threads(k)
-            res = time_case(impls, x, y, int(cfg["repeat"]))
+            res = time_case(impls, x, y, cfg.repeat)
             if k == top:
                 entry.update(res)
                 entry["speedup_vs_fastest_peer"] = _speedup(res)
@@ -196,7 +207,7 @@ def measure(cfg: dict) -> dict:
                 f"soft_dtw_bench {name} threads={k}: {line}; speed-up vs fastest peer {_speedup(res) or 0:.2f}x",
                 flush=True,
             )
-        if cfg.get("measure_memory", True):
+        if cfg.measure_memory:
             for impl, mb in peak_memory([B, N, M, d], top).items():
                 entry[impl]["peak_mb"] = mb
             print(

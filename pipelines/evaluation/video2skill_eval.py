@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from models.soft_dtw import dtw_path, squared_l2
+from models.core.soft_dtw import dtw_path, squared_l2
 
 
 def horizon_rmse(pred: np.ndarray, true: np.ndarray, horizons: dict[str, int]) -> dict[str, float]:
@@ -41,14 +41,19 @@ def horizon_rmse(pred: np.ndarray, true: np.ndarray, horizons: dict[str, int]) -
     return out
 
 
-def predict_video2skill(model, states: np.ndarray, actions: np.ndarray, batch_size: int = 128) -> np.ndarray:
-    """Video2Skill's dynamics on normalised windows: (N, T, ds), (N, T-1, da) -> (N, T, ds)."""
+def predict_video2skill(
+    model, states: np.ndarray, actions: np.ndarray, batch_size: int = 128, steps: list[int] | None = None
+) -> np.ndarray:
+    """Video2Skill's dynamics on normalised windows: (N, T, ds), (N, T-1, da) -> (N, T, ds), in one
+    pass over the whole action sequence (non-causal); with `steps`, only the states at those indices
+    (N, len(steps), ds) of that one pass."""
     out = []
     with torch.no_grad():
         for b in range(0, len(states), batch_size):
             s0 = torch.from_numpy(states[b : b + batch_size, 0])
             out.append(model.predict_states(s0, torch.from_numpy(actions[b : b + batch_size])).numpy())
-    return np.concatenate(out)
+    full = np.concatenate(out)
+    return full if steps is None else full[:, steps]
 
 
 def predict_video2skill_causal(
@@ -93,30 +98,13 @@ def aggregate(values: list[float]) -> dict[str, float]:
     return {"mean": round(float(v.mean()), 4), "se": round(se, 4), "n_seeds": len(v)}
 
 
-def paired_interval(a: list[float], b: list[float]) -> dict[str, float]:
-    """a - b paired by seed: mean and the 95% Student-t interval of the mean difference."""
-    from scipy.stats import t
-
-    d = np.asarray(a, np.float64) - np.asarray(b, np.float64)
-    n, m = len(d), float(d.mean())
-    if n < 2:  # no interval from one seed
-        return {"mean": round(m, 5), "ci95_low": None, "ci95_high": None, "n_seeds": n}
-    half = float(t.ppf(0.975, n - 1) * d.std(ddof=1) / np.sqrt(n))
-    return {
-        "mean": round(m, 5),
-        "ci95_low": round(m - half, 5),
-        "ci95_high": round(m + half, 5),
-        "n_seeds": n,
-    }
-
-
 # ---------------------------------------------------------------------------------------------
 # Analogies
 # ---------------------------------------------------------------------------------------------
 def human_events(backbone, space, videos, segments) -> dict[str, np.ndarray]:
     """The K events of each human video, each with the motion primitive and caption at the centre
     of the frames it explains (the events decode to frames, aligned to the input by hard DTW)."""
-    from models.sherlock_training import make_batch
+    from models.sherlock.training import make_batch
 
     Z, motion, caption, video, slot, frames = [], [], [], [], [], []
     K, F = backbone.cfg.n_events, backbone.cfg.frames_per_event

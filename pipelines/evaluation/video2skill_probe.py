@@ -21,7 +21,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from models.soft_dtw import dtw_path, squared_l2
+from models.core.intervals import percentile_interval
+from models.core.soft_dtw import dtw_path, squared_l2
 
 TARGETS = ("step", "primitive")
 
@@ -52,7 +53,7 @@ def frame_labels(videos, segments) -> dict[int, dict[str, np.ndarray]]:
 def event_features(backbone, space, videos) -> dict[int, np.ndarray]:
     """episode -> (T, d): per input frame, the event (of the video encoder's K) whose decoded frames
     hard DTW aligns to it (the first such event where several do)."""
-    from models.sherlock_training import make_batch
+    from models.sherlock.training import make_batch
 
     F = backbone.cfg.frames_per_event
     out = {}
@@ -72,7 +73,7 @@ def event_features(backbone, space, videos) -> dict[int, np.ndarray]:
 
 def frame_space_features(space, videos) -> dict[int, np.ndarray]:
     """episode -> (T, pca_dim): the standardised PCA frame embeddings the backbone reads."""
-    from models.sherlock_training import make_batch
+    from models.sherlock.training import make_batch
 
     return {v.episode_index: make_batch([v], space)["frames"][0].numpy() for v in videos}
 
@@ -158,5 +159,4 @@ def probe(
 
 def _interval(per_video: np.ndarray, boots: list[np.ndarray]) -> dict[str, float]:
     means = np.array([per_video[b].mean() for b in boots])
-    lo, hi = np.percentile(means, [2.5, 97.5])
-    return {"mean": round(float(per_video.mean()), 4), "ci95_low": round(float(lo), 4), "ci95_high": round(float(hi), 4)}
+    return percentile_interval(means, per_video.mean(), digits=4)

@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from pipelines.evaluation.video2skill_config import ZeroShotSettings
+
 
 def expert_ee_windows(episodes, length: int) -> np.ndarray:
     """(M, length, 3) end-effector windows, stride 1, from RobotEpisodes' states[:, :3]."""
@@ -40,7 +42,7 @@ def nearest_dtw(traj: np.ndarray, bank: np.ndarray) -> float:
 
 def sample_human_events(backbone, space, videos, n: int, seed: int) -> torch.Tensor:
     """(n, K, d): the visual events of n human videos drawn without replacement (seeded)."""
-    from models.sherlock_training import make_batch
+    from models.sherlock.training import make_batch
 
     pick = np.random.default_rng(seed).choice(len(videos), size=min(n, len(videos)), replace=False)
     with torch.no_grad():
@@ -67,7 +69,7 @@ def zero_shot(
     models: dict,
     events: dict[str, torch.Tensor],
     tasks: list[str],
-    zcfg: dict,
+    zcfg: ZeroShotSettings,
     state_norm,
     action_norm,
     bank: np.ndarray,
@@ -79,12 +81,12 @@ def zero_shot(
     Also scores `random_actions` (uniform in [-1, 1]^4). Writes `videos` mp4s of the first model."""
     from pipelines.evaluation.metaworld_env import MetaworldEnv
 
-    envs = {t: MetaworldEnv(t, zcfg["env_seed"], cameras=[]) for t in tasks}
+    envs = {t: MetaworldEnv(t, zcfg.env_seed, cameras=[]) for t in tasks}
     g = np.random.default_rng(seed)
     plans: dict[str, list] = {name: [] for name in [*models, "random_actions"]}
     n = min(len(z) for z in events.values())
     for i in range(n):
-        task, placement = tasks[i % len(tasks)], zcfg["placement"] + i // len(tasks)
+        task, placement = tasks[i % len(tasks)], zcfg.placement + i // len(tasks)
         s0 = state_norm(envs[task].reset(placement)[None].astype(np.float32))
         for name, m in models.items():
             with torch.no_grad():
@@ -103,16 +105,60 @@ def zero_shot(
         }
     for e in envs.values():
         e.close()
-    if video_dir is not None and zcfg.get("videos", 0) > 0:
+    if video_dir is not None and zcfg.videos > 0:
         import imageio.v3 as iio
 
         video_dir.mkdir(parents=True, exist_ok=True)
         first = next(iter(models))
-        for k, (t, p, a) in enumerate(plans[first][: zcfg["videos"]]):
-            env = MetaworldEnv(t, zcfg["env_seed"], cameras=["corner"], image_size=tuple(zcfg["image_size"]))
+        for k, (t, p, a) in enumerate(plans[first][: zcfg.videos]):
+            env = MetaworldEnv(t, zcfg.env_seed, cameras=["corner"], image_size=tuple(zcfg.image_size))
             _, frames = run_actions(env, p, a, render=True)
             env.close()
             iio.imwrite(
                 video_dir / f"zero_shot_{k}_{t}.mp4", np.stack(frames), fps=10, plugin="pyav", codec="libx264"
             )
+    return out
+
+
+def zero_shot_skills(
+    zcfg: ZeroShotSettings,
+    human,
+    models: dict,
+    state_norm,
+    action_norm,
+    episodes,
+    length: int,
+    video_dir: Path,
+) -> dict:
+    """metrics.json `zero_shot_dtw`: skills from the held-out human videos' events through seed 0's
+    adapters of the pretrained backbone (`video2skill`) and of the untrained one
+    (models: video2skill, video2skill_random_backbone; human: a video2skill_backbone.HumanSide), on
+    the robot dataset's tasks, against random actions."""
+    events = {
+        "video2skill": sample_human_events(human.backbone, human.space, human.test, zcfg.n_samples, 0),
+        "untrained_backbone": sample_human_events(
+            human.random_backbone, human.space, human.test, zcfg.n_samples, 0
+        ),
+    }
+    by_backbone = {
+        "video2skill": models["video2skill"],
+        "untrained_backbone": models["video2skill_random_backbone"],
+    }
+    tasks = sorted({e.task for e in episodes})
+    out = zero_shot(
+        by_backbone,
+        events,
+        tasks,
+        zcfg,
+        state_norm,
+        action_norm,
+        expert_ee_windows(episodes, length),
+        length,
+        video_dir,
+        seed=0,
+    )
+    out["measures"] = (
+        "hard-DTW cost / T (metres) of the open-loop end-effector path to "
+        "the nearest same-length expert window; lower is closer"
+    )
     return out

@@ -60,6 +60,73 @@ def _feature_name(kind: str, dotted: str, image: bool) -> str:
     return f"{kind}.{dotted}" if dotted else ("observation.state" if kind == "observation" else "action")
 
 
+def _features(ds) -> tuple[dict[str, dict], list[tuple[str, str, str]]]:
+    """The dataset's features and how each is read: (feature, "observation" | "action", dotted path)."""
+    feats: dict[str, dict] = {}
+    mapping: list[tuple[str, str, str]] = []  # (feature, kind, dotted)
+    for kind, leaves in (
+        ("observation", _leaves(ds.observation_space)),
+        ("action", _leaves(ds.action_space)),
+    ):
+        for dotted, space in leaves:
+            image = kind == "observation" and _is_image(space)
+            name = _feature_name(kind, dotted, image)
+            if image:
+                feats[name] = video_feature(*space.shape[:2])
+            else:
+                dim = int(np.prod(space.shape, dtype=int)) if space.shape else 1
+                feats[name] = vector_feature(dim)
+            mapping.append((name, kind, dotted))
+    feats["next.reward"] = vector_feature(1, ["reward"])
+    feats["next.done"] = vector_feature(1, ["done"], dtype="bool")
+    return feats, mapping
+
+
+def _frames(ep, record: str, feats: dict, mapping: list) -> dict[str, np.ndarray]:
+    """One episode's frames (observation t and action t for each of its N steps); IngestError naming
+    the episode when an observation does not have N + 1 entries."""
+    n = len(ep.rewards)
+    frames: dict[str, np.ndarray] = {}
+    for name, kind, dotted in mapping:
+        arr = _pick(ep.observations if kind == "observation" else ep.actions, dotted)
+        if kind == "observation":
+            if len(arr) != n + 1:
+                raise IngestError(
+                    f"{record}: observation {dotted or 'root'!r} has {len(arr)} entries, expected {n + 1} (N+1)"
+                )
+            arr = arr[:n]
+        frames[name] = arr if feats[name]["dtype"] == "video" else arr.reshape(len(arr), -1)
+    return frames
+
+
+def _episodes(ds, ids: list[int], feats: dict, mapping: list, data_dir: Path, data_file: str, task: str):
+    """An Episode per Minari episode id, or the IngestError of one that cannot be read."""
+    for ep in ds.iterate_episodes(episode_indices=ids):
+        record = f"{portable_path(data_dir)}: episode {ep.id}"
+        n = len(ep.rewards)
+        try:
+            frames = _frames(ep, record, feats, mapping)
+        except (KeyError, IndexError) as e:
+            yield IngestError(f"{record}: cannot read {e}")
+            continue
+        except IngestError as e:
+            yield e
+            continue
+        frames["next.reward"] = np.asarray(ep.rewards).reshape(-1, 1)
+        done = np.logical_or(ep.terminations, ep.truncations).reshape(-1, 1)
+        frames["next.done"] = done
+        yield Episode(
+            record,
+            frames,
+            task,
+            {
+                "source_episode": int(ep.id),
+                "terminated": bool(np.asarray(ep.terminations)[-1]) if n else False,
+            },
+            provenance=source(data_file, f"episode {int(ep.id)}", 0, n, "step", n),
+        )
+
+
 def ingest_minari(
     input_path: str | Path,
     output: str | Path,
@@ -78,22 +145,7 @@ def ingest_minari(
         ds = MinariDataset(data_dir)
     except (OSError, ValueError, KeyError) as e:
         raise IngestError(f"{data_dir}: cannot open Minari dataset: {e}") from e
-    obs_leaves = _leaves(ds.observation_space)
-    act_leaves = _leaves(ds.action_space)
-    feats: dict[str, dict] = {}
-    mapping: list[tuple[str, str, str]] = []  # (feature, kind, dotted)
-    for kind, leaves in (("observation", obs_leaves), ("action", act_leaves)):
-        for dotted, space in leaves:
-            image = kind == "observation" and _is_image(space)
-            name = _feature_name(kind, dotted, image)
-            if image:
-                feats[name] = video_feature(*space.shape[:2])
-            else:
-                dim = int(np.prod(space.shape, dtype=int)) if space.shape else 1
-                feats[name] = vector_feature(dim)
-            mapping.append((name, kind, dotted))
-    feats["next.reward"] = vector_feature(1, ["reward"])
-    feats["next.done"] = vector_feature(1, ["done"], dtype="bool")
+    feats, mapping = _features(ds)
     task = task or ds.spec.dataset_id
     ids = [int(i) for i in ds.episode_indices]
     # the episodes' file (Minari's HDF5 backend: data/main_data.hdf5), relative to the folder given
@@ -101,45 +153,10 @@ def ingest_minari(
     data_file = relative_to_root(main if main.exists() else data_dir, input_path) or data_dir.name
     if shard is not None:
         ids = shard.select(ids)
-
-    def episodes():
-        for ep in ds.iterate_episodes(episode_indices=ids):
-            record = f"{portable_path(data_dir)}: episode {ep.id}"
-            n = len(ep.rewards)
-            frames: dict[str, np.ndarray] = {}
-            try:
-                for name, kind, dotted in mapping:
-                    arr = _pick(ep.observations if kind == "observation" else ep.actions, dotted)
-                    if kind == "observation":
-                        if len(arr) != n + 1:
-                            raise IngestError(
-                                f"{record}: observation {dotted or 'root'!r} has {len(arr)} entries, expected {n + 1} (N+1)"
-                            )
-                        arr = arr[:n]
-                    frames[name] = arr if feats[name]["dtype"] == "video" else arr.reshape(len(arr), -1)
-            except (KeyError, IndexError) as e:
-                yield IngestError(f"{record}: cannot read {e}")
-                continue
-            except IngestError as e:
-                yield e
-                continue
-            frames["next.reward"] = np.asarray(ep.rewards).reshape(-1, 1)
-            done = np.logical_or(ep.terminations, ep.truncations).reshape(-1, 1)
-            frames["next.done"] = done
-            yield Episode(
-                record,
-                frames,
-                task,
-                {
-                    "source_episode": int(ep.id),
-                    "terminated": bool(np.asarray(ep.terminations)[-1]) if n else False,
-                },
-                provenance=source(data_file, f"episode {int(ep.id)}", 0, n, "step", n),
-            )
-
     card = {"source": f"Minari dataset {ds.spec.dataset_id}", "format": "minari", "generated": False}
     if shard is not None:
         card["shard"] = shard.card(ds.total_episodes)
+    episodes = _episodes(ds, ids, feats, mapping, data_dir, data_file, task)
     return write_episodes(
-        episodes(), output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(ids)
+        episodes, output, fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(ids)
     )

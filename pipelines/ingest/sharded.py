@@ -28,7 +28,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from models.atomic_io import building, partial_dir, replace_dir
+from models.core.atomic_io import building, partial_dir, replace_dir
 from pipelines.data.lerobot_writer import EFM_META
 from pipelines.ingest.common import IngestError, NoEpisodes, Shard, check_output_dir
 

@@ -30,6 +30,71 @@ from pipelines.ingest.video_frames import (
 from pipelines.ingest.youcook2 import load_json
 
 
+def _check_record(
+    entry: Any, j: int, labels_path: Path, videos: dict[str, Path], video_dir: Path, fps: int
+) -> tuple[str, str, str, Path, float, np.ndarray]:
+    """One label record, checked: (where, video id, label, clip file, duration, sample times);
+    IngestError naming the file and record otherwise."""
+    where = f"{portable_path(labels_path)}: record {j}"
+    if not isinstance(entry, dict) or "id" not in entry:
+        raise IngestError(f"{where}: needs an 'id'")
+    vid = safe_id(str(entry["id"]), where)
+    where = f"{portable_path(labels_path)}: record {j} (id {vid})"
+    label = entry.get("label")
+    if not isinstance(label, str) or not label.strip():
+        raise IngestError(f"{where}: label missing for this clip")
+    if vid not in videos:
+        raise IngestError(f"{where}: no video file {vid}.webm under {video_dir}")
+    path = videos[vid]
+    duration = probe_duration(path)
+    times = target_times(duration, fps=fps)
+    if len(times) == 0:
+        raise IngestError(f"{where}: clip of {duration:.3f} s gives no frames at {fps} fps")
+    return where, vid, label, path, duration, times
+
+
+def _frame_stream(path: Path, times: np.ndarray, size: tuple[int, int], label: str):
+    """The clip's frames at `times` as the writer's per-frame dicts (each captioned with the label)."""
+    for t, pts, img in timed_frames(path, times, size):
+        yield {
+            "observation.images.frame": img,
+            "source_time": np.array([t], np.float32),
+            "task": label,
+            SOURCE_DRIFT_KEY: abs(pts - t),
+        }
+
+
+def _clip_episode(entry: dict, j: int, checked: tuple, video_dir: Path, size: tuple[int, int]) -> Episode:
+    where, vid, label, path, duration, times = checked
+    seg = [
+        {
+            "level": 0,
+            "level_name": "clip",
+            "start_s": 0.0,
+            "end_s": float(duration),
+            "start_frame": 0,
+            "end_frame": len(times),
+            "sentence": label,
+        }
+    ]
+    meta = {
+        "video_id": vid,
+        "template": str(entry.get("template", "")),
+        "placeholders": [str(p) for p in entry.get("placeholders", [])],
+        "duration_s": duration,
+    }
+    prov = source(
+        relative_to_root(path, video_dir),
+        f"record {j} (id {vid})",
+        0.0,
+        float(duration),
+        "s",
+        len(times),
+    )
+    stream = _frame_stream(path, times, size, label)
+    return Episode(f"{where} ({path.name})", None, None, meta, seg, stream=stream, provenance=prov)
+
+
 def ingest_ssv2(
     labels: str | Path,
     video_dir: str | Path,
@@ -55,61 +120,12 @@ def ingest_ssv2(
 
     def episodes():
         for j, entry in enumerate(chosen, start=first):
-            where = f"{portable_path(labels_path)}: record {j}"
             try:
-                if not isinstance(entry, dict) or "id" not in entry:
-                    raise IngestError(f"{where}: needs an 'id'")
-                vid = safe_id(str(entry["id"]), where)
-                where = f"{portable_path(labels_path)}: record {j} (id {vid})"
-                label = entry.get("label")
-                if not isinstance(label, str) or not label.strip():
-                    raise IngestError(f"{where}: label missing for this clip")
-                if vid not in videos:
-                    raise IngestError(f"{where}: no video file {vid}.webm under {video_dir}")
-                path = videos[vid]
-                duration = probe_duration(path)
-                times = target_times(duration, fps=fps)
-                if len(times) == 0:
-                    raise IngestError(f"{where}: clip of {duration:.3f} s gives no frames at {fps} fps")
+                checked = _check_record(entry, j, labels_path, videos, video_dir, fps)
             except IngestError as e:
                 yield e
                 continue
-
-            def stream(path=path, times=times, label=label):
-                for t, pts, img in timed_frames(path, times, (h, w)):
-                    yield {
-                        "observation.images.frame": img,
-                        "source_time": np.array([t], np.float32),
-                        "task": label,
-                        SOURCE_DRIFT_KEY: abs(pts - t),
-                    }
-
-            seg = [
-                {
-                    "level": 0,
-                    "level_name": "clip",
-                    "start_s": 0.0,
-                    "end_s": float(duration),
-                    "start_frame": 0,
-                    "end_frame": len(times),
-                    "sentence": label,
-                }
-            ]
-            meta = {
-                "video_id": vid,
-                "template": str(entry.get("template", "")),
-                "placeholders": [str(p) for p in entry.get("placeholders", [])],
-                "duration_s": duration,
-            }
-            prov = source(
-                relative_to_root(path, video_dir),
-                f"record {j} (id {vid})",
-                0.0,
-                float(duration),
-                "s",
-                len(times),
-            )
-            yield Episode(f"{where} ({path.name})", None, None, meta, seg, stream=stream(), provenance=prov)
+            yield _clip_episode(entry, j, checked, video_dir, (h, w))
 
     card = {
         "source": f"Something-Something-v2-format labels {labels_path.name} with clips from {portable_path(video_dir)}",

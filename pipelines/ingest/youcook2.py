@@ -104,6 +104,69 @@ def add_frame_indices(rows: list[dict], times: np.ndarray) -> None:
         r["end_frame"] = int(np.searchsorted(times, r["end_s"], side="left"))
 
 
+def _check_entry(
+    db: dict, vid: str, where: str, videos: dict[str, Path], video_dir: Path, fps, n_frames
+) -> tuple[dict, float, list[dict], Path, np.ndarray, str, list[str]]:
+    """One video's record, checked: (entry, duration, segment rows with frame indices, video file,
+    sample times, recipe, per-frame language); IngestError naming the record otherwise."""
+    entry = db[vid]
+    safe_id(vid, where)
+    if not isinstance(entry, dict):
+        raise IngestError(f"{where}: expected an object")
+    try:
+        duration = float(entry["duration"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise IngestError(f"{where}: needs a numeric 'duration'") from e
+    rows = parse_segments(entry, duration, where)
+    if vid not in videos:
+        raise IngestError(f"{where}: no video file {vid}.<ext> under {video_dir}")
+    path = videos[vid]
+    probe_duration(path)
+    times = target_times(duration, fps=fps, n_frames=None if fps else n_frames)
+    if len(times) == 0:
+        raise IngestError(f"{where}: duration {duration} s gives no frames")
+    recipe = str(entry.get("recipe_type", "unknown"))
+    language = frame_language(times, rows, recipe)
+    add_frame_indices(rows, times)
+    return entry, duration, rows, path, times, recipe, language
+
+
+def _frame_stream(path: Path, times: np.ndarray, size: tuple[int, int], language: list[str]):
+    """The video's frames at `times` as the writer's per-frame dicts (with each frame's sentence)."""
+    for i, (t, pts, img) in enumerate(timed_frames(path, times, size)):
+        yield {
+            "observation.images.frame": img,
+            "source_time": np.array([t], np.float32),
+            "task": language[i],
+            SOURCE_DRIFT_KEY: abs(pts - t),
+        }
+
+
+def _episodes(
+    db: dict, ids: list[str], ann_path: Path, video_dir: Path, videos: dict[str, Path], fps, n_frames, size
+):
+    """An Episode per video id, or the IngestError of a bad record in its place."""
+    for vid in ids:
+        where = f"{portable_path(ann_path)}: database[{vid!r}]"
+        try:
+            entry, duration, rows, path, times, recipe, language = _check_entry(
+                db, vid, where, videos, video_dir, fps, n_frames
+            )
+        except IngestError as e:
+            yield e
+            continue
+        meta = {
+            "video_id": vid,
+            "video_file": path.name,
+            "recipe_type": recipe,
+            "subset": entry.get("subset"),
+            "duration_s": duration,
+        }
+        prov = source(relative_to_root(path, video_dir), vid, 0.0, duration, "s", len(times))
+        stream = _frame_stream(path, times, size, language)
+        yield Episode(f"{where} ({path.name})", None, None, meta, rows, stream=stream, provenance=prov)
+
+
 def ingest_youcook2(
     annotations: str | Path,
     video_dir: str | Path,
@@ -138,53 +201,6 @@ def ingest_youcook2(
     h, w = image_size
     feats = {"observation.images.frame": video_feature(h, w), "source_time": vector_feature(1, ["seconds"])}
     out_fps = int(round(fps)) if fps else int(dataset_fps)
-
-    def episodes():
-        for vid in ids:
-            where = f"{portable_path(ann_path)}: database[{vid!r}]"
-            try:
-                entry = db[vid]
-                safe_id(vid, where)
-                if not isinstance(entry, dict):
-                    raise IngestError(f"{where}: expected an object")
-                try:
-                    duration = float(entry["duration"])
-                except (KeyError, TypeError, ValueError) as e:
-                    raise IngestError(f"{where}: needs a numeric 'duration'") from e
-                rows = parse_segments(entry, duration, where)
-                if vid not in videos:
-                    raise IngestError(f"{where}: no video file {vid}.<ext> under {video_dir}")
-                path = videos[vid]
-                probe_duration(path)
-                times = target_times(duration, fps=fps, n_frames=None if fps else n_frames)
-                if len(times) == 0:
-                    raise IngestError(f"{where}: duration {duration} s gives no frames")
-                recipe = str(entry.get("recipe_type", "unknown"))
-                language = frame_language(times, rows, recipe)
-                add_frame_indices(rows, times)
-            except IngestError as e:
-                yield e
-                continue
-
-            def stream(path=path, times=times, language=language):
-                for i, (t, pts, img) in enumerate(timed_frames(path, times, (h, w))):
-                    yield {
-                        "observation.images.frame": img,
-                        "source_time": np.array([t], np.float32),
-                        "task": language[i],
-                        SOURCE_DRIFT_KEY: abs(pts - t),
-                    }
-
-            meta = {
-                "video_id": vid,
-                "video_file": path.name,
-                "recipe_type": recipe,
-                "subset": entry.get("subset"),
-                "duration_s": duration,
-            }
-            prov = source(relative_to_root(path, video_dir), vid, 0.0, duration, "s", len(times))
-            yield Episode(f"{where} ({path.name})", None, None, meta, rows, stream=stream(), provenance=prov)
-
     card = {
         "source": f"YouCook2-format annotations {ann_path.name} with videos from {portable_path(video_dir)}",
         "format": "youcook2",
@@ -193,6 +209,7 @@ def ingest_youcook2(
     }
     if shard is not None:
         card["shard"] = shard.card(n_all)
+    episodes = _episodes(db, ids, ann_path, video_dir, videos, fps, n_frames, (h, w))
     return write_episodes(
-        episodes(), output, out_fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(ids)
+        episodes, output, out_fps, feats, card, skip_bad=skip_bad, vcodec=vcodec, total=len(ids)
     )

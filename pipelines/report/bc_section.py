@@ -26,6 +26,7 @@ from pipelines.report.html import (
     table,
     videos,
 )
+from pipelines.report.report_config import PaperPoint
 from pipelines.report.section_common import (
     Section,
     ci_text,
@@ -48,13 +49,15 @@ def bc_section(
     bc_eval: Path,
     robogpt: Path,
     eval_bench: Path,
-    paper: dict,
+    points: list[PaperPoint],
     budget: MediaBudget,
     max_videos: int,
     probe: Path | None = None,
     features: Path | None = None,
     gate: Path | None = None,
 ) -> Section:
+    """The section from stage bc_eval's folder and the other stages' outputs; `points`: the paper's and
+    peers' reference points (conf/report.yaml paper_reference.robogpt), shown apart from this run's."""
     body, md = [], ["## RoboGPT / behaviour cloning"]
     metrics, why = load_json(bc_eval / "metrics.json")
     success = dig(metrics, "bc_success")
@@ -62,96 +65,7 @@ def bc_section(
         body.append(not_run("stage bc_eval", why or "no bc_success in metrics.json"))
         md.append(f"behaviour cloning: not run ({why or 'no bc_success'})")
     else:
-        cols = panels(metrics, "bc_success")
-        # one row per backbone: the fine-tuned protocol's random init ("scratch") beside the frozen "random"
-        row_of = {
-            (pr, m): ("random" if (pr, m) == ("finetuned", "scratch") else m)
-            for pr, _, _, v in cols
-            for m in v
-        }
-        methods = ordered({r: 1 for r in row_of.values()}, BC_METHODS)
-        methods = [m for m in methods if m != "expert"] + (["expert"] if "expert" in methods else [])
-
-        def ci(e: Any) -> str | None:
-            m, lo, hi = (num(dig(e, k)) for k in ("mean", "ci95_low", "ci95_high"))
-            if m is None:
-                return None
-            return f"{100 * m:.1f}" + (
-                f" [{100 * lo:.1f}, {100 * hi:.1f}]" if lo is not None and hi is not None else ""
-            )
-
-        def cell(pr: str, vals: dict, row: str) -> Any:
-            names = [m for (p2, m), r in row_of.items() if p2 == pr and r == row and m in vals]
-            return vals[names[0]] if names else None
-
-        def label(row: str) -> str:
-            return "random init (frozen: random, fine-tuned: scratch)" if row == "random" else row
-
-        rows = [
-            [
-                label(m),
-                *[
-                    x
-                    for pr, _, _, vals in cols
-                    for x in (ci(cell(pr, vals, m)), dig(cell(pr, vals, m), "n_episodes"))
-                ],
-            ]
-            for m in methods
-        ]
-        head = ["method", *[x for _ in cols for x in ("success % [95% CI]", "episodes")]]
-        tasks = dig(metrics, "protocol", "tasks") or []
-        body += [
-            "<h3>Success rate, aggregated over tasks (95% interval): frozen and fine-tuned side by side</h3>",
-            table(
-                head,
-                rows,
-                groups=[("", 1, ""), *[(lab, 2, "") for _, _, lab, _ in cols]],
-                row_class=["ceiling" if m == "expert" else "" for m in methods],
-            ),
-            note(
-                f"Frozen: the encoder frozen, a head trained on its cached features (stage bc_features); "
-                f"fine-tuned: the encoder's last stages trained with the head; both stop at the training-loss "
-                f"plateau. {len(tasks)} tasks ({', '.join(map(str, tasks))}), "
-                f"seeds {dig(metrics, 'protocol', 'seeds')}, {dig(metrics, 'protocol', 'episodes_per_policy')} "
-                "placements per task and seed. Last row: the scripted expert on the same placements and step "
-                "limits (the ceiling). " + str(dig(metrics, "protocol", "ci") or "")
-            ),
-        ]
-        diff_rows = [
-            [lab, name.replace("_vs_", " − "), ci(e), num(dig(e, "half_width")), num(dig(e, "agreement"))]
-            for _, _, lab, diffs in panels(metrics, "bc_success_diff")
-            for name, e in mapping(diffs).items()
-        ]
-        if diff_rows:
-            body += [
-                "<h3>Paired differences of success (percentage points, 95% interval)</h3>",
-                table(
-                    ["protocol, demos", "a − b", "difference [95% CI]", "half-width", "same outcome"],
-                    diff_rows,
-                ),
-                note(
-                    "Paired by training seed and placement; an interval above zero means a beats b. "
-                    "'same outcome': the share of (task, seed, placement) where a and b both succeed or both fail."
-                ),
-            ]
-        md += [
-            "Behaviour-cloning success % [95% CI] (this run):",
-            "",
-            md_table(
-                ["method", *[lab for _, _, lab, _ in cols]],
-                [[label(m), *[ci(cell(pr, vals, m)) or "—" for pr, _, _, vals in cols]] for m in methods],
-            ),
-        ]
-        if diff_rows:
-            md += [
-                "",
-                "Paired differences a − b, success points [95% CI] (half-width):",
-                "",
-                md_table(
-                    ["protocol, demos", "a − b", "difference [95% CI]", "half-width"],
-                    [r[:4] for r in diff_rows],
-                ),
-            ]
+        body += success_block(metrics, md)
         body.append(training_stops(bc_eval.parent / "bc" / "train.json", md))
         body.append(per_task_tables(bc_eval / "per_task.csv"))
         body.append(seconds_note(bc_eval))
@@ -170,18 +84,138 @@ def bc_section(
     if features is not None:
         body += ["<h3>Frozen features: how many directions they use</h3>", feature_rank_block(features, md)]
     body += ["<h3>Evaluation-harness throughput</h3>", eval_bench_block(eval_bench)]
-    refs = dig(paper, "points") or []
-    if refs:
+    if points:
         body += [
             "<h3>Reference points from the paper and peers (not this run)</h3>",
             table(
                 ["what", "reported", "source"],
-                [[dig(r, "what"), dig(r, "value"), dig(r, "source")] for r in refs],
+                [[r.what, r.value, r.source] for r in points],
                 left=3,
                 col_class=["paper"] * 3,
             ),
         ]
     return Section("robot", "RoboGPT / behaviour cloning", "\n".join(body), "\n\n".join(x for x in md if x))
+
+
+def _success_ci(e: Any) -> str | None:
+    """'mean [low, high]' of a success entry in percent (one decimal), None without a mean."""
+    m, lo, hi = (num(dig(e, k)) for k in ("mean", "ci95_low", "ci95_high"))
+    if m is None:
+        return None
+    return f"{100 * m:.1f}" + (
+        f" [{100 * lo:.1f}, {100 * hi:.1f}]" if lo is not None and hi is not None else ""
+    )
+
+
+def _row_label(row: str) -> str:
+    return "random init (frozen: random, fine-tuned: scratch)" if row == "random" else row
+
+
+class _Backbones:
+    """The success table's rows: one per backbone, the fine-tuned protocol's random init ("scratch")
+    beside the frozen "random"; the scripted expert (the ceiling) last."""
+
+    def __init__(self, cols: list[tuple[str, str, str, dict]]):
+        self.row_of = {
+            (pr, m): ("random" if (pr, m) == ("finetuned", "scratch") else m)
+            for pr, _, _, v in cols
+            for m in v
+        }
+        methods = ordered({r: 1 for r in self.row_of.values()}, BC_METHODS)
+        self.rows = [m for m in methods if m != "expert"] + (["expert"] if "expert" in methods else [])
+
+    def cell(self, pr: str, vals: dict, row: str) -> Any:
+        names = [m for (p2, m), r in self.row_of.items() if p2 == pr and r == row and m in vals]
+        return vals[names[0]] if names else None
+
+
+def success_block(metrics: dict, md: list[str]) -> list[str | Html]:
+    """Success per backbone, frozen and fine-tuned side by side, then the paired differences."""
+    cols = panels(metrics, "bc_success")
+    backbones = _Backbones(cols)
+    methods = backbones.rows
+    rows = [
+        [
+            _row_label(m),
+            *[
+                x
+                for pr, _, _, vals in cols
+                for x in (
+                    _success_ci(backbones.cell(pr, vals, m)),
+                    dig(backbones.cell(pr, vals, m), "n_episodes"),
+                )
+            ],
+        ]
+        for m in methods
+    ]
+    head = ["method", *[x for _ in cols for x in ("success % [95% CI]", "episodes")]]
+    tasks = dig(metrics, "protocol", "tasks") or []
+    body: list[str | Html] = [
+        "<h3>Success rate, aggregated over tasks (95% interval): frozen and fine-tuned side by side</h3>",
+        table(
+            head,
+            rows,
+            groups=[("", 1, ""), *[(lab, 2, "") for _, _, lab, _ in cols]],
+            row_class=["ceiling" if m == "expert" else "" for m in methods],
+        ),
+        note(
+            f"Frozen: the encoder frozen, a head trained on its cached features (stage bc_features); "
+            f"fine-tuned: the encoder's last stages trained with the head; both stop at the training-loss "
+            f"plateau. {len(tasks)} tasks ({', '.join(map(str, tasks))}), "
+            f"seeds {dig(metrics, 'protocol', 'seeds')}, {dig(metrics, 'protocol', 'episodes_per_policy')} "
+            "placements per task and seed. Last row: the scripted expert on the same placements and step "
+            "limits (the ceiling). " + str(dig(metrics, "protocol", "ci") or "")
+        ),
+    ]
+    md += [
+        "Behaviour-cloning success % [95% CI] (this run):",
+        "",
+        md_table(
+            ["method", *[lab for _, _, lab, _ in cols]],
+            [
+                [_row_label(m), *[_success_ci(backbones.cell(pr, vals, m)) or "—" for pr, _, _, vals in cols]]
+                for m in methods
+            ],
+        ),
+    ]
+    return body + success_diff_block(metrics, md)
+
+
+def success_diff_block(metrics: dict, md: list[str]) -> list[str | Html]:
+    """The paired differences of success (metrics bc_success_diff), per protocol and demo count."""
+    diff_rows = [
+        [
+            lab,
+            name.replace("_vs_", " − "),
+            _success_ci(e),
+            num(dig(e, "half_width")),
+            num(dig(e, "agreement")),
+        ]
+        for _, _, lab, diffs in panels(metrics, "bc_success_diff")
+        for name, e in mapping(diffs).items()
+    ]
+    if not diff_rows:
+        return []
+    md += [
+        "",
+        "Paired differences a − b, success points [95% CI] (half-width):",
+        "",
+        md_table(
+            ["protocol, demos", "a − b", "difference [95% CI]", "half-width"],
+            [r[:4] for r in diff_rows],
+        ),
+    ]
+    return [
+        "<h3>Paired differences of success (percentage points, 95% interval)</h3>",
+        table(
+            ["protocol, demos", "a − b", "difference [95% CI]", "half-width", "same outcome"],
+            diff_rows,
+        ),
+        note(
+            "Paired by training seed and placement; an interval above zero means a beats b. "
+            "'same outcome': the share of (task, seed, placement) where a and b both succeed or both fail."
+        ),
+    ]
 
 
 def training_stops(path: Path, md: list[str]) -> Html:

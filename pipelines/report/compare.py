@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from models.atomic_io import write_atomic
+from models.core.atomic_io import write_atomic
 from pipelines.config import UserError
 from pipelines.report.html import Html, esc, fmt, num, page, table
 
@@ -178,21 +178,38 @@ def render(rows: list[Row], label_a: str, label_b: str, changed_only: bool = Fal
     )
 
 
-def _compare_cmd(args: argparse.Namespace) -> None:
-    from pipelines.config import CONF_DIR, REPO_ROOT, load_stage_config, read_yaml, stage_output
+def compare_runs(
+    run_a: str,
+    run_b: str,
+    files: list[str],
+    out: Path,
+    rev: bool = False,
+    rtol: float = 0.0,
+    changed_only: bool = False,
+) -> tuple[int, int]:
+    """Write the comparison page of two runs' metrics `files` (relative to reports/) to `out`; the runs
+    are folders, or git revisions of this checkout when `rev`. Returns (keys that differ, keys)."""
+    from pipelines.config import CONF_DIR, REPO_ROOT, read_yaml
 
-    files = list(load_stage_config("report")["compare_files"])
-    if args.rev:
+    if rev:
         reports = read_yaml(CONF_DIR / "paths.yaml")["paths"]["reports"]
-        a, b = (read_revision(r, files, REPO_ROOT, reports) for r in (args.run_a, args.run_b))
+        a, b = (read_revision(r, files, REPO_ROOT, reports) for r in (run_a, run_b))
     else:
-        a, b = (read_folder(Path(r), files) for r in (args.run_a, args.run_b))
-    rows = compare(a, b, args.rtol)
+        a, b = (read_folder(Path(r), files) for r in (run_a, run_b))
+    rows = compare(a, b, rtol)
+    labels = [r if rev else str(Path(r).resolve()) for r in (run_a, run_b)]
+    write_atomic(out, render(rows, *labels, changed_only))
+    return sum(r.status != "same" for r in rows), len(rows)
+
+
+def _compare_cmd(args: argparse.Namespace) -> None:
+    from pipelines.config import load_config, stage_output
+    from pipelines.report.report_config import ReportConfig
+
+    files = load_config(ReportConfig, "report").compare_files
     out = Path(args.out) if args.out else stage_output("reports") / "compare.html"
-    labels = [r if args.rev else str(Path(r).resolve()) for r in (args.run_a, args.run_b)]
-    write_atomic(out, render(rows, *labels, args.changed_only))
-    changed = sum(r.status != "same" for r in rows)
-    print(f"wrote {out}: {changed} of {len(rows)} keys differ")
+    changed, n = compare_runs(args.run_a, args.run_b, files, out, args.rev, args.rtol, args.changed_only)
+    print(f"wrote {out}: {changed} of {n} keys differ")
 
 
 def add_parsers(subparsers: argparse._SubParsersAction) -> None:

@@ -2,7 +2,7 @@
 
 Everything a page shows is inside the page: images and videos as base64 data URIs, CSS inline,
 system fonts only, no scripts, so it opens offline from any folder. Cells are escaped unless they
-are `Html` (already-safe markup). Files are written atomically (`models.atomic_io.write_atomic`).
+are `Html` (already-safe markup). Files are written atomically (`models.core.atomic_io.write_atomic`).
 """
 
 from __future__ import annotations

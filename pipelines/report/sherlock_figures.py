@@ -1,4 +1,5 @@
-"""SHERLock figures: predicted vs true segmentation timelines, and a t-SNE of low-level events."""
+"""SHERLock figures: predicted vs true segmentation timelines, and a t-SNE of low-level events
+(`stage_figures`: stage sherlock's, per corpus)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from models.sherlock_training import make_batch
+from models.sherlock.training import FrameSpace, load_sherlock, make_batch
+from pipelines.data.event_data import split_videos
+from pipelines.evaluation.segmentation_jobs import corpus_videos
+from pipelines.evaluation.segmentation_methods import FULL_MODEL
+from pipelines.evaluation.sherlock_scoring import SENTENCES, CorpusResults
+from pipelines.shared_config import SherlockSetup
 
 
 def _plt():
@@ -83,3 +89,27 @@ def tsne_low_events(model, space, videos, path: Path, title: str, max_videos: in
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def stage_figures(
+    setup: SherlockSetup, methods: list[str], results: list[dict], checkpoints: Path, out: Path
+) -> None:
+    """Stage sherlock's figures of each corpus: timelines at K = the sentences and the t-SNE of the
+    with-comment model's seed-0 run (of the first method when it did not run), from its jobs'
+    `results` and its checkpoints."""
+    method = FULL_MODEL if FULL_MODEL in methods else methods[0]
+    for corpus, ccfg in setup.corpora.items():
+        cr = CorpusResults(setup, corpus, results)
+        loaded, videos = corpus_videos(ccfg, corpus, setup.centre_frames)
+        preds = {
+            v.episode_index: {"high": e}
+            for v, e in zip(cr.test, cr.preds[method][SENTENCES][0]["test"], strict=True)
+        }
+        timelines(
+            loaded, preds, ccfg.level, out / f"timelines_{corpus}.png", f"{corpus} ({method}, {SENTENCES})"
+        )
+        train = split_videos(videos, 0)[0]
+        space = FrameSpace(train, setup.pca_dim, 0, setup.centre_frames)
+        run = checkpoints / corpus / method / "seed_0"
+        model = load_sherlock(run / "transcript" / "best" if (run / "transcript").is_dir() else run / "best")
+        tsne_low_events(model, space, cr.test, out / f"tsne_low_events_{corpus}.png", corpus)

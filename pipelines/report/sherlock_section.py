@@ -7,6 +7,16 @@ import re
 from pathlib import Path
 from typing import Any
 
+from pipelines.evaluation.segmentation_methods import (
+    ABLATIONS,
+    BEST_UNSUPERVISED,
+    FULL_MODEL,
+    GRU_BASELINES,
+    REPORTED_ONLY,
+    SHERLOCK_METHODS,
+    UNSUPERVISED,
+    frames_of_ablation,
+)
 from pipelines.report.html import (
     Html,
     dig,
@@ -30,31 +40,15 @@ from pipelines.report.section_common import (
     seconds_note,
 )
 
+# the table rows in order: the baselines, then SHERLock's variants weakest first, then the references
 SHERLOCK_ROWS = [
-    "uniform",
-    "kmeans",
-    "change_point",
-    "best_unsupervised",
-    "non_hierarchical",
-    "non_hierarchical_with_comment",
-    "sherlock_gru_without_comment",
-    "sherlock_without_comment",
-    "sherlock_with_comment",
-    "gru_change_point",
-    "gru_supervised_segments",
-    "family_median",
+    *UNSUPERVISED,
+    BEST_UNSUPERVISED,
+    *SHERLOCK_METHODS,
+    *GRU_BASELINES,
+    *REPORTED_ONLY,
 ]
-ABLATION_ROWS = [
-    "sherlock_with_comment",
-    "sherlock_without_cross_decoding",
-    "sherlock_transcript_only",
-    "sherlock_hierarchical_transcript",
-    "sherlock_three_levels",
-    "sherlock_with_discriminative",
-    "sherlock_viterbi_training",
-    "sherlock_with_comment_64_frames",
-    "sherlock_with_comment_32_frames",
-]
+ABLATION_ROWS = [FULL_MODEL, *ABLATIONS]  # then the frame-count ablations, the most frames first
 CORPUS_LABELS = {"human_corpus": "generated tutorials (human_corpus)", "chess_openings": "chess openings"}
 PROTOCOL_TEXT = {
     "_ksent": "(c) K = the video's number of commentary sentences, for every method (the headline)",
@@ -161,116 +155,154 @@ def sherlock_section(
         body.append(not_run("stage sherlock", why or ""))
         md.append(f"not run ({why})")
     else:
-        body += _gate_block(metrics, md)
-        tw = mapping(dig(metrics, "tw_iou_ksent")) or mapping(dig(metrics, "tw_iou"))
-        corpora = ordered(tw, list(CORPUS_LABELS))
-        ref, vqa = mapping(dig(paper, "table_5_1")), mapping(dig(paper, "table_5_3"))
-        for suffix in ("_ksent", "", "_k4"):
-            block = mapping(dig(metrics, f"tw_iou{suffix}"))
-            methods = ordered({m: 1 for c in corpora for m in mapping(block.get(c))}, SHERLOCK_ROWS)
-            if not methods:
-                continue
-            rows, mrows = [], []
-            for m in methods:
-                label = m if m != "best_unsupervised" else "best unsupervised (chosen on validation)"
-                cells = [_best_html(dig(block, c, m), m) for c in corpora]
-                paper_cells = (
-                    [dig(ref, m, "row"), paper_pm(dig(ref, m, "tw_iou")), paper_pm(dig(vqa, m, "tw_iou"))]
-                    if suffix == "_ksent"
-                    else []
-                )
-                rows.append([Html(f"<code>{esc(label)}</code>"), *cells, *paper_cells])
-                mrows.append([label, *[_best_text(dig(block, c, m), m) for c in corpora]])
-            n = len(corpora)
-            head = ["method", *[CORPUS_LABELS.get(c, c) for c in corpora]]
-            if suffix == "_ksent":
-                body += [
-                    f"<h3>Table 5.1 shape, {esc(PROTOCOL_TEXT[suffix])}: TW-IoU ×100, mean [95% interval]</h3>",
-                    table(
-                        [*head, "paper's row", "YouCook2", "TutorialVQA"],
-                        rows,
-                        groups=[
-                            ("", 1, ""),
-                            ("this run", n, ""),
-                            ("paper, reported (not this run)", 3, "paper"),
-                        ],
-                        col_class=[""] * (n + 1) + ["paper l", "paper", "paper"],
-                    ),
-                    note(dig(paper, "note") or ""),
-                ]
-            else:
-                body += [f"<h3>TW-IoU ×100 under {esc(PROTOCOL_TEXT[suffix])}</h3>", table(head, rows)]
-            md += [f"TW-IoU ×100, {PROTOCOL_TEXT[suffix]}:", "", md_table(["method", *corpora], mrows)]
-        body += _diff_block(metrics, corpora, md)
-        others = [
-            ("mof", "MoF (per video)"),
-            ("f1_boundary", "boundary F1 (±5%)"),
-            ("f1_at_50", "F1@50"),
-            ("edit", "edit"),
-            ("f1_at_10", "F1@10"),
-            ("f1_at_25", "F1@25"),
-            ("tw_iou_public", "TW-IoU, public code"),
-        ]
-        other = []
-        methods = ordered({m: 1 for c in corpora for m in mapping(tw.get(c))}, SHERLOCK_ROWS)
-        for m in methods:
-            vals = [ci_html(dig(metrics, f"{k}_ksent", c, m)) for k, _ in others for c in corpora]
-            if any(vals):
-                other.append([Html(f"<code>{esc(m)}</code>"), *vals])
-        if other:
-            body += [
-                "<h3>Other metrics ×100, protocol (c), mean [95% interval]</h3>",
-                table(
-                    ["method", *[CORPUS_LABELS.get(c, c) for _ in others for c in corpora]],
-                    other,
-                    groups=[("", 1, ""), *[(t, len(corpora), "") for _, t in others]],
-                ),
-            ]
-        for key, text in (
-            (
-                "boundary_spread",
-                "Input dependence (boundary spread: mean distance between two test videos' boundaries, "
-                "fraction of length; 0 = the same relative times in every video): ",
-            ),
-            (
-                "readout_alpha",
-                "Readout alpha (the decoded prototypes' share of the frames' variation, test videos): ",
-            ),
-        ):
-            per = mapping(dig(metrics, key))
-            if per:
-                body.append(
-                    note(
-                        text
-                        + "; ".join(
-                            f"{c}: " + ", ".join(f"{m} {fmt(num(v), 3)}" for m, v in mapping(per[c]).items())
-                            for c in corpora
-                            if c in per
-                        )
-                    )
-                )
-        k = mapping(dig(metrics, "chosen_k"))
-        if k:
-            body.append(
+        body += _sherlock_body(metrics, sherlock_dir, paper, ablations_dir, md)
+    body += ["<h3>Soft-DTW benchmark (forward + backward, CPU)</h3>", soft_dtw_table(bench_path, md)]
+    return Section("sherlock", "SHERLock", "\n".join(body), "\n\n".join(x for x in md if x))
+
+
+def _sherlock_body(
+    metrics: dict, sherlock_dir: Path, paper: dict, ablations_dir: Path | None, md: list[str]
+) -> list[str | Html]:
+    """Stage sherlock's part of the section: the gate, the tables of every K protocol, the paired
+    differences, the other metrics, notes, the ablations and the figures."""
+    body = [*_gate_block(metrics, md)]
+    tw = mapping(dig(metrics, "tw_iou_ksent")) or mapping(dig(metrics, "tw_iou"))
+    corpora = ordered(tw, list(CORPUS_LABELS))
+    for suffix in ("_ksent", "", "_k4"):
+        body += _protocol_table(metrics, corpora, suffix, paper, md)
+    body += _diff_block(metrics, corpora, md)
+    body += _other_metrics(metrics, corpora, tw)
+    body += _notes(metrics, corpora)
+    body.append(seconds_note(sherlock_dir))
+    if ablations_dir is not None:
+        body += _ablation_block(ablations_dir, mapping(dig(paper, "table_5_2")), md)
+    figs = figures(sherlock_dir, ("timelines_*.png", "tsne_*.png"))
+    body += [
+        "<h3>Timelines and t-SNE of decoded low-level events</h3>",
+        figs or not_run("figures", "no PNG files"),
+    ]
+    return body
+
+
+def _protocol_table(
+    metrics: dict, corpora: list[str], suffix: str, paper: dict, md: list[str]
+) -> list[str | Html]:
+    """TW-IoU of every method under one K protocol (metrics key tw_iou<suffix>); the headline (_ksent)
+    beside the paper's Table 5.1 and 5.3 rows."""
+    ref, vqa = mapping(dig(paper, "table_5_1")), mapping(dig(paper, "table_5_3"))
+    block = mapping(dig(metrics, f"tw_iou{suffix}"))
+    methods = ordered({m: 1 for c in corpora for m in mapping(block.get(c))}, SHERLOCK_ROWS)
+    if not methods:
+        return []
+    rows, mrows = [], []
+    for m in methods:
+        label = m if m != BEST_UNSUPERVISED else "best unsupervised (chosen on validation)"
+        cells = [_best_html(dig(block, c, m), m) for c in corpora]
+        paper_cells = (
+            [dig(ref, m, "row"), paper_pm(dig(ref, m, "tw_iou")), paper_pm(dig(vqa, m, "tw_iou"))]
+            if suffix == "_ksent"
+            else []
+        )
+        rows.append([Html(f"<code>{esc(label)}</code>"), *cells, *paper_cells])
+        mrows.append([label, *[_best_text(dig(block, c, m), m) for c in corpora]])
+    md += [f"TW-IoU ×100, {PROTOCOL_TEXT[suffix]}:", "", md_table(["method", *corpora], mrows)]
+    n = len(corpora)
+    head = ["method", *[CORPUS_LABELS.get(c, c) for c in corpora]]
+    if suffix != "_ksent":
+        return [f"<h3>TW-IoU ×100 under {esc(PROTOCOL_TEXT[suffix])}</h3>", table(head, rows)]
+    return [
+        f"<h3>Table 5.1 shape, {esc(PROTOCOL_TEXT[suffix])}: TW-IoU ×100, mean [95% interval]</h3>",
+        table(
+            [*head, "paper's row", "YouCook2", "TutorialVQA"],
+            rows,
+            groups=[
+                ("", 1, ""),
+                ("this run", n, ""),
+                ("paper, reported (not this run)", 3, "paper"),
+            ],
+            col_class=[""] * (n + 1) + ["paper l", "paper", "paper"],
+        ),
+        note(dig(paper, "note") or ""),
+    ]
+
+
+OTHER_METRICS = [
+    ("mof", "MoF (per video)"),
+    ("f1_boundary", "boundary F1 (±5%)"),
+    ("f1_at_50", "F1@50"),
+    ("edit", "edit"),
+    ("f1_at_10", "F1@10"),
+    ("f1_at_25", "F1@25"),
+    ("tw_iou_public", "TW-IoU, public code"),
+]
+
+
+def _other_metrics(metrics: dict, corpora: list[str], tw: dict) -> list[str | Html]:
+    """The other metrics of every method under protocol (c)."""
+    other = []
+    methods = ordered({m: 1 for c in corpora for m in mapping(tw.get(c))}, SHERLOCK_ROWS)
+    for m in methods:
+        vals = [ci_html(dig(metrics, f"{k}_ksent", c, m)) for k, _ in OTHER_METRICS for c in corpora]
+        if any(vals):
+            other.append([Html(f"<code>{esc(m)}</code>"), *vals])
+    if not other:
+        return []
+    return [
+        "<h3>Other metrics ×100, protocol (c), mean [95% interval]</h3>",
+        table(
+            ["method", *[CORPUS_LABELS.get(c, c) for _ in OTHER_METRICS for c in corpora]],
+            other,
+            groups=[("", 1, ""), *[(t, len(corpora), "") for _, t in OTHER_METRICS]],
+        ),
+    ]
+
+
+def _notes(metrics: dict, corpora: list[str]) -> list[Html]:
+    """Notes: boundary spread and readout alpha per corpus and method, and the K chosen under (b)."""
+    out = []
+    for key, text in (
+        (
+            "boundary_spread",
+            "Input dependence (boundary spread: mean distance between two test videos' boundaries, "
+            "fraction of length; 0 = the same relative times in every video): ",
+        ),
+        (
+            "readout_alpha",
+            "Readout alpha (the decoded prototypes' share of the frames' variation, test videos): ",
+        ),
+    ):
+        per = mapping(dig(metrics, key))
+        if per:
+            out.append(
                 note(
-                    "K chosen on validation under protocol (b), per seed: "
+                    text
                     + "; ".join(
-                        f"{c}: " + ", ".join(f"{m} {v}" for m, v in mapping(k[c]).items())
+                        f"{c}: " + ", ".join(f"{m} {fmt(num(v), 3)}" for m, v in mapping(per[c]).items())
                         for c in corpora
-                        if c in k
+                        if c in per
                     )
                 )
             )
-        body.append(seconds_note(sherlock_dir))
-        if ablations_dir is not None:
-            body += _ablation_block(ablations_dir, mapping(dig(paper, "table_5_2")), md)
-        figs = figures(sherlock_dir, ("timelines_*.png", "tsne_*.png"))
-        body += [
-            "<h3>Timelines and t-SNE of decoded low-level events</h3>",
-            figs or not_run("figures", "no PNG files"),
-        ]
-    body += ["<h3>Soft-DTW benchmark (forward + backward, CPU)</h3>", soft_dtw_table(bench_path, md)]
-    return Section("sherlock", "SHERLock", "\n".join(body), "\n\n".join(x for x in md if x))
+    k = mapping(dig(metrics, "chosen_k"))
+    if k:
+        out.append(
+            note(
+                "K chosen on validation under protocol (b), per seed: "
+                + "; ".join(
+                    f"{c}: " + ", ".join(f"{m} {v}" for m, v in mapping(k[c]).items())
+                    for c in corpora
+                    if c in k
+                )
+            )
+        )
+    return out
+
+
+def _ablation_rows(found: dict) -> list[str]:
+    """The ablations found, in ABLATION_ROWS order, then the frame-count ablations (the most frames
+    first), then the rest sorted."""
+    frames = sorted((m for m in found if frames_of_ablation(m) is not None), key=frames_of_ablation)
+    return ordered(found, [*ABLATION_ROWS, *reversed(frames)])
 
 
 def _ablation_block(folder: Path, ref: dict, md: list[str]) -> list[str | Html]:
@@ -280,8 +312,8 @@ def _ablation_block(folder: Path, ref: dict, md: list[str]) -> list[str | Html]:
     tw, diff = mapping(dig(metrics, "tw_iou")), mapping(dig(metrics, "tw_iou_diff"))
     rows, mrows = [], []
     for c in ordered(tw, list(CORPUS_LABELS)):
-        for m in ordered(mapping(tw[c]), ABLATION_ROWS):
-            d = dig(diff, c, f"{m}_vs_sherlock_with_comment")
+        for m in _ablation_rows(mapping(tw[c])):
+            d = dig(diff, c, f"{m}_vs_{FULL_MODEL}")
             rows.append(
                 [
                     Html(f"<code>{esc(m)}</code>"),

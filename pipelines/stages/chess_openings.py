@@ -13,18 +13,32 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from pipelines.config import ConfigError, Outputs, as_outputs
-from pipelines.ingest.chess_openings import CONFIG_KEYS, ingest_chess_openings
+from pipelines.config import Outputs, StageConfig, as_outputs
+from pipelines.ingest.chess_openings import ingest_chess_openings
 
 log = logging.getLogger(__name__)
 
 
-def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
-    """Ingest with conf/chess_openings.yaml's settings ("profile" ignored)."""
-    unknown = sorted(set(cfg) - set(CONFIG_KEYS) - {"profile"})
-    if unknown:
-        raise ConfigError(f"chess_openings: unknown config keys {unknown} (known: {list(CONFIG_KEYS)})")
-    summary = ingest_chess_openings(as_outputs(outputs).main, **{k: cfg[k] for k in CONFIG_KEYS if k in cfg})
+class Config(StageConfig):
+    """conf/chess_openings.yaml."""
+
+    max_lines: int | None
+    image_size: int
+    seed: int
+    fps: int
+    vcodec: str
+
+
+def run(cfg: Config, outputs: Outputs | str | Path) -> dict[str, Any]:
+    """Ingest with conf/chess_openings.yaml's settings."""
+    summary = ingest_chess_openings(
+        as_outputs(outputs).main,
+        max_lines=cfg.max_lines,
+        image_size=cfg.image_size,
+        seed=cfg.seed,
+        fps=cfg.fps,
+        vcodec=cfg.vcodec,
+    )
     log.info(
         "chess_openings: %d episodes, %d frames, %d skipped",
         summary["episodes"],

@@ -14,9 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from pipelines.config import Outputs, as_outputs
-from pipelines.evaluation.expert_demos import record_dataset
+from pipelines.evaluation.expert_demos import RecordingConfig, record_dataset
 
 
-def run(cfg: dict[str, Any], outputs: Outputs | str | Path) -> dict[str, Any]:
+class Config(RecordingConfig):
+    """conf/metaworld_demos.yaml."""
+
+
+def run(cfg: Config, outputs: Outputs | str | Path) -> dict[str, Any]:
     """Record the configured tasks x episodes into the dataset at `outputs.main`; returns a summary."""
     return record_dataset(cfg, as_outputs(outputs).main)

@@ -12,12 +12,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from models.atomic_io import write_atomic
+from models.core.atomic_io import write_atomic
 from pipelines.config import Outputs, as_outputs
-from pipelines.evaluation.soft_dtw_timing import measure
+from pipelines.evaluation.soft_dtw_timing import BenchConfig, measure
 
 
-def run(cfg: dict, outputs: Outputs | str | Path) -> dict:
+class Config(BenchConfig):
+    """conf/soft_dtw_bench.yaml."""
+
+
+def run(cfg: Config, outputs: Outputs | str | Path) -> dict:
     """Time every case; write the figures as JSON to `outputs` (its main path); returns them."""
     out = measure(cfg)
     write_atomic(as_outputs(outputs).main, json.dumps(out, indent=2))

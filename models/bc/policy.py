@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
-from models.robogpt import FrameEncoder, RoboGPTConfig
+from models.robogpt.model import FrameEncoder, RoboGPTConfig
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)

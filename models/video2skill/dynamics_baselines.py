@@ -123,7 +123,7 @@ def train_epochs(
 ) -> list[float]:
     """Train for `epochs` epochs of `passes` passes each over the N transitions; member k sees its own bootstrap resample
     (ensembles only; one network sees the data as it is). `on_epoch(epoch, model)` runs after each
-    epoch (1-based); `curves` (a models.train_curves.CurveLog) gets the per-epoch train_loss.
+    epoch (1-based); `curves` (a models.core.train_curves.CurveLog) gets the per-epoch train_loss.
     `validate(model) -> float` (lower is better) runs after each epoch, and the model ends with the
     weights of its best validation epoch (early stopping by selection); `on_update(n, model)` runs
     after the n-th optimiser update (1-based). Returns the mean training loss per epoch."""
@@ -132,7 +132,7 @@ def train_epochs(
     E, N = model.cfg.n_members, len(state)
     boot = np.stack([g.integers(0, N, N) for _ in range(E)]) if E > 1 else np.arange(N)[None]  # (E, N)
     S, A, S1 = (torch.from_numpy(np.asarray(x, np.float32)) for x in (state, action, next_state))
-    from models.train_engine import TrainConfig, fit
+    from models.core.train_engine import TrainConfig, fit
 
     def train_epoch(epoch, net, opt, engine):
         losses = []

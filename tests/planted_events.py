@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.event_video import EventVideo
+from models.sherlock.event_video import EventVideo
 
 
 @dataclass(frozen=True)
@@ -103,7 +103,7 @@ def planted_corpus(
 def template_oracle_ends(video: EventVideo, corpus: PlantedCorpus) -> list[int]:
     """The ceiling for a model that knows the video's event types and their frame prototypes: the
     monotone assignment of frames to the true prototypes in order, by least squares."""
-    from models.event_alignment import monotone_segmentation
+    from models.sherlock.event_alignment import monotone_segmentation
 
     mu = corpus.frame_prototypes[video.meta["types"]]  # (K, D)
     cost = ((video.frames[:, None, :] - mu[None]) ** 2).sum(-1)  # (T, K)

@@ -21,11 +21,11 @@ import torch
 import torch.nn as nn
 from sklearn.cluster import KMeans
 
-from models.event_alignment import change_point_ends
-from models.event_alignment import finish_ends as _finish
-from models.event_video import EventVideo
-from models.pca import pca_basis
-from models.segmentation_metrics import tw_iou
+from models.core.pca import pca_basis
+from models.segmentation.metrics import tw_iou
+from models.sherlock.event_alignment import change_point_ends
+from models.sherlock.event_alignment import finish_ends as _finish
+from models.sherlock.event_video import EventVideo
 
 
 class SegmentationBaseline(Protocol):
@@ -183,7 +183,7 @@ class _GRUBaseline:
     weights of the epoch with the lowest validation loss kept (training loss without validation);
     with `patience`, training stops once `patience` epochs pass without a better validation loss.
     Deterministic on the CPU for a seed (torch.manual_seed + a seeded shuffling generator).
-    Set `curves` (a models.train_curves.CurveLog) before `fit` to log train_loss / val_loss per epoch.
+    Set `curves` (a models.core.train_curves.CurveLog) before `fit` to log train_loss / val_loss per epoch.
     `pca_dim` projects the standardised frames on the training frames' top principal directions, and
     `diff_features` adds each frame's change from the previous one to the input."""
 

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from models.checkpoint_io import save_tensor_file
-from models.sherlock_training import FrameSpace, make_batch
-from models.train_engine import TrainConfig, fit
-from models.video2skill import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
+from models.core.checkpoint_io import save_tensor_file
+from models.core.train_engine import TrainConfig, fit
+from models.sherlock.training import FrameSpace, make_batch
+from models.video2skill.model import AdapterConfig, Backbone, BackboneConfig, CyclicHomomorphism
 
 log = logging.getLogger(__name__)
 FORMAT = "efm.video2skill/1"
@@ -42,7 +42,7 @@ def pretrain_backbone(
 ) -> tuple[Backbone, dict]:
     """L_pretrain on human videos (EventVideos); returns the best-by-validation-loss backbone, frozen,
     after at most `epochs` (fewer when the validation loss has not improved for `patience` epochs).
-    `curves` (a models.train_curves.CurveLog): per-epoch train_loss / val_loss as DVC plot files."""
+    `curves` (a models.core.train_curves.CurveLog): per-epoch train_loss / val_loss as DVC plot files."""
     torch.manual_seed(seed)
     model = Backbone(cfg)
     val_batch: dict = {}

@@ -1,6 +1,6 @@
 """Soft-DTW (Cuturi & Blondel 2017): batched, variable lengths, Sakoe-Chiba band, analytic backward.
 
-    from models.soft_dtw import soft_dtw, soft_dtw_divergence, dtw_path
+    from models.core.soft_dtw import soft_dtw, soft_dtw_divergence, dtw_path
     loss = soft_dtw(x, y, gamma=1.0)                       # x (B, N, d), y (B, M, d) -> (B,)
     loss = soft_dtw(x, y, x_lengths=lx, y_lengths=ly)      # padded batches; equal to unpadded pairs
     div = soft_dtw_divergence(x, y)                        # sdtw(x,y) - (sdtw(x,x) + sdtw(y,y)) / 2

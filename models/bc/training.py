@@ -14,11 +14,11 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from models.bc_policy import BCPolicy
-from models.image_augment import random_shift
-from models.robogpt import InverseDynamics, RoboGPT
-from models.train_curves import CurveLog
-from models.train_engine import TrainConfig, TrainEngine, fit
+from models.bc.policy import BCPolicy
+from models.core.image_augment import random_shift
+from models.core.train_curves import CurveLog
+from models.core.train_engine import TrainConfig, TrainEngine, fit
+from models.robogpt.model import InverseDynamics, RoboGPT
 
 
 class _BCObjective(torch.nn.Module):

@@ -4,7 +4,7 @@ Backbone (section 6.2.1), pretrained on human video + commentary, then frozen:
     Z_v = q(z|V) (video encoder), Z_w = q(z|W) (text encoder): K ordered events of size d each
     V' = p(v|Z_w) (video decoder), W' = p(w|Z_v) (text decoder): cross-modal decoding
     L_pretrain = sdtw(V, V') + sdtw(Z_v, Z_w) + sdtw(W, W')                       (eq. 6.3)
-Built from SHERLock's blocks (models/sherlock.py): PositionalEncoder -> SlotEvents (one level of K
+Built from SHERLock's blocks (models/sherlock/model.py): PositionalEncoder -> SlotEvents (one level of K
 ordered events) and SequenceDecoder (each event unrolls F steps, K * F steps in all). Items and event
 slots carry sinusoids of their RELATIVE place in the sequence (t / T), as SHERLock's event model, so a
 32-step robot window is read like a whole 200-frame human video rather than like its first 32 frames
@@ -32,7 +32,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from models.sherlock import (
+from models.core.soft_dtw import soft_dtw, soft_dtw_divergence
+from models.sherlock.model import (
     EventPooler,
     PositionalEncoder,
     SequenceDecoder,
@@ -40,7 +41,6 @@ from models.sherlock import (
     SherlockConfig,
     SlotEvents,
 )
-from models.soft_dtw import soft_dtw, soft_dtw_divergence
 
 
 @dataclass
@@ -64,7 +64,7 @@ class AdapterConfig:
     action_dim: int = 4
     hidden: int = 128  # adapter MLP / GRU width
     gamma: float = 0.1  # soft-DTW smoothing of L_distil
-    band: float = 0.0  # Sakoe-Chiba half-width in steps (models/soft_dtw.py); 0 = none
+    band: float = 0.0  # Sakoe-Chiba half-width in steps (models/core/soft_dtw.py); 0 = none
     skip: bool = False  # g_s / g_a also read the adapted input itself (f_a(A) / f_s(S)) beside the
     #                     backbone's decoded sequence: the backbone adds skill context, not a bottleneck
     pointwise: bool = False  # g_s / g_a map each decoded step on its own (with s_0): no recurrence or side

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from models.bc_policy import BCPolicy, PolicyConfig
+from models.bc.policy import BCPolicy, PolicyConfig
 
 
 @dataclass
@@ -61,7 +61,7 @@ def build_policy(
                 backbone="robogpt_cnn", image_size=model["image_size"], robogpt=model, **cnn, **common
             )
         ), None
-    from models.robogpt_training import load_robogpt
+    from models.robogpt.training import load_robogpt
 
     folder = Path(robogpt_root) / spec["init"] / "best"
     predictor, rmeta = load_robogpt(folder)

@@ -37,7 +37,7 @@ from typing import Any
 
 import torch
 
-from models.train_curves import CurveLog
+from models.core.train_curves import CurveLog
 
 
 @dataclass(frozen=True)
@@ -209,7 +209,9 @@ class TrainConfig:
     keep_best: bool = True  # in memory: load the best epoch's weights back at the end
     desc: str = "train"  # progress-bar label
     progress: bool = True  # one bar over the epochs (off for loops with many cheap "epochs")
-    curves: CurveLog | None = None  # per-epoch metrics as DVC plot files (models.train_curves); None: none
+    curves: CurveLog | None = (
+        None  # per-epoch metrics as DVC plot files (models.core.train_curves); None: none
+    )
 
 
 @dataclass
@@ -257,7 +259,7 @@ def fit(
     import copy
     import time
 
-    from models.checkpoint_io import load_checkpoint, save_checkpoint
+    from models.core.checkpoint_io import load_checkpoint, save_checkpoint
 
     ckpt_dir = Path(cfg.ckpt_dir) if cfg.ckpt_dir is not None else None
     key = _jsonable(run_key or {})

@@ -26,7 +26,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from models.atomic_io import write_atomic
+from models.core.atomic_io import write_atomic
 
 NOT_LOGGED = frozenset({"epoch", "seconds"})  # the step itself; wall-clock time (not byte-stable)
 

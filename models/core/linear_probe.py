@@ -122,9 +122,3 @@ def episode_bootstrap(
         for k, p in preds.items():
             out[k][b] = r2_score(Y[idx], p[idx])
     return out
-
-
-def interval(values: np.ndarray, point: float) -> dict[str, float]:
-    """{mean: the point estimate, ci95_low, ci95_high: percentiles of the bootstrap values}."""
-    lo, hi = np.percentile(values, [2.5, 97.5])
-    return {"mean": float(point), "ci95_low": float(lo), "ci95_high": float(hi)}

@@ -11,11 +11,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from models.checkpoint_io import load_checkpoint, save_checkpoint
-from models.image_augment import random_shift
-from models.robogpt import RoboGPT, RoboGPTConfig
-from models.train_curves import CurveLog
-from models.train_engine import TrainConfig, TrainEngine, fit, is_main_process
+from models.core.checkpoint_io import load_checkpoint, save_checkpoint
+from models.core.image_augment import random_shift
+from models.core.train_curves import CurveLog
+from models.core.train_engine import TrainConfig, TrainEngine, fit, is_main_process
+from models.robogpt.model import RoboGPT, RoboGPTConfig
 
 log = logging.getLogger(__name__)
 

@@ -21,14 +21,14 @@ that scale (0.1: a near-hard soft-min). sdtw(S, P) aligns the T frames to the or
 prototype covering a run of frames (an event of any duration); it is divided by T, so the loss is per
 frame whatever the length.
 Inference (`segment`): the frames are assigned to the prototypes in order by a monotone Viterbi
-(models/event_alignment.py) under the squared distance, each frame to one event, optionally after the
+(models/sherlock/event_alignment.py) under the squared distance, each frame to one event, optionally after the
 prototypes are adapted to the video's own frames. The readout depends on which prototype a frame is
 nearest, not on the prototypes' amplitude; `alpha` = ||P(t) - mu|| / ||S - mu|| (P(t) the prototype a
 frame is assigned, mu the video's mean frame) says how much of the frames' variation the prototypes
 carry. How the two experts (the video model and the transcript's templates) are read together:
-models/sherlock_training.SherlockSegmentation. Deviations from the paper and why: docs/sherlock.md.
+models/sherlock/training.py SherlockSegmentation. Deviations from the paper and why: docs/sherlock.md.
 The older blocks (SequenceEncoder with index positions, EventPooler with learned slots, SequenceDecoder)
-are Video2Skill's backbone (models/video2skill.py).
+are Video2Skill's backbone (models/video2skill/model.py).
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from models.event_alignment import adapted_segmentation, change_point_ends
-from models.soft_dtw import soft_dtw, soft_dtw_divergence
+from models.core.soft_dtw import soft_dtw, soft_dtw_divergence
+from models.sherlock.event_alignment import adapted_segmentation, change_point_ends
 
 
 @dataclass
@@ -54,7 +54,8 @@ class SherlockConfig:
     n_low: int = 16  # low-level event slots
     n_high: int = 4  # high-level event slots
     n_mid: int = 0  # > 0: a three-level hierarchy (e.g. 16 / 8 / 4)
-    n_levels: int = 2  # 1: non-hierarchical (n_high events straight from the sequence)
+    n_levels: int = 2  # 1: non-hierarchical (n_high events straight from the sequence); 3 in a
+    #                    run's base config: three levels (models/sherlock/training.model_config)
     frames_per_event: int = (
         12  # Video2Skill's SequenceDecoder only (SHERLock decodes one prototype per event)
     )

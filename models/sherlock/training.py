@@ -1,7 +1,7 @@
 """Training and inference for SHERLock on EventVideos: batching, PCA input space, checkpoints.
 
 `train_sherlock(cfg, train, val, space, ckpt_dir, SherlockTraining(...))` trains with Adam through
-`models.train_engine.fit`: validation loss per epoch, the best state in `ckpt_dir/best`, resume (or
+`models.core.train_engine.fit`: validation loss per epoch, the best state in `ckpt_dir/best`, resume (or
 extension to more epochs) from `ckpt_dir/last` (checkpoint_io folders: safetensors weights, JSON
 meta, optimiser and RNG state loaded with `weights_only=True`).
 """
@@ -9,18 +9,18 @@ meta, optimiser and RNG state loaded with `weights_only=True`).
 from __future__ import annotations
 
 import logging
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from models.checkpoint_io import load_checkpoint
-from models.event_video import EventVideo
-from models.pca import pca_basis
-from models.sherlock import Sherlock, SherlockConfig
-from models.train_curves import CurveLog
-from models.train_engine import TrainConfig, fit
+from models.core.checkpoint_io import load_checkpoint
+from models.core.pca import pca_basis
+from models.core.train_curves import CurveLog
+from models.core.train_engine import TrainConfig, fit
+from models.sherlock.event_video import EventVideo
+from models.sherlock.model import Sherlock, SherlockConfig
 
 log = logging.getLogger(__name__)
 
@@ -171,7 +171,7 @@ def predict_ends(
     model: Sherlock, video: EventVideo, space: FrameSpace, n_frames: int | None = None, ks=(), adapt=None
 ) -> dict:
     """Predicted event end frames per level ("high", "low") and at each K in ks, on the video's own
-    frame indices, and the readout's "alpha" (models.sherlock.Sherlock.segment)."""
+    frame indices, and the readout's "alpha" (models.sherlock.model.Sherlock.segment)."""
     b = make_batch([video], space, n_frames)
     L, nw = int(b["frame_len"][0]), int(b["word_len"][0])
     seg, alpha = model.segment(b["frames"][0], L, b["words"][0, :nw], b["sent_ids"][0, :nw], ks, adapt)
@@ -185,16 +185,12 @@ def predict_ends(
 
 
 def model_config(
-    videos: list[EventVideo],
-    space: FrameSpace,
-    n_high: int,
-    lows_per_high: int,
-    base: SherlockConfig,
-    overrides: dict,
+    videos: list[EventVideo], space: FrameSpace, n_high: int, lows_per_high: int, base: SherlockConfig
 ) -> SherlockConfig:
-    """The config of one run: n_low = n_high * lows_per_high (three levels, `n_levels: 3`: 2 low per
-    mid-level event, as 16 / 8 / 4), input sizes from the data, then `overrides`."""
-    three = overrides.get("n_levels") == 3
+    """The config of one run: `base` with the input sizes from the data and n_low = n_high *
+    lows_per_high. `n_levels: 3` in `base` asks for three levels: a middle level of 2 events per
+    high-level event (as 16 / 8 / 4), built as n_levels 2 with n_mid = 2 * n_high."""
+    three = base.n_levels == 3
     return replace(
         base,
         frame_dim=space.components.shape[0],
@@ -202,16 +198,18 @@ def model_config(
         n_high=n_high,
         n_low=n_high * lows_per_high,
         n_mid=n_high * 2 if three else 0,
-        **{k: v for k, v in overrides.items() if k != "n_levels" or v != 3},
+        n_levels=2 if three else base.n_levels,
     )
 
 
-@dataclass
+@dataclass(kw_only=True)
 class SherlockSegmentation:
     """SHERLock as a segmentation method (the `SegmentationBaseline` protocol of
-    models/segmentation_baselines.py); `predict_ends` gives its events at K = the video's number of
-    commentary sentences and `predict(video, ks)` at other K too. The defaults are the shipped ones
-    (conf/sherlock.yaml; a test checks they agree).
+    models/segmentation/baselines.py); `predict_ends` gives its events at K = the video's number of
+    commentary sentences and `predict(video, ks)` at other K too. Every training setting is given
+    (pipelines/evaluation/segmentation_jobs.build_sherlock builds it from conf/shared.yaml's
+    sherlock_setup); `model` is the whole SherlockConfig of the method, commentary or not included
+    (`model.with_comment`); its sizes (frame_dim, word_dim, n_low, n_high, n_mid) are set from the data.
 
     Without commentary: one model of the video's own events (early stopping on the validation frame
     loss); K events are the least-squares grouping of its decoded sequence, after the readout adapts
@@ -224,35 +222,36 @@ class SherlockSegmentation:
     guided_change_point_ends), `text_weight` chosen on the validation videos; 0 reads the video model
     alone, so any difference from the model without commentary is what the words moved."""
 
-    with_comment: bool = True
+    model: SherlockConfig  # the method's architecture and losses (Table 5.1 variants, ablations)
+    lows_per_high: int  # low-level events per high-level event of the video model
+    epochs: int  # at most; stops when the validation loss has not improved for `patience` epochs
+    patience: int
+    batch_size: int
+    lr: float  # Adam
+    pca_dim: int  # frames are PCA-reduced (fitted on the training frames) and standardised
+    centre: bool  # each video's mean frame removed first (FrameSpace)
     n_high: int | None = None  # the video model's events (None: a training video's most sentences)
-    lows_per_high: int = 4  # low-level events per high-level event of the video model
-    epochs: int = 80  # at most; stops when the validation loss has not improved for `patience` epochs
-    patience: int = 6
-    batch_size: int = 16
-    lr: float = 0.01  # Adam
-    pca_dim: int = 64  # frames are PCA-reduced (fitted on the training frames) and standardised
-    centre: bool = True  # each video's mean frame removed first (FrameSpace)
     # prior weights (frames) of the readout's adaptation of the templates to each video's own frames,
     # chosen on the validation videos (models/event_alignment.adapted_segmentation); None: as decoded
     adapt_priors: tuple[float | None, ...] = (None, 0.0, 2.0, 8.0, 32.0)
     # the transcript's weight against the video model's squared error, chosen on the validation videos
     text_weights: tuple[float, ...] = (0.0, 0.1, 0.3, 1.0, 3.0, 10.0, 100.0)
     transcript_only: bool = False  # with commentary: the transcript model alone (no video expert)
-    model: dict = field(default_factory=dict)  # SherlockConfig overrides (Table 5.1 variants, ablations)
     n_frames: int | None = None  # frames per video (the frame-count ablation; None: all)
     ckpt_dir: str | Path | None = None  # the checkpoint folder (None: kept in memory)
     curves: CurveLog | None = None  # per-epoch curves
-    name: str = ""
+    name: str = "sherlock"  # the progress and error label
 
     def __post_init__(self):
-        if not self.name:
-            self.name = "sherlock_with_comment" if self.with_comment else "sherlock_without_comment"
         self.net: Sherlock | None = None  # the video model, or the only model
         self.transcript: Sherlock | None = None  # with commentary and cross-decoding
         self.space: FrameSpace | None = None
         self.adapt: float | None = None
         self.text_weight = 0.0
+
+    @property
+    def with_comment(self) -> bool:
+        return self.model.with_comment
 
     def _train(self, cfg: SherlockConfig, train, val, seed: int, part: str) -> tuple[Sherlock, dict]:
         """Train one model (with two experts, `part` names its sub-folder and curves run)."""
@@ -293,11 +292,11 @@ class SherlockSegmentation:
 
     @property
     def transcript_expert(self) -> bool:
-        return self.with_comment and self.model.get("cross_decoding", True)
+        return self.model.with_comment and self.model.cross_decoding
 
     def _choose(self, attr: str, options, labelled: list[EventVideo], level: int) -> dict[str, float]:
         """Set `attr` to the option with the best mean validation TW-IoU at K = the sentences."""
-        from models.segmentation_metrics import tw_iou
+        from models.segmentation.metrics import tw_iou
 
         scores = {}
         for o in options:
@@ -321,9 +320,8 @@ class SherlockSegmentation:
         self.space = FrameSpace(train, self.pca_dim, seed, self.centre)
         n_high = self.n_high or max(v.n_sentences for v in train)
         two = self.transcript_expert and not self.transcript_only
-        video_model = {**self.model, "with_comment": False} if two else dict(self.model)
-        base = replace(SherlockConfig(), with_comment=self.with_comment)
-        cfg = model_config(train, self.space, n_high, self.lows_per_high, base, video_model)
+        video_model = replace(self.model, with_comment=False) if two else self.model
+        cfg = model_config(train, self.space, n_high, self.lows_per_high, video_model)
         self.transcript = None
         self.net, info = self._train(cfg, train, val, seed, "video")
         self.text_weight = 0.0
@@ -332,7 +330,7 @@ class SherlockSegmentation:
         )
         info["adapt"] = self.adapt
         if two:
-            tcfg = model_config(train, self.space, n_high, self.lows_per_high, base, self.model)
+            tcfg = model_config(train, self.space, n_high, self.lows_per_high, self.model)
             self.transcript, info["transcript"] = self._train(tcfg, train, val, seed, "transcript")
             info["val_tw_iou"]["text_weight"] = self._choose(
                 "text_weight", self.text_weights, labelled, level
@@ -360,7 +358,7 @@ class SherlockSegmentation:
         """The two experts' events: "high" (K = the sentences) and the least-squares grouping at
         each k in ks of the decoded sequence [video model's ; sqrt(weight) x the assigned sentence
         template]."""
-        from models.event_alignment import change_point_ends, guided_change_point_ends
+        from models.sherlock.event_alignment import change_point_ends, guided_change_point_ends
 
         b = make_batch([video], self.space, self.n_frames)
         L, nw = int(b["frame_len"][0]), int(b["word_len"][0])

@@ -10,7 +10,7 @@ from typing import Any
 
 import torch
 
-from models.atomic_io import atomic_file, building, write_atomic
+from models.core.atomic_io import atomic_file, building, write_atomic
 
 
 def save_checkpoint(
