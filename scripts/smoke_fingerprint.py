@@ -58,6 +58,19 @@ def _hashes(proj: Path) -> dict[str, str]:
     }
 
 
+def copy_project(src: Path, proj: Path) -> None:
+    """Copy what a `dvc repro` of SRC needs (code, conf, pipeline) into PROJ, set to the smoke profile;
+    tests/test_dvc_pipeline.py builds its project with this too."""
+    for name in COPIED:
+        s, d = src / name, proj / name
+        d.parent.mkdir(parents=True, exist_ok=True)
+        if s.is_dir():
+            shutil.copytree(s, d, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy(s, d)
+    (proj / "conf" / "profile.yaml").write_text("profile: smoke\n")
+
+
 def stage(name: str, base: Path, work: Path) -> None:
     repo = Path(__file__).resolve().parent.parent
     shutil.rmtree(work, ignore_errors=True)
@@ -77,14 +90,7 @@ def stage(name: str, base: Path, work: Path) -> None:
 def run(src: Path, out: Path, keep: Path | None = None) -> None:
     with tempfile.TemporaryDirectory(prefix="efm-fingerprint-") as tmp:
         proj = Path(tmp) / "proj"
-        for name in COPIED:
-            s, d = src / name, proj / name
-            d.parent.mkdir(parents=True, exist_ok=True)
-            if s.is_dir():
-                shutil.copytree(s, d, ignore=shutil.ignore_patterns("__pycache__"))
-            else:
-                shutil.copy(s, d)
-        (proj / "conf" / "profile.yaml").write_text("profile: smoke\n")
+        copy_project(src, proj)
         bindir = Path(sys.executable).parent
         env = _env(proj, proj)
         subprocess.run([str(bindir / "dvc"), "config", "core.no_scm", "true"], cwd=proj, env=env, check=True)

@@ -1,7 +1,7 @@
 """`dvc repro` on the smoke profile runs every stage end to end; a second repro does nothing."""
 
+import importlib.util
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,27 +14,20 @@ pytestmark = pytest.mark.heavy  # the smoke dvc repro of every stage: ~5 min on 
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def _smoke_fingerprint():
+    """scripts/smoke_fingerprint.py, whose copy_project builds the smoke project (one list of what is copied)."""
+    spec = importlib.util.spec_from_file_location(
+        "smoke_fingerprint", ROOT / "scripts" / "smoke_fingerprint.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_dvc_repro_smoke_profile(tmp_path):
     proj = tmp_path / "proj"
     proj.mkdir()
-    for name in (
-        "dvc.yaml",
-        "conf",
-        "pipelines",
-        "models",
-        "benchmarks",
-        ".dvc/config",
-        ".dvcignore",
-        "reports/timings/README.md",
-    ):
-        src = ROOT / name
-        dst = proj / name
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        if src.is_dir():
-            shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
-        else:
-            shutil.copy(src, dst)
-    (proj / "conf" / "profile.yaml").write_text("profile: smoke\n")
+    _smoke_fingerprint().copy_project(ROOT, proj)
     env = {
         **os.environ,
         "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
