@@ -9,7 +9,7 @@ input:
   format: youcook2
   annotations: datasets/procedural_raw/annotations.json
   video_dir: datasets/procedural_raw/videos
-  generated: "procedurally generated tutorial videos (pipelines/procedural_corpus.py), not human video"
+  generated: "procedurally generated tutorial videos (pipelines/data/procedural_corpus.py), not human video"
 n_frames: 200          # frames per video, evenly spread over its duration (the paper down-samples to 200)
 fps: null              # or resample to a fixed fps instead (SSv2: 12)
 dataset_fps: 10        # the LeRobot dataset's nominal fps when n_frames is used

@@ -13,7 +13,6 @@ contact_sheet:                # a few decoded frames per dataset (the first came
 media:
   max_video_mb: 9.0           # total mp4 bytes the page may embed (the report stays small enough to mail)
   max_videos_per_section: 4   # mp4s embedded per section (the rest are listed by name)
-  max_image_mb: 8.0           # an image larger than this is listed, not embedded
 compare_files:                # metrics files (relative to reports/) that `efm report compare` flattens
   - sherlock/metrics.json
   - soft_dtw_bench.json

@@ -115,7 +115,7 @@ def test_mp4s_match_durations(corpora):
 
 def test_card_says_generated(corpora):
     card = (corpora[0] / "dataset_card.md").read_text()
-    assert "GENERATED" in card and "pipelines/procedural_corpus.py" in card and "not recorded" in card
+    assert "GENERATED" in card and "pipelines/data/procedural_corpus.py" in card and "not recorded" in card
     assert "tomato soup" in card and "pancakes" in card
 
 

@@ -22,7 +22,6 @@ class Media(ConfigSection):
 
     max_video_mb: Number
     max_videos_per_section: int
-    max_image_mb: Number
 
 
 class PaperRow(ConfigSection):
