@@ -16,6 +16,7 @@ stages:
       - pipelines/config.py
       - pipelines/data/demo_subsets.py
       - pipelines/data/fidelity.py
+      - pipelines/data/heap_zeroing.py
       - pipelines/data/lerobot_writer.py
       - pipelines/data/provenance.py
       - pipelines/data/v3_layout.py
@@ -38,6 +39,7 @@ stages:
     deps:
       - models/core/atomic_io.py
       - pipelines/config.py
+      - pipelines/data/heap_zeroing.py
       - pipelines/data/procedural_corpus.py
       - pipelines/data/procedural_recipes.py
       - pipelines/data/procedural_scenes.py
@@ -59,6 +61,7 @@ stages:
       - models/core/atomic_io.py
       - pipelines/config.py
       - pipelines/data/fidelity.py
+      - pipelines/data/heap_zeroing.py
       - pipelines/data/lerobot_writer.py
       - pipelines/data/provenance.py
       - pipelines/data/shards.py
@@ -92,6 +95,7 @@ stages:
       - models/core/atomic_io.py
       - pipelines/config.py
       - pipelines/data/fidelity.py
+      - pipelines/data/heap_zeroing.py
       - pipelines/data/lerobot_writer.py
       - pipelines/data/provenance.py
       - pipelines/data/shards.py
@@ -286,6 +290,7 @@ stages:
       - pipelines/config.py
       - pipelines/data/demo_subsets.py
       - pipelines/data/fidelity.py
+      - pipelines/data/heap_zeroing.py
       - pipelines/data/lerobot_writer.py
       - pipelines/data/provenance.py
       - pipelines/data/v3_layout.py

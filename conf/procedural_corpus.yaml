@@ -4,7 +4,7 @@ n_videos: 264                  # videos to generate; video i uses recipe i mod n
 n_recipes: 12                  # recipes used (the first N of pipelines/data/procedural_recipes.py's book, at most 128)
 fps: 10                        # video frame rate
 frames_per_video: [180, 220]   # inclusive range of video lengths in frames (~200, as the paper down-samples to 200)
-image_size: [128, 128]         # [height, width]: both even (h264 yuv420p), the width a multiple of 128
+image_size: [128, 128]         # [height, width], both even (h264 yuv420p)
 validation_fraction: 0.33      # share of each recipe's videos in the "validation" subset (SHERLock's test
                                # split: 7 of 22 per recipe, 84 videos), the rest "training"
 crf: 23                        # h264 quality (lower is better, 0-51)

@@ -16,7 +16,7 @@ procedural_corpus:
   n_videos: 6
   n_recipes: 3
   frames_per_video: [40, 60]
-  image_size: [64, 128]  # the width a multiple of 128 (pipelines/data/procedural_videos.py)
+  image_size: [64, 64]
   workers: 2
 human_corpus:
   n_frames: 40

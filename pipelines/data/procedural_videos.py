@@ -14,6 +14,7 @@ import pydantic
 
 from pipelines.config import StageConfig
 from pipelines.data import procedural_scenes as scenes
+from pipelines.data.heap_zeroing import zeroed_allocations
 from pipelines.data.procedural_recipes import (
     ACTIONS,
     MAX_RECIPES,
@@ -30,12 +31,6 @@ Int = Annotated[int, pydantic.Field(strict=True)]
 Number = Annotated[int, pydantic.Field(strict=True)] | Annotated[float, pydantic.Field(strict=True)]
 
 
-# Frame widths whose chroma rows (width / 2 bytes) fill whole 64-byte rows: measured, a 64 or 192 px
-# wide video's bytes depended on what the process had freed before (4 of 12 heap states at 192 px,
-# 2 of 12 at 64), a 128 or 256 px one's never (tests/test_procedural_corpus.py).
-WIDTH_MULTIPLE = 128
-
-
 @cache
 def min_frames() -> int:
     """The shortest video any recipe fits in: two frames per primitive of its longest recipe."""
@@ -50,7 +45,7 @@ class CorpusConfig(StageConfig):
     n_recipes: Annotated[Int, pydantic.Field(ge=1, le=MAX_RECIPES)]
     fps: Annotated[Int, pydantic.Field(ge=1, le=240)]
     frames_per_video: tuple[Int, Int]  # [min, max] frames, inclusive
-    image_size: tuple[Int, Int]  # [height, width]: even (h264 yuv420p), the width a multiple of 128
+    image_size: tuple[Int, Int]  # [height, width], even (h264 yuv420p)
     validation_fraction: Number
     crf: Annotated[Int, pydantic.Field(ge=0, le=51)]
     workers: Annotated[Int, pydantic.Field(ge=0)]
@@ -73,12 +68,6 @@ class CorpusConfig(StageConfig):
             raise ValueError(f"expected a list of two integers >= 16, got {list(v)}")
         if v[0] % 2 or v[1] % 2:
             raise ValueError(f"h264 yuv420p needs an even height and width, got {list(v)}")
-        if v[1] % WIDTH_MULTIPLE:
-            raise ValueError(
-                f"expected a width that is a multiple of {WIDTH_MULTIPLE}, got {list(v)}: libavcodec copies "
-                "each frame into rows padded to 64 bytes, leaves the padding uninitialised, and libx264 "
-                "reads it, so with narrower chroma rows a video's bytes change from run to run"
-            )
         return v
 
     @pydantic.field_validator("validation_fraction")
@@ -108,12 +97,12 @@ class CorpusConfig(StageConfig):
 
 
 def encode_video(frames, path: str | Path, fps: int, crf: int, width: int, height: int) -> int:
-    """Write RGB frames to an h264 yuv420p mp4 (one encoder thread; with a width that is a multiple of
-    WIDTH_MULTIPLE its bytes depend on the frames alone); returns the count."""
+    """Write RGB frames to an h264 yuv420p mp4 whose bytes depend on the frames alone (one encoder
+    thread; heap blocks zero-filled while it runs: pipelines/data/heap_zeroing.py); returns the count."""
     import av
 
     n = 0
-    with av.open(str(path), mode="w", format="mp4") as box:
+    with zeroed_allocations(), av.open(str(path), mode="w", format="mp4") as box:
         stream = box.add_stream(
             "libx264", rate=fps, options={"crf": str(crf), "preset": "veryfast", "threads": "1"}
         )

@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from pipelines.config import ConfigSection, StageConfig
 from pipelines.data.demo_subsets import make_demo_subsets
+from pipelines.data.heap_zeroing import zeroed_allocations
 from pipelines.data.lerobot_writer import EpisodeWriter, vector_feature, video_feature
 from pipelines.data.provenance import source
 from pipelines.evaluation.metaworld_env import MetaworldEnv, check_task_names, expert_policy, task_sentences
@@ -231,15 +232,18 @@ def record_dataset(cfg: RecordingConfig, output: str | Path, action_free: bool =
     )
     tally = _Tally({t: 0 for t in tasks}, {t: [] for t in tasks})
     t0 = time.time()
-    with EpisodeWriter(
-        output,
-        cfg.fps,
-        features(cameras, image_size, action_free),
-        robot_type="sawyer",
-        vcodec=cfg.vcodec,
-        crf=cfg.crf,
-        card=card,
-    ) as writer:
+    with (
+        zeroed_allocations(),  # video bytes that depend on the frames alone (the workers only render)
+        EpisodeWriter(
+            output,
+            cfg.fps,
+            features(cameras, image_size, action_free),
+            robot_type="sawyer",
+            vcodec=cfg.vcodec,
+            crf=cfg.crf,
+            card=card,
+        ) as writer,
+    ):
         with spawn_pool(workers, initializer=_worker_init) as pool:
             bar = tqdm(pool.imap(record_episode, jobs), total=len(jobs), desc="metaworld episodes", unit="ep")
             for result in bar:

@@ -12,6 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pipelines.config import EfmError
+from pipelines.data.heap_zeroing import zeroed_allocations
 from pipelines.data.lerobot_writer import EpisodeError, EpisodeWriter
 from pipelines.data.shards import Shard  # noqa: F401 (the ingesters' shard argument)
 
@@ -69,7 +70,10 @@ def write_episodes(
     check_output_dir(output)
     skipped: list[str] = []
     frames = 0
-    with EpisodeWriter(output, fps, features, robot_type=robot_type, vcodec=vcodec, card=card) as writer:
+    with (
+        zeroed_allocations(),  # video bytes that depend on the frames alone
+        EpisodeWriter(output, fps, features, robot_type=robot_type, vcodec=vcodec, card=card) as writer,
+    ):
         bar = tqdm(total=total, desc=f"ingest {output.name}", unit="ep")
         for ep in episodes:
             try:
